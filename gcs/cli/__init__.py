@@ -1,0 +1,62 @@
+"""The `uavgcs` command: one parser, a subcommand per module in `SUBCOMMANDS`.
+
+Each subcommand module has `register(subparsers)`, which adds its parser and sets `func` to a
+handler taking the parsed arguments and returning an exit code. Handlers only translate options
+into calls of the library; no mission logic lives here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from gcs import __version__
+from pipeline.errors import GcsError
+
+SUBCOMMANDS = (
+    "gcs.cli.synth",
+    "gcs.cli.bench",
+    "gcs.cli.demo",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="uavgcs",
+        description="Ground station for multi-target tracking, prediction and tour planning.",
+    )
+    parser.add_argument("--version", action="version", version=f"uavgcs {__version__}")
+    parser.add_argument(
+        "--debug", action="store_true", help="show full tracebacks for unexpected errors"
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", title="commands")
+    for name in SUBCOMMANDS:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except GcsError as exc:
+        print(f"uavgcs {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"uavgcs {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a bug: one clear line unless --debug asks for the traceback
+        if args.debug:
+            raise
+        print(
+            f"uavgcs {args.command}: internal error: {type(exc).__name__}: {exc} "
+            "(run with --debug for the traceback)",
+            file=sys.stderr,
+        )
+        return 1

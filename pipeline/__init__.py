@@ -1,0 +1,1 @@
+"""Tracking, prediction, planning and the mission engine: pure computation, no I/O and no UI."""

@@ -1,0 +1,1 @@
+"""Frame sources and recorders: the synthetic scene, image sequences and MCAP."""
