@@ -18,7 +18,6 @@ from pipeline.errors import GcsError
 SUBCOMMANDS = (
     "gcs.cli.synth",
     "gcs.cli.bench",
-    "gcs.cli.demo",
 )
 
 

@@ -1,0 +1,1 @@
+"""Files shipped with uavgcs: the scenario catalogue and the sample recording."""

@@ -1,0 +1,65 @@
+"""`uavgcs synth`: render a seeded synthetic scene with ground truth to files."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from pathlib import Path
+
+from gcs import __version__
+from pipeline.errors import ConfigError
+from replay.frame_dir import write_frame_dir
+from replay.scenario import ScenarioSpec, load_scenario, scenario_names
+from replay.synthetic import SyntheticScene
+
+
+def add_scene_options(parser: argparse.ArgumentParser, default: str = "paper-multi") -> None:
+    """Options that pick and reshape a scenario; shared by every command that renders one."""
+    parser.add_argument("--scenario", default=default, help=f"one of {', '.join(scenario_names())}")
+    parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    parser.add_argument("--targets", type=int, help="override the number of targets (0..50)")
+    parser.add_argument("--frames", type=int, help="number of frames (default: the scenario's)")
+    parser.add_argument("--width", type=int, help="frame width in pixels")
+    parser.add_argument("--height", type=int, help="frame height in pixels")
+    parser.add_argument("--fps", type=float, help="frames per second")
+
+
+def scene_from_args(args: argparse.Namespace) -> SyntheticScene:
+    """The scenario named by the options, with the overrides applied and validated."""
+    spec: ScenarioSpec = load_scenario(args.scenario)
+    changes = {k: getattr(args, k) for k in ("width", "height", "fps") if getattr(args, k)}
+    if args.fps is not None and args.fps <= 0:
+        raise ConfigError(f"fps must be positive, got {args.fps}")
+    spec = spec.replace(**changes) if changes else spec
+    if args.frames is not None:
+        if args.frames <= 0:
+            raise ConfigError(f"--frames must be positive, got {args.frames}")
+        spec = spec.replace(duration_s=args.frames / spec.fps)
+    if args.targets is not None:
+        spec = spec.with_target_count(args.targets)
+    return SyntheticScene(spec, seed=args.seed)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("synth", help="render a synthetic scene with ground truth to files")
+    add_scene_options(parser)
+    parser.add_argument(
+        "--out", type=Path, required=True, help="output folder (PNG frames, truth.csv, scene.json)"
+    )
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    scene = scene_from_args(args)
+    meta = {
+        "software": f"uavgcs {__version__}",
+        "scenario": dataclasses.asdict(scene.spec),
+        "seed": scene.seed,
+    }
+    n = write_frame_dir(scene, args.out, meta)
+    spec = scene.spec
+    print(
+        f"synth: {spec.name} seed {scene.seed}: {n} frames {spec.width}x{spec.height} "
+        f"@ {spec.fps:g} fps, {spec.target_count} targets -> {args.out}"
+    )
+    return 0
