@@ -191,19 +191,19 @@ class SyntheticScene:
             rescale = (lim / np.maximum(sp, 1e-9))[:, None]
             v = np.where(((kind == ra) & (sp > 0))[:, None], v * rescale, v)
             # Stop-and-go: drive for go_s, brake, wait stop_s, pick up again.
-            phase_t += dt
+            phase_t += np.where(moving | (speed <= 0.0), dt, 0.0)  # the wait starts once stopped
             flip = (kind == sg) & (phase_t >= np.where(moving, go, stop))
             moving ^= flip
             phase_t[flip] = 0.0
             want = np.where(moving, v0, 0.0)
             speed = speed + np.clip(want - speed, -_STOP_GO_ACCEL * dt, _STOP_GO_ACCEL * dt)
-            heading = np.arctan2(v[:, 0], v[:, 1])
-            v_sg = np.stack([speed * np.sin(heading), speed * np.cos(heading)], axis=1)
-            keep_dir = np.hypot(v[:, 0], v[:, 1]) > 0
-            v = np.where(((kind == sg) & keep_dir)[:, None], v_sg, v)
+            v_sg = np.stack([speed * np.sin(hdg), speed * np.cos(hdg)], axis=1)
+            v = np.where((kind == sg)[:, None], v_sg, v)
             p = p + v * dt
             if spec.keep_in_frame and i + 1 < n:
                 p, v = self._bounce(i + 1, p, v, half * scale[i + 1][:, None])
+            # A stopped target keeps the heading it will resume along (bounces included).
+            hdg = np.where(np.hypot(v[:, 0], v[:, 1]) > 0, np.arctan2(v[:, 0], v[:, 1]), hdg)
         return pos, vel, scale
 
     def _bounce(
