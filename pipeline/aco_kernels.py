@@ -1,0 +1,234 @@
+"""The colony's compiled inner loops: ants building tours (eq. 8) and the blending crossover.
+
+Randomness comes from numba's own generator, seeded per call, so a colony is deterministic for its
+seed. Weights are tau^alpha * eta^beta with eta^beta precomputed by the caller (static) or computed
+from the intercept time at the ant's current time (moving targets).
+"""
+
+# numba compiles only the legacy np.random API (seeded per call here), not np.random.Generator
+# ruff: noqa: NPY002
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from pipeline.intercept import intercept_dt, mission_time_nb
+from pipeline.localsearch import local_search, moving_local_search
+
+
+@nb.njit(cache=True, inline="always")
+def _weight(tau: float, eta_b: float, alpha: float) -> float:
+    return (tau if alpha == 1.0 else tau**alpha) * eta_b
+
+
+@nb.njit(cache=True, inline="always")
+def _roulette(w: np.ndarray, k: int, total: float) -> int:
+    """Index in w[:k] drawn with probability w / total (eq. 8)."""
+    r = np.random.random() * total
+    last = -1
+    for q in range(k):
+        if w[q] > 0.0:
+            last = q
+            r -= w[q]
+            if r <= 0.0:
+                return q
+    return last
+
+
+@nb.njit(cache=True)
+def static_ants(
+    tau: np.ndarray,
+    eta_b: np.ndarray,
+    alpha: float,
+    cand: np.ndarray,
+    use_cand: bool,
+    d: np.ndarray,
+    neigh: np.ndarray,
+    ls_mode: int,
+    seed: int,
+    tours: np.ndarray,
+    lengths: np.ndarray,
+) -> None:
+    """Each ant (row of `tours`) builds a tour by eq. 8, then local search (0 none, 1 2-opt, 2 +Or).
+
+    With candidate lists an ant draws among its unvisited candidates and, only when all of them are
+    visited, takes the unvisited node of largest weight (as in ACS/MMAS codes).
+    """
+    np.random.seed(seed)
+    n_ants, n = tours.shape
+    visited = np.zeros(n, dtype=np.bool_)
+    w = np.empty(n)
+    active = np.ones(n, dtype=np.bool_)
+    for k in range(n_ants):
+        visited[:] = False
+        cur = np.random.randint(n)
+        tours[k, 0] = cur
+        visited[cur] = True
+        for step in range(1, n):
+            nxt = -1
+            if use_cand:
+                total = 0.0
+                nc = cand.shape[1]
+                for q in range(nc):
+                    j = cand[cur, q]
+                    w[q] = 0.0 if visited[j] else _weight(tau[cur, j], eta_b[cur, j], alpha)
+                    total += w[q]
+                if total > 0.0:
+                    nxt = cand[cur, _roulette(w, nc, total)]
+                else:
+                    best = -1.0
+                    for j in range(n):
+                        if not visited[j]:
+                            v = _weight(tau[cur, j], eta_b[cur, j], alpha)
+                            if v > best:
+                                best, nxt = v, j
+            else:
+                total = 0.0
+                for j in range(n):
+                    w[j] = 0.0 if visited[j] else _weight(tau[cur, j], eta_b[cur, j], alpha)
+                    total += w[j]
+                if total > 0.0:
+                    nxt = _roulette(w, n, total)
+                else:
+                    for j in range(n):
+                        if not visited[j]:
+                            nxt = j
+                            break
+            tours[k, step] = nxt
+            visited[nxt] = True
+            cur = nxt
+        if ls_mode > 0:
+            active[:] = True
+            local_search(tours[k], d, neigh, ls_mode == 2, active)
+        total_len = d[tours[k, n - 1], tours[k, 0]]
+        for i in range(n - 1):
+            total_len += d[tours[k, i], tours[k, i + 1]]
+        lengths[k] = total_len
+
+
+@nb.njit(cache=True)
+def moving_ants(
+    tau: np.ndarray,
+    alpha: float,
+    beta: float,
+    start: np.ndarray,
+    speed: float,
+    pos: np.ndarray,
+    vel: np.ndarray,
+    ls_mode: int,
+    seed: int,
+    tours: np.ndarray,
+    lengths: np.ndarray,
+) -> None:
+    """Ants build start -> targets orders by eq. 8 with eta = 1 / intercept time from the ant's
+    current place and time; node 0 is the start, target j is node j + 1. Then local search."""
+    np.random.seed(seed)
+    n_ants, n = tours.shape
+    m = n - 1
+    visited = np.zeros(m, dtype=np.bool_)
+    w = np.empty(m)
+    order = np.empty(m, dtype=np.int64)
+    for k in range(n_ants):
+        visited[:] = False
+        cur, t, x, y = 0, 0.0, start[0], start[1]
+        for step in range(m):
+            total = 0.0
+            for j in range(m):
+                w[j] = 0.0
+                if not visited[j]:
+                    dt = intercept_dt(
+                        pos[j, 0] + vel[j, 0] * t - x,
+                        pos[j, 1] + vel[j, 1] * t - y,
+                        vel[j, 0],
+                        vel[j, 1],
+                        speed,
+                    )
+                    if dt < np.inf:
+                        w[j] = _weight(tau[cur, j + 1], (1.0 / (dt + 1e-9)) ** beta, alpha)
+                total += w[j]
+            nxt = _roulette(w, m, total) if total > 0.0 else -1
+            if nxt < 0:
+                for j in range(m):
+                    if not visited[j]:
+                        nxt = j
+                        break
+            dt = intercept_dt(
+                pos[nxt, 0] + vel[nxt, 0] * t - x,
+                pos[nxt, 1] + vel[nxt, 1] * t - y,
+                vel[nxt, 0],
+                vel[nxt, 1],
+                speed,
+            )
+            t += dt
+            x = pos[nxt, 0] + vel[nxt, 0] * t
+            y = pos[nxt, 1] + vel[nxt, 1] * t
+            order[step] = nxt
+            visited[nxt] = True
+            cur = nxt + 1
+        if ls_mode > 0:
+            lengths[k] = moving_local_search(order, start, speed, pos, vel, ls_mode == 2)
+        else:
+            lengths[k] = mission_time_nb(order, start, speed, pos, vel)
+        tours[k, 0] = 0
+        for step in range(m):
+            tours[k, step + 1] = order[step] + 1
+
+
+@nb.njit(cache=True)
+def blend(
+    pa: np.ndarray,
+    pb: np.ndarray,
+    d: np.ndarray,
+    neigh: np.ndarray,
+    directed: bool,
+    child: np.ndarray,
+    active: np.ndarray,
+) -> None:
+    """ "Blending inheritance": a child tour that keeps the parents' edges wherever it can.
+
+    Greedy edge crossover: from the current node take an edge both parents share, else the shorter
+    of the parents' edges, else the nearest unvisited neighbour. `active` marks the nodes next to
+    edges that are not common to both parents, where the child's local search should start.
+    """
+    n = pa.shape[0]
+    sa = np.empty(n, dtype=np.int64)
+    ra = np.empty(n, dtype=np.int64)
+    sb = np.empty(n, dtype=np.int64)
+    rb = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        sa[pa[i]], ra[pa[(i + 1) % n]] = pa[(i + 1) % n], pa[i]
+        sb[pb[i]], rb[pb[(i + 1) % n]] = pb[(i + 1) % n], pb[i]
+    visited = np.zeros(n, dtype=np.bool_)
+    active[:] = False
+    cur = pa[0]
+    child[0] = cur
+    visited[cur] = True
+    cands = np.empty(4, dtype=np.int64)
+    for step in range(1, n):
+        cands[0], cands[1] = sa[cur], sb[cur]
+        cands[2], cands[3] = (-1, -1) if directed else (ra[cur], rb[cur])
+        nxt, shared, best = -1, False, np.inf
+        for q in range(4):
+            j = cands[q]
+            if j < 0 or visited[j]:
+                continue
+            common = j == sb[cur] or (not directed and j == rb[cur])
+            common = common and (j == sa[cur] or (not directed and j == ra[cur]))
+            if (common and not shared) or (common == shared and d[cur, j] < best):
+                nxt, shared, best = j, common, d[cur, j]
+        if nxt < 0:
+            for q in range(neigh.shape[1]):
+                if not visited[neigh[cur, q]]:
+                    nxt = neigh[cur, q]
+                    break
+        if nxt < 0:
+            for j in range(n):
+                if not visited[j] and d[cur, j] < best:
+                    nxt, best = j, d[cur, j]
+        if not shared:
+            active[cur] = True
+            active[nxt] = True
+        child[step] = nxt
+        visited[nxt] = True
+        cur = nxt

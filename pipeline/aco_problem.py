@@ -1,0 +1,73 @@
+"""What every tour solver shares: the `Tour` result and validation of the two kinds of problem.
+
+A static problem is a square matrix of non-negative finite distances, node 0 the start. A moving
+target problem is a start point, a drone speed and targets' positions (at the start time) and
+velocities; its cost is the chained-intercept mission time of `pipeline.intercept`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.errors import ConfigError
+from pipeline.intercept import check_point, check_speed, check_targets
+
+
+@dataclass(frozen=True)
+class Tour:
+    """A closed tour: `order` visits every node once starting at node 0, `length` is its cost."""
+
+    order: tuple[int, ...]
+    length: float
+    iterations: int = 0  # colony iterations run (0 for exact or trivial solutions)
+    elapsed_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class MovingTargets:
+    """Start point, drone speed and the targets' positions at the start time with velocities."""
+
+    start: np.ndarray
+    speed: float
+    positions: np.ndarray
+    velocities: np.ndarray
+
+    @classmethod
+    def build(
+        cls, start: np.ndarray, speed: float, positions: np.ndarray, velocities: np.ndarray
+    ) -> MovingTargets:
+        pos, vel = check_targets(positions, velocities)
+        return cls(check_point(start, "start position"), check_speed(speed), pos, vel)
+
+    @property
+    def n(self) -> int:
+        return len(self.positions)
+
+
+def check_matrix(dist: np.ndarray) -> np.ndarray:
+    """A float64 copy of a square, finite, non-negative distance matrix, or a ConfigError."""
+    d = np.asarray(dist, dtype=np.float64)
+    if d.ndim != 2 or d.shape[0] != d.shape[1]:
+        raise ConfigError(f"a distance matrix must be square, got shape {d.shape}")
+    if not np.all(np.isfinite(d)):
+        raise ConfigError("distance matrix entries must be finite (no NaN or inf)")
+    if np.any(d < 0):
+        raise ConfigError("distance matrix entries must be non-negative")
+    return np.ascontiguousarray(d)
+
+
+def tour_length(dist: np.ndarray, order: np.ndarray) -> float:
+    """Length of the closed tour `order` on matrix `dist` (the return edge included)."""
+    o = np.asarray(order, dtype=np.int64)
+    if len(o) < 2:
+        return 0.0
+    return float(dist[o, np.roll(o, -1)].sum())
+
+
+def rotate_to_zero(order: np.ndarray) -> tuple[int, ...]:
+    """The same cyclic tour, listed from node 0."""
+    o = np.asarray(order, dtype=np.int64)
+    k = int(np.flatnonzero(o == 0)[0])
+    return tuple(int(v) for v in np.roll(o, -k))
