@@ -1,0 +1,329 @@
+"""Frames from an MCAP recording: the replay's stand-in for a live camera.
+
+Messages stream in log-time order with bounded memory. An indexed file is read chunk by chunk
+through its index (the mcap library merges overlapping chunks by log time); a file without an
+index, or a truncated one, is read front to back through a small reorder window, so mildly
+out-of-order messages are sorted and ones later than the window are dropped and counted. Damage
+(truncation, a chunk failing its CRC) ends the stream where it starts, with what preceded it
+delivered and `report.damage` saying where it broke.
+
+Each frame carries the georeference in force (the recording's own channel, else the caller's
+metres-per-pixel and home, else 1 m per pixel with a note) and the ground truth logged at the
+frame's own log time, when the recording has it.
+"""
+
+from __future__ import annotations
+
+import heapq
+import json
+import math
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import BinaryIO
+
+import numpy as np
+from mcap.reader import SeekingReader
+from mcap.records import Channel, Message, Schema
+from mcap.summary import Summary
+
+from pipeline.errors import ConfigError, SourceError
+from pipeline.types import Frame, Georeference, HomePoint, TruthTarget
+from replay.mcap_channels import GEOREF_TOPIC, TRUTH_TOPIC, georef_from_json, truth_from_json
+from replay.mcap_images import IMAGE_SCHEMAS, ImageDecodeError, ImageDecoder
+from replay.mcap_info import (
+    PARSE_ERRORS,
+    DamagedRecordingError,
+    RecordingInfo,
+    inspect_mcap,
+    open_recording,
+    read_summary,
+    stream_records,
+)
+
+REORDER_MESSAGES = 64  # how far back in a stream a late message may still be sorted in
+REORDER_BYTES = 32 * 2**20  # and at most this much payload held for it
+_DECODABLE = ("protobuf", "json", "cdr")
+
+# (log_time, schema, channel, payload) in log-time order
+_Message = tuple[int, Schema | None, Channel, bytes]
+
+
+@dataclass
+class SourceReport:
+    """What one pass over the recording delivered and what it had to leave out."""
+
+    frames: int = 0
+    undecodable: int = 0  # image messages whose pixels did not decode (skipped)
+    out_of_order: int = 0  # messages later than the reorder window allows (dropped)
+    damage: str | None = None  # where reading stopped early, and why
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def frames_skipped(self) -> int:
+        return self.undecodable
+
+    def note(self, text: str) -> None:
+        if text not in self.notes:
+            self.notes.append(text)
+
+
+class McapFrameSource:
+    """Iterate it for `Frame`s; `seek(seconds)` sets where the next pass starts.
+
+    `pace` is None (as fast as possible), 1.0 (real time) or any positive multiple of real time.
+    Frame timestamps are seconds since the recording's first message, whatever the seek point.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        topic: str | None = None,
+        metres_per_pixel: float | None = None,
+        home: HomePoint | None = None,
+        pace: float | None = None,
+        start: float = 0.0,
+    ) -> None:
+        if metres_per_pixel is not None and not (
+            math.isfinite(metres_per_pixel) and metres_per_pixel > 0
+        ):
+            raise ConfigError(f"metres per pixel must be positive, got {metres_per_pixel}")
+        if pace is not None and not (math.isfinite(pace) and pace > 0):
+            raise ConfigError(f"pace must be a positive multiple of real time, got {pace}")
+        self.path = Path(path)
+        self.info: RecordingInfo = inspect_mcap(self.path)
+        self.topic = topic = choose_image_topic(self.info, topic)
+        self.pace = pace
+        self._mpp = metres_per_pixel
+        self._home = home
+        topics = {c.topic for c in self.info.channels}
+        self.has_georef = GEOREF_TOPIC in topics
+        self.has_truth = TRUTH_TOPIC in topics
+        self.frame_count = next(c.message_count for c in self.info.channels if c.topic == topic)
+        self.duration_s = self.info.duration_s
+        self.origin_ns: int | None = None
+        self.report = SourceReport()
+        self._start = 0.0
+        self.seek(start)
+
+    @property
+    def georef_source(self) -> str:
+        if self.has_georef:
+            return "recording"
+        return "options" if self._mpp is not None else "default (1 m per pixel)"
+
+    def seek(self, seconds: float) -> None:
+        """Start the next pass at `seconds` after the recording's first message."""
+        if not (math.isfinite(seconds) and seconds >= 0):
+            raise ConfigError(f"seek time must be 0 or more seconds, got {seconds}")
+        if self.duration_s and seconds > self.duration_s:
+            raise ConfigError(
+                f"seek to {seconds:g} s is past the end of the recording ({self.duration_s:.2f} s)"
+            )
+        self._start = seconds
+
+    def __iter__(self) -> Iterator[Frame]:
+        self.report = SourceReport()
+        if self.has_georef and self._mpp is not None:
+            self.report.note("the recording's georeference is used; metres per pixel is ignored")
+        with open_recording(self.path) as f:
+            summary, note = read_summary(f)
+            if note:
+                self.report.note(f"{note}: reading it front to back")
+            if summary is not None and summary.chunk_indexes:
+                messages = self._indexed(f, summary)
+            else:
+                messages = self._streamed(f)
+            yield from self._frames(messages)
+        if self.report.undecodable:
+            self.report.note(f"{self.report.undecodable} frame(s) did not decode and were skipped")
+        if self.report.out_of_order:
+            self.report.note(
+                f"{self.report.out_of_order} message(s) arrived more than {REORDER_MESSAGES} "
+                "messages out of log-time order and were dropped"
+            )
+
+    # -- message streams ---------------------------------------------------------------------
+
+    def _topics(self) -> list[str]:
+        extra = [GEOREF_TOPIC] * self.has_georef + [TRUTH_TOPIC] * self.has_truth
+        return [self.topic, *extra]
+
+    def _indexed(self, f: BinaryIO, summary: Summary) -> Iterator[_Message]:
+        reader = SeekingReader(f, validate_crcs=True)
+        stats = summary.statistics
+        self.origin_ns = (
+            stats.message_start_time
+            if stats is not None and stats.message_count
+            else min(c.message_start_time for c in summary.chunk_indexes)
+        )
+        start_ns = self.origin_ns + round(self._start * 1e9)
+        last_ns = self.origin_ns
+        try:
+            if self._start > 0 and self.has_georef:  # the georeference in force at the seek point
+                for schema, channel, msg in reader.iter_messages(
+                    topics=[GEOREF_TOPIC], ending_before=start_ns, reverse=True
+                ):
+                    yield (msg.log_time, schema, channel, msg.data)
+                    break
+            for schema, channel, msg in reader.iter_messages(
+                topics=self._topics(), starting_at=start_ns, log_time_order=True
+            ):
+                last_ns = msg.log_time
+                yield (msg.log_time, schema, channel, msg.data)
+        except PARSE_ERRORS as exc:
+            self.report.damage = (
+                f"a chunk after t={(last_ns - self.origin_ns) / 1e9:.3f} s is corrupt "
+                f"({type(exc).__name__}: {exc}); the replay stops there"
+            )
+
+    def _streamed(self, f: BinaryIO) -> Iterator[_Message]:
+        """Front to back through a reorder window: a heap of at most REORDER_MESSAGES."""
+        wanted = set(self._topics())
+        schemas: dict[int, Schema] = {}
+        channels: dict[int, Channel] = {}
+        heap: list[tuple[int, int, _Message]] = []
+        held = 0  # payload bytes in the heap
+        emitted = -1  # log time of the last message let out
+        start_ns = last_read = 0
+
+        def release() -> Iterator[_Message]:
+            nonlocal held, emitted
+            _, _, item = heapq.heappop(heap)
+            held -= len(item[3])
+            if item[0] < emitted:
+                self.report.out_of_order += 1
+                return
+            emitted = item[0]
+            yield item
+
+        try:
+            for seq, record in enumerate(stream_records(f, self.path)):
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Message):
+                    last_read = record.log_time
+                    if self.origin_ns is None:
+                        self.origin_ns = record.log_time
+                        start_ns = record.log_time + round(self._start * 1e9)
+                    channel = channels.get(record.channel_id)
+                    if channel is None or channel.topic not in wanted:
+                        continue
+                    if record.log_time < start_ns and channel.topic != GEOREF_TOPIC:
+                        continue
+                    item = (record.log_time, schemas.get(channel.schema_id), channel, record.data)
+                    heapq.heappush(heap, (record.log_time, seq, item))
+                    held += len(record.data)
+                    while len(heap) > REORDER_MESSAGES or (len(heap) > 1 and held > REORDER_BYTES):
+                        yield from release()
+        except DamagedRecordingError as exc:
+            where = f"{exc.reason} at byte {exc.offset:,} of {exc.size:,}"
+            if self.origin_ns is not None:
+                where += f", after t={(last_read - self.origin_ns) / 1e9:.3f} s"
+            self.report.damage = where
+        while heap:
+            yield from release()
+
+    # -- frames -------------------------------------------------------------------------------
+
+    def _frames(self, messages: Iterator[_Message]) -> Iterator[Frame]:
+        georef: Georeference | None = None
+        truth: tuple[int, tuple[TruthTarget, ...]] | None = None
+        decoders: dict[int, ImageDecoder] = {}
+        clock0: tuple[float, float] | None = None  # (wall, recording) times of the first frame
+        for log_time, schema, channel, data in messages:
+            if channel.topic == GEOREF_TOPIC:
+                georef = self._parse_georef(data) or georef
+                continue
+            if channel.topic == TRUTH_TOPIC:
+                parsed = self._parse_truth(data)
+                truth = None if parsed is None else (log_time, parsed)
+                continue
+            decoder = decoders.get(channel.id)
+            if decoder is None:
+                decoder = decoders[channel.id] = ImageDecoder(schema, channel)
+            try:
+                image = decoder.decode(data)
+            except ImageDecodeError:
+                self.report.undecodable += 1
+                continue
+            assert self.origin_ns is not None
+            t = (log_time - self.origin_ns) / 1e9
+            if self.pace:
+                clock0 = clock0 or (time.monotonic(), t)
+                # wall time of this frame: first frame's wall time + recording elapsed / pace
+                wait = clock0[0] + (t - clock0[1]) / self.pace - time.monotonic()
+                if wait > 0:
+                    time.sleep(wait)
+            yield Frame(
+                index=self.report.frames,
+                timestamp=t,
+                image=image,
+                georef=georef or self._fallback_georef(image),
+                truth=truth[1] if truth is not None and truth[0] == log_time else None,
+            )
+            self.report.frames += 1
+
+    def _parse_georef(self, data: bytes) -> Georeference | None:
+        try:
+            return georef_from_json(json.loads(data))
+        except (ValueError, KeyError, TypeError) as exc:
+            self.report.note(f"a georeference message is malformed and was ignored ({exc})")
+            return None
+
+    def _parse_truth(self, data: bytes) -> tuple[TruthTarget, ...] | None:
+        try:
+            return truth_from_json(json.loads(data))
+        except (ValueError, KeyError, TypeError) as exc:
+            self.report.note(f"a ground-truth message is malformed and was ignored ({exc})")
+            return None
+
+    def _fallback_georef(self, image: np.ndarray) -> Georeference:
+        """The caller's scale (or 1 m/px), with the image centre over the home point."""
+        h, w = image.shape[:2]
+        if self._mpp is None:
+            self.report.note(
+                "the recording has no georeference and no metres per pixel was given: "
+                "assuming 1 m per pixel"
+            )
+        return Georeference.overhead(self._mpp or 1.0, (w / 2.0, h / 2.0), self._home)
+
+
+def choose_image_topic(info: RecordingInfo, topic: str | None) -> str:
+    """The asked topic when it is video, else the only video topic; a SourceError otherwise."""
+    by_topic = {c.topic: c for c in info.channels}
+    listing = ", ".join(
+        f"{c.topic} ({c.schema_name or 'no schema'}, {c.message_encoding})" for c in info.channels
+    )
+    if topic is not None:
+        channel = by_topic.get(topic)
+        if channel is None:
+            raise SourceError(
+                f"{info.path} has no topic {topic}; "
+                + (f"its topics: {listing}" if listing else "it has no channels")
+            )
+        if channel.schema_name not in IMAGE_SCHEMAS:
+            raise SourceError(
+                f"topic {topic} carries {channel.schema_name or 'no schema'}, which is not an "
+                f"image (supported: {', '.join(IMAGE_SCHEMAS)})"
+            )
+        if channel.message_encoding not in _DECODABLE:
+            raise SourceError(
+                f"topic {topic}: message encoding {channel.message_encoding!r} is unknown "
+                f"(supported: {', '.join(_DECODABLE)})"
+            )
+        return topic
+    video = info.video_topics
+    if len(video) == 1:
+        return video[0]
+    if len(video) > 1:
+        raise SourceError(
+            f"{info.path} has several image topics ({', '.join(video)}): choose one with --topic"
+        )
+    if not info.channels:
+        raise SourceError(f"{info.path} has no channels, so no image topic")
+    raise SourceError(f"{info.path} has no image topic; its channels: {listing}")

@@ -1,0 +1,396 @@
+"""Record a mission to MCAP that Foxglove shows without setup.
+
+Camera frames go out as `foxglove.CompressedImage` (JPEG), overlays as `foxglove.ImageAnnotations`
+stamped with their frame's time (so the Image panel pairs them), positions as
+`foxglove.LocationFix` (Map panel) and `foxglove.SceneUpdate` + `foxglove.FrameTransform` in a local
+east-north-up frame (3D panel). Protobuf schemas come from foxglove-schemas-protobuf, registered
+as FileDescriptorSets by mcap-protobuf-support. Plan, events, telemetry, ground truth and
+georeference are JSON with JSON schemas (`replay.mcap_channels`), and a metadata record keeps the
+software version with the caller's configuration, scenario and seed. Chunks are zstd-compressed and
+CRC'd; everything is indexed, so readers seek by time.
+"""
+
+from __future__ import annotations
+
+import colorsys
+import json
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import cv2
+import numpy as np
+import pymap3d
+from foxglove_schemas_protobuf.CircleAnnotation_pb2 import CircleAnnotation
+from foxglove_schemas_protobuf.Color_pb2 import Color
+from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
+from foxglove_schemas_protobuf.CylinderPrimitive_pb2 import CylinderPrimitive
+from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
+from foxglove_schemas_protobuf.ImageAnnotations_pb2 import ImageAnnotations
+from foxglove_schemas_protobuf.LinePrimitive_pb2 import LinePrimitive
+from foxglove_schemas_protobuf.LocationFix_pb2 import LocationFix
+from foxglove_schemas_protobuf.Point2_pb2 import Point2
+from foxglove_schemas_protobuf.Point3_pb2 import Point3
+from foxglove_schemas_protobuf.PointsAnnotation_pb2 import PointsAnnotation
+from foxglove_schemas_protobuf.Pose_pb2 import Pose
+from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
+from foxglove_schemas_protobuf.SceneEntity_pb2 import SceneEntity
+from foxglove_schemas_protobuf.SceneEntityDeletion_pb2 import SceneEntityDeletion
+from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
+from foxglove_schemas_protobuf.SpherePrimitive_pb2 import SpherePrimitive
+from foxglove_schemas_protobuf.TextAnnotation_pb2 import TextAnnotation
+from foxglove_schemas_protobuf.TextPrimitive_pb2 import TextPrimitive
+from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
+from google.protobuf.message import Message as ProtoMessage
+from google.protobuf.timestamp_pb2 import Timestamp
+from mcap.writer import CompressionType, Writer
+from mcap_protobuf.schema import register_schema
+
+from pipeline.errors import ConfigError, GcsError
+from pipeline.types import Box, Frame, Georeference, HomePoint, Telemetry
+from replay.mcap_channels import (
+    ANNOTATIONS_TOPIC,
+    CAMERA_FRAME_ID,
+    DRONE_FRAME_ID,
+    GEOREF_TOPIC,
+    IMAGE_TOPIC,
+    LOCAL_FRAME_ID,
+    LOCATION_PREFIX,
+    METADATA_NAME,
+    SCENE_TOPIC,
+    TF_TOPIC,
+    TRUTH_TOPIC,
+    encode_json,
+    georef_to_json,
+    project_topic,
+    schema_for,
+    truth_to_json,
+)
+
+Point = tuple[float, float]
+
+
+def software_version() -> str:
+    try:
+        return version("uavgcs")
+    except PackageNotFoundError:  # a source tree that was never installed
+        return "0.0.0+unknown"
+
+
+def track_color(track_id: int, alpha: float = 1.0) -> Color:
+    """A stable, well-separated colour per id: hues stepped by the golden ratio."""
+    r, g, b = colorsys.hsv_to_rgb((track_id * 0.618033988749895) % 1.0, 0.85, 1.0)
+    return Color(r=r, g=g, b=b, a=alpha)
+
+
+def geodetic(home: HomePoint, east: float, north: float, up: float = 0.0) -> tuple[float, float]:
+    """Local east/north metres around `home` -> (latitude, longitude) degrees on WGS84."""
+    lat, lon, _ = pymap3d.enu2geodetic(east, north, up, home.lat_deg, home.lon_deg, home.alt_m)
+    return float(lat), float(lon)
+
+
+class MissionRecorder:
+    """A context manager that writes one MCAP recording; times `t` are seconds from `start_ns`.
+
+    The file is finished (index and footer written) on exit, also when the body raised, so a run
+    that fails half-way still leaves a valid recording of what happened before.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        metadata: Mapping[str, Any] | None = None,
+        *,
+        start_ns: int = 0,
+        jpeg_quality: int = 90,
+        chunk_size: int = 1 << 20,
+    ) -> None:
+        if not 1 <= jpeg_quality <= 100:
+            raise ConfigError(f"JPEG quality must be 1..100, got {jpeg_quality}")
+        self.path = Path(path)
+        try:
+            self._file = self.path.open("wb")
+        except OSError as exc:
+            raise GcsError(f"cannot write {self.path}: {exc.strerror}") from exc
+        self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+        self._writer.start(profile="", library=f"uavgcs/{software_version()}")
+        self._start_ns = int(start_ns)
+        self._jpeg = [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)]
+        self._channels: dict[str, tuple[int, str]] = {}  # topic -> (channel id, schema name)
+        self._schema_ids: dict[str, int] = {}
+        self._last_georef: np.ndarray | None = None
+        self._closed = False
+        record = {"version": software_version(), "time_origin_ns": str(self._start_ns)}
+        for key, value in (metadata or {}).items():
+            record[str(key)] = value if isinstance(value, str) else encode_json(value).decode()
+        self._writer.add_metadata(METADATA_NAME, record)
+
+    def __enter__(self) -> MissionRecorder:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if not self._closed:
+            self._closed = True
+            self._writer.finish()
+            self._file.close()
+
+    # -- camera -------------------------------------------------------------------------------
+
+    def write_frame(self, frame: Frame, *, jpeg: bytes | None = None) -> None:
+        """The image (or `jpeg`, its already-encoded bytes, stored as is), plus its georeference
+        when it changed and its ground truth when known, all at the frame's timestamp."""
+        t = frame.timestamp
+        self._write_georef(t, frame.georef)
+        if frame.truth is not None:
+            self.write_json(TRUTH_TOPIC, t, truth_to_json(frame.truth))
+        if jpeg is None:
+            ok, buf = cv2.imencode(".jpg", frame.image, self._jpeg)
+            if not ok:
+                raise GcsError(f"frame {frame.index} does not encode as JPEG")
+            jpeg = buf.tobytes()
+        msg = CompressedImage(
+            timestamp=self._stamp(t), frame_id=CAMERA_FRAME_ID, data=jpeg, format="jpeg"
+        )
+        self._write_proto(IMAGE_TOPIC, t, msg)
+
+    def _write_georef(self, t: float, georef: Georeference) -> None:
+        H = georef.pixel_to_ground
+        if self._last_georef is not None and np.array_equal(H, self._last_georef):
+            return
+        self._last_georef = H.copy()
+        self.write_json(GEOREF_TOPIC, t, georef_to_json(georef))
+
+    def write_annotations(
+        self,
+        t: float,
+        *,
+        boxes: Mapping[int, Box] | Iterable[tuple[int, Box]] = (),
+        points: Sequence[Point] = (),
+        polylines: Sequence[Sequence[Point]] = (),
+    ) -> None:
+        """Overlays for the frame at `t`: track boxes with their ids, predicted points (small
+        circles) and polylines (e.g. the plan drawn in the image), all in pixels."""
+        items = boxes.items() if isinstance(boxes, Mapping) else boxes
+        msg = ImageAnnotations()
+        stamp = self._stamp(t)
+        for track_id, box in items:
+            color = track_color(track_id)
+            corners = ((box.x, box.y), (box.x + box.w, box.y), (box.x + box.w, box.y + box.h))
+            msg.points.append(
+                PointsAnnotation(
+                    timestamp=stamp,
+                    type=PointsAnnotation.LINE_LOOP,
+                    points=[Point2(x=x, y=y) for x, y in (*corners, (box.x, box.y + box.h))],
+                    outline_color=color,
+                    thickness=2.0,
+                )
+            )
+            msg.texts.append(
+                TextAnnotation(
+                    timestamp=stamp,
+                    position=Point2(x=box.x, y=max(0.0, box.y - 4.0)),
+                    text=str(track_id),
+                    font_size=14.0,
+                    text_color=color,
+                    background_color=Color(r=0.0, g=0.0, b=0.0, a=0.6),
+                )
+            )
+        for x, y in points:
+            msg.circles.append(
+                CircleAnnotation(
+                    timestamp=stamp,
+                    position=Point2(x=x, y=y),
+                    diameter=8.0,
+                    thickness=2.0,
+                    outline_color=Color(r=1.0, g=1.0, b=0.0, a=1.0),
+                )
+            )
+        for line in polylines:
+            msg.points.append(
+                PointsAnnotation(
+                    timestamp=stamp,
+                    type=PointsAnnotation.LINE_STRIP,
+                    points=[Point2(x=x, y=y) for x, y in line],
+                    outline_color=Color(r=0.2, g=1.0, b=0.4, a=1.0),
+                    thickness=2.0,
+                )
+            )
+        msg.timestamp.CopyFrom(stamp)
+        self._write_proto(ANNOTATIONS_TOPIC, t, msg)
+
+    # -- map and 3D ---------------------------------------------------------------------------
+
+    def write_location(self, t: float, name: str, lat: float, lon: float, alt: float = 0.0) -> None:
+        """One entity (the drone, a target) on the Map panel, topic `/map/<name>`."""
+        if not (math.isfinite(lat) and math.isfinite(lon)):
+            raise ConfigError(f"location of {name} is not finite: {lat}, {lon}")
+        msg = LocationFix(
+            timestamp=self._stamp(t),
+            frame_id=name,
+            latitude=lat,
+            longitude=lon,
+            altitude=alt,
+            position_covariance_type=LocationFix.UNKNOWN,
+        )
+        self._write_proto(LOCATION_PREFIX + name, t, msg)
+
+    def write_scene(
+        self,
+        t: float,
+        *,
+        drone: tuple[float, float, float] | None = None,
+        targets: Mapping[int, Point] | None = None,
+        path: Sequence[Point] = (),
+    ) -> None:
+        """The whole local scene at `t` (it replaces the previous one): the drone at (east,
+        north, altitude), targets on the ground, and the planned path; plus the local -> drone
+        transform, so the 3D panel can follow the drone."""
+        stamp = self._stamp(t)
+        update = SceneUpdate(
+            deletions=[SceneEntityDeletion(timestamp=stamp, type=SceneEntityDeletion.ALL)]
+        )
+        if drone is not None:
+            e, n, alt = drone
+            update.entities.append(
+                SceneEntity(
+                    timestamp=stamp,
+                    frame_id=LOCAL_FRAME_ID,
+                    id="drone",
+                    spheres=[
+                        SpherePrimitive(
+                            pose=_pose(e, n, alt),
+                            size=Vector3(x=3.0, y=3.0, z=1.0),
+                            color=Color(r=1.0, g=1.0, b=1.0, a=1.0),
+                        )
+                    ],
+                )
+            )
+            tf = FrameTransform(
+                timestamp=stamp,
+                parent_frame_id=LOCAL_FRAME_ID,
+                child_frame_id=DRONE_FRAME_ID,
+                translation=Vector3(x=e, y=n, z=alt),
+                rotation=Quaternion(w=1.0),
+            )
+            self._write_proto(TF_TOPIC, t, tf)
+        for target_id, (e, n) in (targets or {}).items():
+            update.entities.append(
+                SceneEntity(
+                    timestamp=stamp,
+                    frame_id=LOCAL_FRAME_ID,
+                    id=f"target/{target_id}",
+                    cylinders=[
+                        CylinderPrimitive(
+                            pose=_pose(e, n, 0.5),
+                            size=Vector3(x=2.0, y=2.0, z=1.0),
+                            bottom_scale=1.0,
+                            top_scale=1.0,
+                            color=track_color(target_id),
+                        )
+                    ],
+                    texts=[
+                        TextPrimitive(
+                            pose=_pose(e, n, 2.0),
+                            billboard=True,
+                            font_size=14.0,
+                            scale_invariant=True,
+                            color=track_color(target_id),
+                            text=str(target_id),
+                        )
+                    ],
+                )
+            )
+        if len(path) >= 2:
+            update.entities.append(
+                SceneEntity(
+                    timestamp=stamp,
+                    frame_id=LOCAL_FRAME_ID,
+                    id="plan",
+                    lines=[
+                        LinePrimitive(
+                            type=LinePrimitive.LINE_STRIP,
+                            pose=_pose(0.0, 0.0, 0.0),
+                            thickness=3.0,
+                            scale_invariant=True,
+                            points=[Point3(x=e, y=n, z=0.2) for e, n in path],
+                            color=Color(r=0.2, g=1.0, b=0.4, a=1.0),
+                        )
+                    ],
+                )
+            )
+        self._write_proto(SCENE_TOPIC, t, update)
+
+    # -- JSON channels ------------------------------------------------------------------------
+
+    def write_json(self, topic: str, t: float, obj: Any) -> None:
+        """A JSON message; `plan`, `events`, `telemetry` (or any name) go under `/uavgcs/`."""
+        topic = project_topic(topic)
+        schema = schema_for(topic)
+        channel_id = self._channel(topic, schema["title"], "jsonschema", "json", schema)
+        self._add(channel_id, t, encode_json(obj))
+
+    def write_telemetry(self, telemetry: Telemetry) -> None:
+        """The vehicle's report as JSON, and the drone on the map when it has a GPS position."""
+        self.write_json("telemetry", telemetry.time, telemetry)
+        if math.isfinite(telemetry.lat_deg) and math.isfinite(telemetry.lon_deg):
+            self.write_location(
+                telemetry.time, "drone", telemetry.lat_deg, telemetry.lon_deg, telemetry.altitude
+            )
+
+    # -- plumbing -----------------------------------------------------------------------------
+
+    def _log_time(self, t: float) -> int:
+        ns = self._start_ns + round(t * 1e9) if math.isfinite(t) else -1
+        if ns < 0:
+            raise ConfigError(f"recording time {t} s is before the recording's start")
+        return ns
+
+    def _stamp(self, t: float) -> Timestamp:
+        ns = self._log_time(t)
+        return Timestamp(seconds=ns // 1_000_000_000, nanos=ns % 1_000_000_000)
+
+    def _channel(
+        self, topic: str, schema_name: str, schema_encoding: str, encoding: str, schema: Any
+    ) -> int:
+        known = self._channels.get(topic)
+        if known is not None:
+            if known[1] != schema_name:
+                raise ConfigError(f"topic {topic} carries {known[1]}, not {schema_name}")
+            return known[0]
+        schema_id = self._schema_ids.get(schema_name)
+        if schema_id is None:
+            if schema_encoding == "protobuf":
+                schema_id = register_schema(self._writer, schema)
+            else:
+                data = json.dumps(schema, separators=(",", ":")).encode()
+                schema_id = self._writer.register_schema(schema_name, schema_encoding, data)
+            self._schema_ids[schema_name] = schema_id
+        channel_id = self._writer.register_channel(topic, encoding, schema_id)
+        self._channels[topic] = (channel_id, schema_name)
+        return channel_id
+
+    def _write_proto(self, topic: str, t: float, msg: ProtoMessage) -> None:
+        cls = type(msg)
+        channel_id = self._channel(topic, cls.DESCRIPTOR.full_name, "protobuf", "protobuf", cls)
+        self._add(channel_id, t, msg.SerializeToString())
+
+    def _add(self, channel_id: int, t: float, data: bytes) -> None:
+        if self._closed:
+            raise GcsError(f"{self.path} is already closed")
+        ns = self._log_time(t)
+        self._writer.add_message(channel_id, log_time=ns, data=data, publish_time=ns)
+
+
+def _pose(x: float, y: float, z: float) -> Pose:
+    return Pose(position=Vector3(x=x, y=y, z=z), orientation=Quaternion(w=1.0))
