@@ -394,3 +394,13 @@ class MissionRecorder:
 
 def _pose(x: float, y: float, z: float) -> Pose:
     return Pose(position=Vector3(x=x, y=y, z=z), orientation=Quaternion(w=1.0))
+
+
+def record_frames(frames: Iterable[Frame], path: str | Path, metadata: Mapping[str, Any]) -> int:
+    """Write a frame source (frames, truth, georeference) as a recording; returns the count."""
+    count = 0
+    with MissionRecorder(path, metadata) as recorder:
+        for frame in frames:
+            recorder.write_frame(frame)
+            count += 1
+    return count

@@ -9,6 +9,7 @@ from pathlib import Path
 from gcs import __version__
 from pipeline.errors import ConfigError
 from replay.frame_dir import write_frame_dir
+from replay.mcap_writer import record_frames
 from replay.scenario import ScenarioSpec, load_scenario, scenario_names
 from replay.synthetic import SyntheticScene
 
@@ -44,7 +45,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("synth", help="render a synthetic scene with ground truth to files")
     add_scene_options(parser)
     parser.add_argument(
-        "--out", type=Path, required=True, help="output folder (PNG frames, truth.csv, scene.json)"
+        "--out",
+        type=Path,
+        required=True,
+        help="output folder (PNG frames, truth.csv, scene.json), or FILE.mcap for a recording",
     )
     parser.set_defaults(func=run)
 
@@ -56,7 +60,8 @@ def run(args: argparse.Namespace) -> int:
         "scenario": dataclasses.asdict(scene.spec),
         "seed": scene.seed,
     }
-    n = write_frame_dir(scene, args.out, meta)
+    write = record_frames if args.out.suffix == ".mcap" else write_frame_dir
+    n = write(scene, args.out, meta)
     spec = scene.spec
     print(
         f"synth: {spec.name} seed {scene.seed}: {n} frames {spec.width}x{spec.height} "
