@@ -1,0 +1,613 @@
+"""The mission engine: frames in, one vehicle command and a state snapshot out, per step.
+
+This is the loop of the paper's Fig. 1, shared by the console, headless replay and scripted
+missions: track every marked target, map its box to ground metres through the frame's
+georeference, update its Kalman filter, decide whether to re-plan the tour on the predicted
+intercept points, and command the vehicle towards the next one. The engine does no I/O and keeps
+no clock of its own: time is the source's timestamps, telemetry comes in with each step.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from pipeline.engine_config import EngineConfig
+from pipeline.errors import ConfigError
+from pipeline.intercept import intercept_time
+from pipeline.observe import Observation, Observer, TrackerObserver, match_truth
+from pipeline.planner import MovingTargetPlanner, Plan
+from pipeline.prediction import Prediction, PredictorConfig, TargetPredictor
+from pipeline.tracking import TrackState
+from pipeline.types import Box, Command, CommandKind, Frame, Telemetry
+
+HOME = (0.0, 0.0)
+
+
+class MissionState(enum.Enum):
+    IDLE = "idle"  # watching and planning; the drone holds
+    ACTIVE = "active"  # flying the tour
+    HELD = "held"  # the operator paused the mission
+    PAUSED = "paused"  # the link is lost; resumes by itself when it is back
+    RETURNING = "returning"  # every target done: flying home
+    LANDING = "landing"
+    COMPLETE = "complete"
+
+
+class TargetState(enum.Enum):
+    TRACKING = "tracking"
+    LOST = "lost"  # the tracker lost it; the filter coasts
+    LEFT_FRAME = "left-frame"
+    STALE = "stale"  # lost for longer than `stale_after`: left out of the plan
+    UNREACHABLE = "unreachable"  # faster than the drone: no intercept exists
+    VISITED = "visited"
+
+
+# -- operator actions ----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class AddTarget:
+    box: Box
+
+
+@dataclass(frozen=True)
+class RemoveTarget:
+    target_id: int
+
+
+@dataclass(frozen=True)
+class StartMission:
+    pass
+
+
+@dataclass(frozen=True)
+class HoldMission:
+    pass
+
+
+@dataclass(frozen=True)
+class ResumeMission:
+    pass
+
+
+@dataclass(frozen=True)
+class ReturnHome:
+    pass
+
+
+@dataclass(frozen=True)
+class ReplanNow:
+    pass
+
+
+Action = (
+    AddTarget | RemoveTarget | StartMission | HoldMission | ResumeMission | ReturnHome | ReplanNow
+)
+
+
+# -- what the engine reports ---------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something an operator should know, with when it happened."""
+
+    time: float
+    frame: int
+    kind: str
+    message: str
+    data: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Replan:
+    """One re-planning decision: why, the order before and after, and what it gained."""
+
+    time: float
+    frame: int
+    reason: str
+    old_order: tuple[int, ...]
+    new_order: tuple[int, ...]
+    gain_s: float | None  # mission time saved against keeping the old order; None if not comparable
+    switched: bool
+    mission_time: float
+
+
+@dataclass(frozen=True)
+class TargetStatus:
+    target_id: int
+    state: TargetState
+    box: Box
+    confidence: float
+    position: tuple[float, float]  # filtered ground position now, m
+    velocity: tuple[float, float]
+    position_cov: np.ndarray  # 2x2, m^2
+    intercept_point: tuple[float, float] | None
+    eta: float | None  # absolute time of the planned intercept
+    order_index: int | None  # place in the tour, 0 = next
+    visited_at: float | None
+
+    @property
+    def speed(self) -> float:
+        return math.hypot(*self.velocity)
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    time: float
+    frame_index: int
+    mission: MissionState
+    targets: tuple[TargetStatus, ...]
+    plan: Plan | None
+    command: Command
+    telemetry: Telemetry
+    replans: int
+    last_replan: Replan | None
+    visited: tuple[int, ...]
+    events: tuple[Event, ...]  # raised during this step
+
+    @property
+    def order(self) -> tuple[int, ...]:
+        return self.plan.order if self.plan else ()
+
+
+@dataclass(frozen=True)
+class MissionSummary:
+    targets_total: int
+    targets_visited: int
+    visits: tuple[tuple[int, float], ...]  # (target id, mission time of the visit)
+    not_visited: Mapping[int, str]  # target id -> why not
+    mission_time_s: float | None  # start -> home again; None if it never got home
+    returned_home: bool
+    replans: int
+
+    @property
+    def completed(self) -> bool:
+        return self.returned_home and self.targets_visited == self.targets_total
+
+
+# -- the engine ----------------------------------------------------------------------------------
+
+
+@dataclass
+class _Target:
+    predictor: TargetPredictor
+    box: Box
+    confidence: float
+    state: TargetState
+    truth_id: int | None
+    visited_at: float | None = None
+    last_seen: float = 0.0
+
+
+class MissionEngine:
+    """Tracking -> prediction -> planning -> command, one `step` per frame."""
+
+    def __init__(
+        self,
+        config: EngineConfig | None = None,
+        observer: Observer | None = None,
+        predictor: PredictorConfig | None = None,
+    ) -> None:
+        self.config = config or EngineConfig()
+        self.observer = observer or TrackerObserver()
+        self.predictor_config = predictor or PredictorConfig()
+        self.planner = MovingTargetPlanner(seed=self.config.seed)
+        self.state = MissionState.IDLE
+        self.events: list[Event] = []
+        self.replans: list[Replan] = []
+        self._targets: dict[int, _Target] = {}
+        self._visited: list[int] = []
+        self._plan: Plan | None = None
+        self._planned_at = -math.inf
+        self._reasons: list[str] = []
+        self._step_events: list[Event] = []
+        self._t = 0.0
+        self._frame = -1
+        self._started_at: float | None = None
+        self._home_at: float | None = None
+        self._resume_state = MissionState.ACTIVE
+        self._abort_reason: str | None = None
+
+    # -- the step -------------------------------------------------------------------------------
+
+    def step(
+        self, frame: Frame, telemetry: Telemetry, actions: Iterable[Action] = ()
+    ) -> tuple[Command, Snapshot]:
+        """Advance the mission to `frame`; return the vehicle command and the state snapshot."""
+        self._t, self._frame, self._step_events = frame.timestamp, frame.index, []
+        for obs in self.observer.update(frame):
+            self._observe(obs, frame)
+        for action in actions:
+            self._apply(action, frame)
+        if self.config.auto_start and self.state is MissionState.IDLE and self._plannable():
+            self._apply(StartMission(), frame)
+        self._age_lost_targets()
+        if not self._link(telemetry):
+            command = Command(CommandKind.HOLD)
+            return command, self._snapshot(command, telemetry)
+        drone = np.array(telemetry.position, dtype=np.float64)
+        if self.state is MissionState.ACTIVE:
+            self._check_visits(drone, frame)
+        self._plan_if_needed(drone)
+        command = self._command(drone, telemetry)
+        return command, self._snapshot(command, telemetry)
+
+    def _observe(self, obs: Observation, frame: Frame) -> None:
+        target = self._targets.get(obs.target_id)
+        if target is None or target.state is TargetState.VISITED:
+            return
+        t, was = self._t, target.state
+        if obs.state is TrackState.TRACKING and obs.confidence >= self.config.lost_confidence:
+            ground = frame.georef.to_ground(np.array(obs.box.center))
+            if np.all(np.isfinite(ground)) and target.predictor.update(t, ground, obs.confidence):
+                target.box, target.confidence, target.last_seen = obs.box, obs.confidence, t
+            if was in (TargetState.LOST, TargetState.LEFT_FRAME, TargetState.STALE):
+                self._event(
+                    "target-reacquired", f"target {obs.target_id} re-acquired", obs.target_id
+                )
+                self._reasons.append(f"target {obs.target_id} re-acquired")
+            if was is not TargetState.UNREACHABLE:
+                target.state = TargetState.TRACKING
+            return
+        target.predictor.coast(t)
+        target.confidence = obs.confidence
+        lost = TargetState.LEFT_FRAME if obs.state is TrackState.LEFT_FRAME else TargetState.LOST
+        if was in (TargetState.TRACKING, TargetState.UNREACHABLE):
+            target.state = lost
+            what = "left the frame" if lost is TargetState.LEFT_FRAME else "lost by the tracker"
+            self._event(f"target-{lost.value}", f"target {obs.target_id} {what}", obs.target_id)
+
+    def _age_lost_targets(self) -> None:
+        for target_id, target in self._targets.items():
+            lost = target.state in (TargetState.LOST, TargetState.LEFT_FRAME)
+            if lost and target.predictor.stale:
+                target.state = TargetState.STALE
+                self._event(
+                    "target-stale",
+                    f"target {target_id} lost too long, left out of the plan",
+                    target_id,
+                )
+                self._reasons.append(f"target {target_id} stale")
+
+    def _apply(self, action: Action, frame: Frame) -> None:
+        if isinstance(action, AddTarget):
+            self.add_target(frame, action.box)
+        elif isinstance(action, RemoveTarget):
+            self.remove_target(action.target_id)
+        elif isinstance(action, StartMission):
+            if not self._plannable():
+                self._event("notice", "nothing to visit: mark a target first")
+            elif self.state is MissionState.IDLE:
+                self.state, self._started_at = MissionState.ACTIVE, self._t
+                self._event(
+                    "mission-started", f"mission started with {len(self._active())} targets"
+                )
+                self._reasons.append("mission started")
+        elif isinstance(action, HoldMission) and self.state is MissionState.ACTIVE:
+            self.state = MissionState.HELD
+            self._event("mission-held", "mission held by the operator")
+        elif isinstance(action, ResumeMission) and self.state is MissionState.HELD:
+            self.state = MissionState.ACTIVE
+            self._event("mission-resumed", "mission resumed")
+            self._reasons.append("resumed")
+        elif isinstance(action, ReturnHome) and self.state in (
+            MissionState.ACTIVE,
+            MissionState.HELD,
+            MissionState.IDLE,
+        ):
+            self._abort_reason = "mission ended early by the operator"
+            self._go_home("returning home on the operator's order")
+        elif isinstance(action, ReplanNow):
+            self._reasons.append("operator asked")
+
+    def add_target(self, frame: Frame, box: Box) -> int:
+        """Start tracking an operator's box on `frame`; returns the new target id."""
+        if not box.is_valid():
+            raise ConfigError(f"a target box needs a positive size, got {box.as_tuple()}")
+        target_id = self.observer.add(frame, box)
+        ground = frame.georef.to_ground(np.array(box.center))
+        truth = match_truth(frame, box)
+        self._targets[target_id] = _Target(
+            predictor=TargetPredictor(self.predictor_config, frame.timestamp, ground),
+            box=box,
+            confidence=1.0,
+            state=TargetState.TRACKING,
+            truth_id=truth.target_id if truth else None,
+            last_seen=frame.timestamp,
+        )
+        self._event("target-added", f"target {target_id} marked", target_id)
+        self._reasons.append(f"target {target_id} added")
+        return target_id
+
+    def remove_target(self, target_id: int) -> None:
+        if self._targets.pop(target_id, None) is None:
+            self._event("notice", f"no target {target_id} to remove")
+            return
+        self.observer.remove(target_id)
+        self._event("target-removed", f"target {target_id} removed", target_id)
+        self._reasons.append(f"target {target_id} removed")
+
+    def _link(self, telemetry: Telemetry) -> bool:
+        if not telemetry.link_ok:
+            if self.state is not MissionState.PAUSED:
+                self._resume_state, self.state = self.state, MissionState.PAUSED
+                self._event("link-lost", "vehicle link lost: mission paused")
+            return False
+        if self.state is MissionState.PAUSED:
+            self.state = self._resume_state
+            self._event("link-restored", "vehicle link back: re-planning from where it is")
+            self._reasons.append("link restored")
+        return True
+
+    def _check_visits(self, drone: np.ndarray, frame: Frame) -> None:
+        truth = {t.target_id: t for t in frame.truth or ()}
+        radius = self.config.capture_radius
+        for target_id, target in self._active().items():
+            estimate = target.predictor.predict(self._t).position
+            d_est = float(np.hypot(*(estimate - drone)))
+            real = truth.get(target.truth_id) if target.truth_id is not None else None
+            # With ground truth, only a real capture counts; otherwise the estimate decides.
+            d_true = float(np.hypot(*(np.array(real.position_m) - drone))) if real else None
+            if (d_true if d_true is not None else d_est) > radius:
+                continue
+            target.state, target.visited_at = TargetState.VISITED, self._t
+            self._visited.append(target_id)
+            self.observer.remove(target_id)
+            data = {"estimate_distance_m": d_est, "truth_distance_m": d_true}
+            self._event("target-visited", f"target {target_id} visited", target_id, **data)
+            self._reasons.append(f"target {target_id} visited")
+        if (
+            self.state is MissionState.ACTIVE
+            and not self._plannable()
+            and self._started_at is not None
+        ):
+            self._go_home("every reachable target done: returning home")
+
+    def _go_home(self, message: str) -> None:
+        self.state, self._plan = MissionState.RETURNING, None
+        self._event("returning", message)
+
+    # -- planning -------------------------------------------------------------------------------
+
+    def _active(self) -> dict[int, _Target]:
+        """Targets still to visit whose position is known well enough to plan on."""
+        gone = (TargetState.VISITED, TargetState.STALE)
+        return {i: t for i, t in self._targets.items() if t.state not in gone}
+
+    def _plannable(self) -> bool:
+        return any(t.state is not TargetState.UNREACHABLE for t in self._active().values()) or (
+            bool(self._active()) and self._plan is None
+        )
+
+    def _planning_inputs(self) -> list[tuple[int, np.ndarray, np.ndarray]]:
+        out = []
+        for target_id, target in self._active().items():
+            pred = target.predictor.predict(self._t)
+            vel = pred.velocity if self.config.use_prediction else np.zeros(2)
+            out.append((target_id, pred.position, vel))
+        return out
+
+    def _plan_if_needed(self, drone: np.ndarray) -> None:
+        if self.state not in (MissionState.IDLE, MissionState.ACTIVE, MissionState.HELD):
+            return
+        targets = self._planning_inputs()
+        if not targets:
+            self._plan, self._reasons = None, []
+            return
+        cfg, speed = self.config, self.config.drone_speed
+        current = None
+        if self._plan is not None:
+            current = self.planner.evaluate(self._plan.order, drone, self._t, speed, targets)
+        reason = self._reasons[0] if self._reasons else None
+        if reason is None and current is not None:
+            if self._t - self._planned_at >= cfg.replan_period:
+                reason = "periodic"
+            elif _drift(self._plan, current) > cfg.replan_drift:
+                reason = "prediction drift"
+        if reason is None and self._plan is None:
+            reason = "first plan"
+        if reason is None:
+            self._plan = current
+            return
+        self._reasons = []
+        new = self._solve(drone, targets)
+        old_order = self._plan.order if self._plan else ()
+        comparable = (
+            current is not None
+            and set(current.order) | set(current.unreachable) == {t[0] for t in targets}
+            and math.isfinite(current.mission_time)
+        )
+        gain = current.mission_time - new.mission_time if comparable else None
+        threshold = (
+            max(cfg.hysteresis_s, cfg.hysteresis_ratio * (current.mission_time - self._t))
+            if comparable
+            else 0.0
+        )
+        switched = not comparable or (gain is not None and gain > threshold)
+        self._plan = new if switched else current
+        self._planned_at = self._t
+        record = Replan(
+            self._t,
+            self._frame,
+            reason,
+            old_order,
+            self._plan.order,
+            gain,
+            switched,
+            self._plan.mission_time,
+        )
+        self.replans.append(record)
+        for target_id in new.unreachable:
+            target = self._targets[target_id]
+            if target.state is not TargetState.UNREACHABLE:
+                target.state = TargetState.UNREACHABLE
+                self._event(
+                    "target-unreachable", f"target {target_id} is faster than the drone", target_id
+                )
+        for target_id in self._plan.order:
+            if self._targets[target_id].state is TargetState.UNREACHABLE:
+                self._targets[target_id].state = TargetState.TRACKING
+        if switched and old_order != self._plan.order:
+            gain_text = f", {gain:.2f} s quicker" if gain is not None else ""
+            self._event(
+                "replan",
+                f"re-planned ({reason}): order {list(self._plan.order)}{gain_text}",
+                reason=reason,
+                old=list(old_order),
+                new=list(self._plan.order),
+                gain_s=gain,
+            )
+
+    def _solve(
+        self, drone: np.ndarray, targets: Sequence[tuple[int, np.ndarray, np.ndarray]]
+    ) -> Plan:
+        cfg = self.config
+        return self.planner.plan(
+            drone,
+            self._t,
+            cfg.drone_speed,
+            targets,
+            time_limit=cfg.planner_time_limit,
+            method=cfg.planner,
+        )
+
+    # -- commanding -----------------------------------------------------------------------------
+
+    def _command(self, drone: np.ndarray, telemetry: Telemetry) -> Command:
+        cfg = self.config
+        if self.state is MissionState.RETURNING:
+            if float(np.hypot(*drone)) <= cfg.home_radius:
+                self._home_at = self._t
+                self._event("home-reached", "back at home", mission_time_s=self.mission_time)
+                self.state = MissionState.LANDING if cfg.land_at_home else MissionState.COMPLETE
+            else:
+                return Command(
+                    CommandKind.GOTO, position=HOME, speed=cfg.drone_speed, altitude=cfg.altitude
+                )
+        if self.state is MissionState.LANDING:
+            if not telemetry.in_air and telemetry.altitude < 0.5:
+                self.state = MissionState.COMPLETE
+                self._event("mission-complete", "landed: mission complete")
+            return Command(CommandKind.LAND)
+        if self.state is not MissionState.ACTIVE or not self._plan or not self._plan.order:
+            return Command(CommandKind.HOLD)
+        target = self._targets[self._plan.order[0]]
+        pred: Prediction = target.predictor.predict(self._t)
+        aim = pred.position
+        if cfg.use_prediction:
+            dt = intercept_time(drone, cfg.drone_speed, pred.position, pred.velocity)
+            if dt is not None:
+                aim = pred.position + pred.velocity * dt
+        delta = aim - drone
+        distance = float(np.hypot(*delta))
+        point = (float(aim[0]), float(aim[1]))
+        if distance > cfg.final_approach:
+            return Command(
+                CommandKind.GOTO, position=point, speed=cfg.drone_speed, altitude=cfg.altitude
+            )
+        # Final approach: full speed along the line of sight to the aim point, no braking.
+        direction = delta / distance if distance > 1e-9 else np.zeros(2)
+        velocity = direction * cfg.drone_speed
+        return Command(
+            CommandKind.VELOCITY,
+            position=point,
+            velocity=(float(velocity[0]), float(velocity[1])),
+            speed=cfg.drone_speed,
+            altitude=cfg.altitude,
+        )
+
+    # -- reporting ------------------------------------------------------------------------------
+
+    def _event(self, kind: str, message: str, target_id: int | None = None, **data: Any) -> None:
+        if target_id is not None:
+            data["target_id"] = target_id
+        event = Event(self._t, self._frame, kind, message, data)
+        self.events.append(event)
+        self._step_events.append(event)
+
+    @property
+    def mission_time(self) -> float | None:
+        if self._started_at is None or self._home_at is None:
+            return None
+        return self._home_at - self._started_at
+
+    def _snapshot(self, command: Command, telemetry: Telemetry) -> Snapshot:
+        plan = self._plan
+        order = {tid: k for k, tid in enumerate(plan.order)} if plan else {}
+        statuses = []
+        for target_id, target in self._targets.items():
+            pred = target.predictor.predict(self._t)
+            k = order.get(target_id)
+            point = tuple(float(v) for v in plan.intercept_points[k]) if k is not None else None
+            statuses.append(
+                TargetStatus(
+                    target_id=target_id,
+                    state=target.state,
+                    box=target.box,
+                    confidence=target.confidence,
+                    position=(float(pred.position[0]), float(pred.position[1])),
+                    velocity=(float(pred.velocity[0]), float(pred.velocity[1])),
+                    position_cov=pred.covariance[:2, :2],
+                    intercept_point=point,  # type: ignore[arg-type]
+                    eta=float(plan.intercept_times[k]) if k is not None else None,
+                    order_index=k,
+                    visited_at=target.visited_at,
+                )
+            )
+        return Snapshot(
+            time=self._t,
+            frame_index=self._frame,
+            mission=self.state,
+            targets=tuple(statuses),
+            plan=plan,
+            command=command,
+            telemetry=telemetry,
+            replans=len(self.replans),
+            last_replan=self.replans[-1] if self.replans else None,
+            visited=tuple(self._visited),
+            events=tuple(self._step_events),
+        )
+
+    def summary(self) -> MissionSummary:
+        """Who was visited when, who was not and why, and the mission time."""
+        start = self._started_at or 0.0
+        visits = tuple(
+            (tid, self._targets[tid].visited_at - start)  # type: ignore[operator]
+            for tid in self._visited
+        )
+        reasons = {
+            TargetState.LOST: "lost by the tracker",
+            TargetState.LEFT_FRAME: "left the frame",
+            TargetState.STALE: "lost by the tracker for too long (left the frame or hidden)",
+            TargetState.UNREACHABLE: "unreachable: faster than the drone",
+            TargetState.TRACKING: self._abort_reason or "mission did not finish",
+        }
+        not_visited = {
+            tid: reasons[t.state] for tid, t in self._targets.items() if t.visited_at is None
+        }
+        return MissionSummary(
+            targets_total=len(self._targets),
+            targets_visited=len(self._visited),
+            visits=visits,
+            not_visited=not_visited,
+            mission_time_s=self.mission_time,
+            returned_home=self._home_at is not None,
+            replans=len(self.replans),
+        )
+
+
+def _drift(old: Plan, new: Plan) -> float:
+    """Largest move of a planned intercept point between two costings of the same order."""
+    if old.order != new.order or not old.order:
+        return math.inf if old.order != new.order else 0.0
+    return max(
+        float(np.hypot(*(np.asarray(a) - np.asarray(b))))
+        for a, b in zip(old.intercept_points, new.intercept_points, strict=True)
+    )

@@ -1,0 +1,65 @@
+"""Mission configuration: one dataclass with documented defaults, loadable from TOML."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from pipeline.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class EngineConfig:
+    """Everything the mission engine decides with. Units: metres, seconds."""
+
+    drone_speed: float = 15.0  # planning and pursuit speed, m/s (the paper's 2 px/frame)
+    altitude: float = 30.0  # flight altitude above home, m
+    capture_radius: float = 4.0  # a target is visited when the drone is this close, m
+    home_radius: float = 3.0  # the mission ends when the drone is back this close to home, m
+    final_approach: float = 30.0  # below this distance to the intercept, fly a velocity setpoint
+    use_prediction: bool = True  # False: plan and fly on current positions (the paper's comparison)
+    planner: str = "aco"  # "aco" (improved ant colony), "exact" (Held-Karp) or "greedy"
+    planner_time_limit: float = 0.05  # wall-clock budget of one re-plan, s
+    replan_period: float = 1.0  # re-plan at least this often while flying, s
+    replan_drift: float = 5.0  # re-plan when a planned intercept point moved this far, m
+    hysteresis_ratio: float = 0.02  # switch order only if the new plan is this much quicker ...
+    hysteresis_s: float = 0.2  # ... and by at least this many seconds
+    lost_confidence: float = 0.0  # tracks below this confidence feed no measurement
+    seed: int = 0  # seeds the ant colony
+    auto_start: bool = False  # start the mission as soon as there is a target (headless runs)
+    land_at_home: bool = True  # land when home is reached after the last target
+
+    def __post_init__(self) -> None:
+        positive = ("drone_speed", "capture_radius", "home_radius", "replan_period")
+        for name in positive:
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and value > 0 and math.isfinite(value)):
+                raise ConfigError(f"{name} must be a positive number, got {value!r}")
+        if self.planner not in ("aco", "exact", "greedy"):
+            raise ConfigError(f"planner must be aco, exact or greedy, got {self.planner!r}")
+        if self.planner_time_limit <= 0 or self.altitude < 0:
+            raise ConfigError("planner_time_limit must be > 0 and altitude >= 0")
+
+    def replace(self, **changes: Any) -> EngineConfig:
+        unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
+        if unknown:
+            raise ConfigError(f"unknown mission settings: {', '.join(sorted(unknown))}")
+        return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> EngineConfig:
+        """Read the `[mission]` table (or the top level) of a TOML file."""
+        try:
+            raw = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+        except OSError as exc:
+            raise ConfigError(f"cannot read mission config {path}: {exc.strerror}") from exc
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"mission config {path} is not valid TOML: {exc}") from exc
+        return cls().replace(**raw.get("mission", raw))
+
+    def as_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)

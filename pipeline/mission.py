@@ -1,0 +1,141 @@
+"""The mission loop: a frame source, the engine and a vehicle, stepped on the source's clock.
+
+Every face of the product runs this same loop: headless experiments and replay with the kinematic
+drone as fast as the CPU allows, `uavgcs fly` and the console paced to the wall clock against a
+MAVLink vehicle. Pacing changes only when a step happens, never what it computes.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+
+from pipeline.engine import (
+    Action,
+    AddTarget,
+    MissionEngine,
+    MissionState,
+    MissionSummary,
+    Snapshot,
+    StartMission,
+)
+from pipeline.types import Box, Command, CommandKind, Frame, Telemetry
+from pipeline.vehicle import Vehicle
+
+StepHook = Callable[[Frame, Snapshot], Sequence[Action] | None]
+
+
+@dataclass
+class MissionResult:
+    """What a run produced: the engine's summary plus what only the loop sees."""
+
+    summary: MissionSummary
+    distance_m: float
+    landed: bool
+    frames: int
+    ended_by: str  # "complete", "home", "source ended", "stopped"
+    path: list[tuple[float, float, float]] = field(default_factory=list)  # (t, east, north)
+    order_changes: list[tuple[int, tuple[int, ...]]] = field(default_factory=list)
+
+    def as_dict(self) -> dict:
+        """The summary keys `uavgcs fly` and `replay` write with --json."""
+        s = self.summary
+        return {
+            "targets_total": s.targets_total,
+            "targets_visited": s.targets_visited,
+            "mission_time_s": s.mission_time_s,
+            "distance_m": self.distance_m,
+            "replans": s.replans,
+            "returned_home": s.returned_home,
+            "landed": self.landed,
+            "completed": s.completed,
+            "frames": self.frames,
+            "ended_by": self.ended_by,
+            "visits": [{"target_id": i, "time_s": t} for i, t in s.visits],
+            "not_visited": {str(k): v for k, v in s.not_visited.items()},
+        }
+
+
+class Pacer:
+    """Sleeps so that source time runs at `rate` x the wall clock (None: as fast as possible)."""
+
+    def __init__(self, rate: float | None) -> None:
+        self.rate = rate
+        self._origin: tuple[float, float] | None = None
+
+    def wait(self, t: float) -> None:
+        if not self.rate:
+            return
+        now = time.monotonic()
+        if self._origin is None:
+            self._origin = (now, t)
+        due = self._origin[0] + (t - self._origin[1]) / self.rate
+        if due > now:
+            time.sleep(due - now)
+
+
+def truth_boxes(frame: Frame) -> list[Box]:
+    """The operator's selection for headless runs: every ground-truth target in the first frame."""
+    return [t.box for t in frame.truth or () if t.in_frame]
+
+
+def run_mission(
+    frames: Iterable[Frame],
+    engine: MissionEngine,
+    vehicle: Vehicle,
+    targets: Sequence[Box] | None = None,
+    pace: float | None = None,
+    on_step: StepHook | None = None,
+    landing_timeout_s: float = 120.0,
+) -> MissionResult:
+    """Fly one mission. `targets` are marked on the first frame (default: its ground truth)."""
+    pacer = Pacer(pace)
+    vehicle.start(engine.config.altitude)
+    pending: list[Action] = []
+    path: list[tuple[float, float, float]] = []
+    order_changes: list[tuple[int, tuple[int, ...]]] = []
+    distance, count, ended_by = 0.0, 0, "source ended"
+    telemetry: Telemetry | None = None
+    last_order: tuple[int, ...] | None = None
+    for frame in frames:
+        if count == 0:
+            boxes = truth_boxes(frame) if targets is None else targets
+            pending += [AddTarget(b) for b in boxes] + [StartMission()]
+        pacer.wait(frame.timestamp)
+        telemetry = vehicle.advance(frame.timestamp)
+        if path:
+            distance += math.dist(path[-1][1:], telemetry.position)
+        path.append((frame.timestamp, *telemetry.position))
+        command, snap = engine.step(frame, telemetry, pending)
+        pending = []
+        vehicle.command(command)
+        count += 1
+        if snap.order != last_order:
+            order_changes.append((frame.index, snap.order))
+            last_order = snap.order
+        if on_step is not None:
+            pending = list(on_step(frame, snap) or ())
+        if snap.mission in (MissionState.LANDING, MissionState.COMPLETE):
+            ended_by = "home"
+            break
+    landed = False
+    if telemetry is not None and engine.state in (MissionState.LANDING, MissionState.COMPLETE):
+        landed = _land(vehicle, telemetry, landing_timeout_s, pacer)
+        ended_by = "complete" if landed else "home"
+    return MissionResult(engine.summary(), distance, landed, count, ended_by, path, order_changes)
+
+
+def _land(vehicle: Vehicle, telemetry: Telemetry, timeout_s: float, pacer: Pacer) -> bool:
+    """Command LAND and let the vehicle come down; True once it reports on the ground."""
+    vehicle.command(Command(CommandKind.LAND))
+    t = telemetry.time
+    deadline = t + timeout_s
+    while t < deadline:
+        t += 0.1
+        pacer.wait(t)
+        telemetry = vehicle.advance(t)
+        if not telemetry.in_air:
+            return True
+    return False
