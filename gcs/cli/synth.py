@@ -6,10 +6,13 @@ import argparse
 import dataclasses
 from pathlib import Path
 
+import cv2
+
 from gcs import __version__
 from pipeline.errors import ConfigError
 from replay.frame_dir import write_frame_dir
 from replay.mcap_writer import record_frames
+from replay.preview import draw_truth
 from replay.scenario import ScenarioSpec, load_scenario, scenario_names
 from replay.synthetic import SyntheticScene
 
@@ -50,6 +53,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         required=True,
         help="output folder (PNG frames, truth.csv, scene.json), or FILE.mcap for a recording",
     )
+    parser.add_argument(
+        "--preview", type=Path, help="also write the first frame with its ground truth drawn (PNG)"
+    )
     parser.set_defaults(func=run)
 
 
@@ -60,6 +66,12 @@ def run(args: argparse.Namespace) -> int:
         "scenario": dataclasses.asdict(scene.spec),
         "seed": scene.seed,
     }
+    if (
+        args.preview
+        and len(scene)
+        and not cv2.imwrite(str(args.preview), draw_truth(scene.frame(0)))
+    ):
+        raise ConfigError(f"cannot write the preview image {args.preview}")
     write = record_frames if args.out.suffix == ".mcap" else write_frame_dir
     n = write(scene, args.out, meta)
     spec = scene.spec
