@@ -88,10 +88,29 @@ def read_summary(f: BinaryIO) -> tuple[Summary | None, str | None]:
     return summary, None
 
 
-def stream_records(f: BinaryIO, path: Path) -> Iterator[McapRecord]:
+@dataclass(frozen=True)
+class CorruptChunk:
+    """A chunk whose framing is whole but whose content is not: skipped, the rest still read."""
+
+    offset: int
+    start_ns: int  # log times the chunk claims to cover
+    end_ns: int
+    reason: str
+
+    def describe(self, origin_ns: int | None = None) -> str:
+        where = f"the chunk at byte {self.offset:,}"
+        if origin_ns is not None:
+            t0, t1 = ((x - origin_ns) / 1e9 for x in (self.start_ns, self.end_ns))
+            where += f" (t={t0:.3f}..{t1:.3f} s)"
+        return f"{where} {self.reason} and was skipped"
+
+
+def stream_records(f: BinaryIO, path: Path) -> Iterator[McapRecord | CorruptChunk]:
     """Every record front to back, CRCs checked; a chunk comes first, then the records inside it.
 
-    Raises DamagedRecordingError at the first bad byte, after yielding everything before it.
+    A chunk that fails its CRC (or does not decompress) comes out as a CorruptChunk instead and
+    reading goes on after it. Damage to the framing itself (truncation, a garbled record header)
+    raises DamagedRecordingError at the first bad byte, after yielding everything before it.
     """
     size = os.fstat(f.fileno()).st_size
     f.seek(0)
@@ -99,23 +118,35 @@ def stream_records(f: BinaryIO, path: Path) -> Iterator[McapRecord]:
     try:
         for record in StreamReader(f, validate_crcs=True, emit_chunks=True).records:
             if isinstance(record, Chunk):
-                inner = breakup_chunk(record, validate_crc=True)
-                yield record
-                yield from inner
+                try:
+                    inner = breakup_chunk(record, validate_crc=True)
+                except PARSE_ERRORS as exc:
+                    start, end = record.message_start_time, record.message_end_time
+                    yield CorruptChunk(good, start, end, damage_reason(exc))
+                else:
+                    yield record
+                    yield from inner
             else:
                 yield record
             good = f.tell()
     except PARSE_ERRORS as exc:
-        raise DamagedRecordingError(path, good, size, _damage_reason(exc, f.tell(), size)) from exc
+        truncated = isinstance(exc, (EndOfFile, EOFError)) or f.tell() >= size
+        reason = (
+            "the file ends mid-record (truncated)"
+            if truncated
+            else f"a record {damage_reason(exc)}"
+        )
+        raise DamagedRecordingError(path, good, size, reason) from exc
 
 
-def _damage_reason(exc: Exception, position: int, size: int) -> str:
+def damage_reason(exc: Exception) -> str:
+    """Operator words for what the mcap library (or a codec under it) raised."""
     if isinstance(exc, CRCValidationError):
         what = "chunk" if isinstance(exc.record, Chunk) else "data section"
-        return f"a {what} fails its CRC check (corrupt)"
-    if isinstance(exc, (EndOfFile, EOFError)) or position >= size:
-        return "the file ends mid-record (truncated)"
-    return f"an unreadable record ({type(exc).__name__}: {exc})"
+        return f"fails its CRC check (the {what} is corrupt)"
+    if isinstance(exc, zstandard.ZstdError):
+        return f"does not decompress ({exc})"
+    return f"is unreadable ({type(exc).__name__}: {exc})"
 
 
 @dataclass(frozen=True)
@@ -147,6 +178,7 @@ class RecordingInfo:
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     attachments: list[str] = field(default_factory=list)
     damage: str | None = None  # where and why reading stopped, for a damaged file
+    corrupt_chunks: list[CorruptChunk] = field(default_factory=list)  # skipped, found by a scan
     notes: list[str] = field(default_factory=list)
 
     @property
@@ -154,6 +186,10 @@ class RecordingInfo:
         if self.start_ns is None or self.end_ns is None:
             return 0.0
         return (self.end_ns - self.start_ns) / 1e9
+
+    @property
+    def damaged(self) -> bool:
+        return self.damage is not None or bool(self.corrupt_chunks)
 
     @property
     def video_topics(self) -> list[str]:
@@ -196,11 +232,9 @@ def _from_summary(info: RecordingInfo, summary: Summary, reader: SeekingReader) 
         info.metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
     except PARSE_ERRORS as exc:
         info.notes.append(f"metadata records are unreadable ({exc})")
-    if stats.metadata_count > len(info.metadata):
-        info.notes.append(
-            f"{stats.metadata_count - len(info.metadata)} metadata record(s) are not indexed "
-            "(--validate reads them)"
-        )
+    unindexed = stats.metadata_count - len(summary.metadata_indexes)
+    if unindexed > 0:
+        info.notes.append(f"{unindexed} metadata record(s) are not indexed (--validate reads them)")
 
 
 def _from_scan(info: RecordingInfo, f: BinaryIO, path: Path) -> None:
@@ -211,7 +245,10 @@ def _from_scan(info: RecordingInfo, f: BinaryIO, path: Path) -> None:
     compression: set[str] = set()
     try:
         for record in stream_records(f, path):
-            if isinstance(record, Chunk):
+            if isinstance(record, CorruptChunk):
+                info.corrupt_chunks.append(record)
+                info.chunk_count += 1
+            elif isinstance(record, Chunk):
                 info.chunk_count += 1
                 compression.add(record.compression or "none")
             elif isinstance(record, Schema):

@@ -25,7 +25,8 @@ from typing import BinaryIO
 
 import numpy as np
 from mcap.reader import SeekingReader
-from mcap.records import Channel, Message, Schema
+from mcap.records import Channel, Chunk, Message, Schema
+from mcap.stream_reader import CRCValidationError
 from mcap.summary import Summary
 
 from pipeline.errors import ConfigError, SourceError
@@ -34,8 +35,10 @@ from replay.mcap_channels import GEOREF_TOPIC, TRUTH_TOPIC, georef_from_json, tr
 from replay.mcap_images import IMAGE_SCHEMAS, ImageDecodeError, ImageDecoder
 from replay.mcap_info import (
     PARSE_ERRORS,
+    CorruptChunk,
     DamagedRecordingError,
     RecordingInfo,
+    damage_reason,
     inspect_mcap,
     open_recording,
     read_summary,
@@ -58,6 +61,7 @@ class SourceReport:
     undecodable: int = 0  # image messages whose pixels did not decode (skipped)
     out_of_order: int = 0  # messages later than the reorder window allows (dropped)
     damage: str | None = None  # where reading stopped early, and why
+    corrupt_chunks: list[CorruptChunk] = field(default_factory=list)  # skipped, reading went on
     notes: list[str] = field(default_factory=list)
 
     @property
@@ -103,7 +107,8 @@ class McapFrameSource:
         self.has_truth = TRUTH_TOPIC in topics
         self.frame_count = next(c.message_count for c in self.info.channels if c.topic == topic)
         self.duration_s = self.info.duration_s
-        self.origin_ns: int | None = None
+        # frame times count from the first message of any channel (the profile knows it)
+        self.origin_ns: int = self.info.start_ns or 0
         self.report = SourceReport()
         self._start = 0.0
         self.seek(start)
@@ -137,6 +142,8 @@ class McapFrameSource:
             else:
                 messages = self._streamed(f)
             yield from self._frames(messages)
+        for chunk in self.report.corrupt_chunks:
+            self.report.note(chunk.describe(self.origin_ns))
         if self.report.undecodable:
             self.report.note(f"{self.report.undecodable} frame(s) did not decode and were skipped")
         if self.report.out_of_order:
@@ -152,32 +159,37 @@ class McapFrameSource:
         return [self.topic, *extra]
 
     def _indexed(self, f: BinaryIO, summary: Summary) -> Iterator[_Message]:
+        """Through the index; a chunk failing its CRC is skipped by restarting after its end."""
         reader = SeekingReader(f, validate_crcs=True)
-        stats = summary.statistics
-        self.origin_ns = (
-            stats.message_start_time
-            if stats is not None and stats.message_count
-            else min(c.message_start_time for c in summary.chunk_indexes)
-        )
-        start_ns = self.origin_ns + round(self._start * 1e9)
-        last_ns = self.origin_ns
-        try:
-            if self._start > 0 and self.has_georef:  # the georeference in force at the seek point
+        origin = self.origin_ns
+        start_ns = last_ns = origin + round(self._start * 1e9)
+        if self._start > 0 and self.has_georef:  # the georeference in force at the seek point
+            try:
                 for schema, channel, msg in reader.iter_messages(
                     topics=[GEOREF_TOPIC], ending_before=start_ns, reverse=True
                 ):
                     yield (msg.log_time, schema, channel, msg.data)
                     break
-            for schema, channel, msg in reader.iter_messages(
-                topics=self._topics(), starting_at=start_ns, log_time_order=True
-            ):
-                last_ns = msg.log_time
-                yield (msg.log_time, schema, channel, msg.data)
-        except PARSE_ERRORS as exc:
-            self.report.damage = (
-                f"a chunk after t={(last_ns - self.origin_ns) / 1e9:.3f} s is corrupt "
-                f"({type(exc).__name__}: {exc}); the replay stops there"
-            )
+            except PARSE_ERRORS as exc:
+                self.report.note(f"the georeference before the seek point is lost: {exc}")
+        while True:
+            try:
+                for schema, channel, msg in reader.iter_messages(
+                    topics=self._topics(), starting_at=start_ns, log_time_order=True
+                ):
+                    last_ns = msg.log_time
+                    yield (msg.log_time, schema, channel, msg.data)
+                return
+            except PARSE_ERRORS as exc:
+                chunk = _corrupt_chunk(summary, exc)
+                if chunk is None:
+                    self.report.damage = (
+                        f"a chunk after t={(last_ns - origin) / 1e9:.3f} s {damage_reason(exc)}; "
+                        "the replay stops there"
+                    )
+                    return
+                self.report.corrupt_chunks.append(chunk)
+                start_ns = chunk.end_ns + 1
 
     def _streamed(self, f: BinaryIO) -> Iterator[_Message]:
         """Front to back through a reorder window: a heap of at most REORDER_MESSAGES."""
@@ -187,7 +199,8 @@ class McapFrameSource:
         heap: list[tuple[int, int, _Message]] = []
         held = 0  # payload bytes in the heap
         emitted = -1  # log time of the last message let out
-        start_ns = last_read = 0
+        start_ns = self.origin_ns + round(self._start * 1e9)
+        last_read = self.origin_ns
 
         def release() -> Iterator[_Message]:
             nonlocal held, emitted
@@ -201,15 +214,14 @@ class McapFrameSource:
 
         try:
             for seq, record in enumerate(stream_records(f, self.path)):
-                if isinstance(record, Schema):
+                if isinstance(record, CorruptChunk):
+                    self.report.corrupt_chunks.append(record)
+                elif isinstance(record, Schema):
                     schemas[record.id] = record
                 elif isinstance(record, Channel):
                     channels[record.id] = record
                 elif isinstance(record, Message):
                     last_read = record.log_time
-                    if self.origin_ns is None:
-                        self.origin_ns = record.log_time
-                        start_ns = record.log_time + round(self._start * 1e9)
                     channel = channels.get(record.channel_id)
                     if channel is None or channel.topic not in wanted:
                         continue
@@ -222,8 +234,7 @@ class McapFrameSource:
                         yield from release()
         except DamagedRecordingError as exc:
             where = f"{exc.reason} at byte {exc.offset:,} of {exc.size:,}"
-            if self.origin_ns is not None:
-                where += f", after t={(last_read - self.origin_ns) / 1e9:.3f} s"
+            where += f", after t={(last_read - self.origin_ns) / 1e9:.3f} s"
             self.report.damage = where
         while heap:
             yield from release()
@@ -251,7 +262,6 @@ class McapFrameSource:
             except ImageDecodeError:
                 self.report.undecodable += 1
                 continue
-            assert self.origin_ns is not None
             t = (log_time - self.origin_ns) / 1e9
             if self.pace:
                 clock0 = clock0 or (time.monotonic(), t)
@@ -293,6 +303,26 @@ class McapFrameSource:
         return Georeference.overhead(self._mpp or 1.0, (w / 2.0, h / 2.0), self._home)
 
 
+def _corrupt_chunk(summary: Summary, exc: Exception) -> CorruptChunk | None:
+    """The indexed chunk a CRC failure came from, matched by its header fields."""
+    chunk = getattr(exc, "record", None)
+    if not isinstance(exc, CRCValidationError) or not isinstance(chunk, Chunk):
+        return None
+    for ci in summary.chunk_indexes:
+        if (ci.message_start_time, ci.message_end_time, ci.uncompressed_size) == (
+            chunk.message_start_time,
+            chunk.message_end_time,
+            chunk.uncompressed_size,
+        ):
+            return CorruptChunk(
+                ci.chunk_start_offset,
+                ci.message_start_time,
+                ci.message_end_time,
+                damage_reason(exc),
+            )
+    return None
+
+
 def choose_image_topic(info: RecordingInfo, topic: str | None) -> str:
     """The asked topic when it is video, else the only video topic; a SourceError otherwise."""
     by_topic = {c.topic: c for c in info.channels}
@@ -324,6 +354,7 @@ def choose_image_topic(info: RecordingInfo, topic: str | None) -> str:
         raise SourceError(
             f"{info.path} has several image topics ({', '.join(video)}): choose one with --topic"
         )
+    damage = f" (and it is damaged: {info.damage})" if info.damage else ""
     if not info.channels:
-        raise SourceError(f"{info.path} has no channels, so no image topic")
-    raise SourceError(f"{info.path} has no image topic; its channels: {listing}")
+        raise SourceError(f"{info.path} has no channels, so no image topic{damage}")
+    raise SourceError(f"{info.path} has no image topic; its channels: {listing}{damage}")
