@@ -18,6 +18,7 @@ from pipeline.errors import GcsError
 SUBCOMMANDS = (
     "gcs.cli.synth",
     "gcs.cli.bench",
+    "gcs.cli.info",
 )
 
 
