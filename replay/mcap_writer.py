@@ -147,11 +147,13 @@ class MissionRecorder:
 
     # -- camera -------------------------------------------------------------------------------
 
-    def write_frame(self, frame: Frame, *, jpeg: bytes | None = None) -> None:
-        """The image (or `jpeg`, its already-encoded bytes, stored as is), plus its georeference
-        when it changed and its ground truth when known, all at the frame's timestamp."""
+    def write_frame(self, frame: Frame, *, jpeg: bytes | None = None, georef: bool = True) -> None:
+        """The image (or `jpeg`, its already-encoded bytes, stored as is), its ground truth when
+        known, and its georeference when it changed, unless `georef` is False (a camera whose
+        scale nobody knows: the replay then asks for one), all at the frame's timestamp."""
         t = frame.timestamp
-        self._write_georef(t, frame.georef)
+        if georef:
+            self._write_georef(t, frame.georef)
         if frame.truth is not None:
             self.write_json(TRUTH_TOPIC, t, truth_to_json(frame.truth))
         if jpeg is None:

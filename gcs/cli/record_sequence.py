@@ -1,0 +1,88 @@
+"""`uavgcs record-sequence DIR --out FILE.mcap`: an OTB/UAV123 image sequence as a recording.
+
+Real footage then replays like any flight: the frames (JPEG files stored as they are, others
+encoded), the ground-truth box as target 0, and a georeference only when the operator gives a
+scale, so a replay of an unscaled sequence says it is assuming one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from pipeline.errors import ConfigError
+from pipeline.types import Georeference, HomePoint
+from replay.mcap_writer import MissionRecorder
+from replay.sequence import load_sequence
+
+
+def add_georef_options(parser: argparse.ArgumentParser) -> None:
+    """Scale and home of a camera whose recording has no georeference of its own."""
+    parser.add_argument(
+        "--metres-per-pixel",
+        type=float,
+        metavar="M",
+        help="ground size of a pixel (overhead camera)",
+    )
+    parser.add_argument("--home-lat", type=float, metavar="DEG", help="home latitude, degrees")
+    parser.add_argument("--home-lon", type=float, metavar="DEG", help="home longitude, degrees")
+
+
+def home_from_args(args: argparse.Namespace) -> HomePoint | None:
+    if args.home_lat is None and args.home_lon is None:
+        return None
+    if args.home_lat is None or args.home_lon is None:
+        raise ConfigError("give both --home-lat and --home-lon, or neither")
+    if not (-90 <= args.home_lat <= 90 and -180 <= args.home_lon <= 180):
+        raise ConfigError(f"home {args.home_lat}, {args.home_lon} is not a latitude/longitude")
+    return HomePoint(args.home_lat, args.home_lon, HomePoint().alt_m)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser(
+        "record-sequence", help="turn an OTB/UAV123 image sequence into an MCAP recording"
+    )
+    parser.add_argument(
+        "folder", type=Path, help="sequence folder: img/*.jpg, groundtruth_rect.txt"
+    )
+    parser.add_argument("--out", type=Path, required=True, help="the .mcap file to write")
+    parser.add_argument("--fps", type=float, default=30.0, help="frame rate to stamp (default 30)")
+    parser.add_argument(
+        "--max-frames", type=int, metavar="N", help="record only the first N frames"
+    )
+    add_georef_options(parser)
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if not (math.isfinite(args.fps) and args.fps > 0):
+        raise ConfigError(f"--fps must be positive, got {args.fps}")
+    if args.max_frames is not None and args.max_frames <= 0:
+        raise ConfigError(f"--max-frames must be positive, got {args.max_frames}")
+    mpp = args.metres_per_pixel
+    if mpp is not None and not (math.isfinite(mpp) and mpp > 0):
+        raise ConfigError(f"--metres-per-pixel must be positive, got {mpp}")
+    seq = load_sequence(args.folder)
+    first = seq.read(0)
+    h, w = first.shape[:2]
+    georef = Georeference.overhead(mpp or 1.0, (w / 2.0, h / 2.0), home_from_args(args))
+    limit = min(len(seq), args.max_frames or len(seq))
+    meta = {"source": "image sequence", "sequence": seq.name, "fps": args.fps, "frames": limit}
+    if mpp is not None:
+        meta["metres_per_pixel"] = mpp
+    count = 0
+    with MissionRecorder(args.out, meta) as recorder:
+        for frame in seq.frames(args.fps, georef):
+            if frame.index >= limit:
+                break
+            path = seq.paths[frame.index]
+            jpeg = path.read_bytes() if path.suffix.lower() in (".jpg", ".jpeg") else None
+            recorder.write_frame(frame, jpeg=jpeg, georef=mpp is not None)
+            count += 1
+    truth = "with ground truth" if seq.truth else "without ground truth"
+    print(
+        f"record-sequence: {seq.name}: {count} frames {w}x{h} @ {args.fps:g} fps {truth} "
+        f"-> {args.out}"
+    )
+    return 0
