@@ -1,0 +1,82 @@
+"""`uavgcs sim-vehicle`: run the simulated MAVLink multicopter until interrupted."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+
+from gcs.sim.faults import FaultPlan, parse_outage
+from gcs.sim.server import SimConfig, SimStatus, SimVehicle
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "sim-vehicle",
+        help="run a simulated PX4-like multicopter that speaks MAVLink (for fly/console/tests)",
+        description="A MAVLink autopilot built on MAVSDK's server plugins. A ground station on "
+        "udpin://0.0.0.0:14540 finds it as it would find PX4 SITL.",
+    )
+    p.add_argument(
+        "--connect",
+        default="udpout://127.0.0.1:14540",
+        metavar="URL",
+        help="MAVSDK connection URL of the simulator (default: %(default)s)",
+    )
+    p.add_argument("--speedup", type=float, default=1.0, help="vehicle clock speed-up (0.1..20)")
+    p.add_argument("--duration", type=float, default=None, help="exit after this many seconds")
+    p.add_argument("--status", action="store_true", help="print a one-line status every second")
+    p.add_argument("--no-offboard", action="store_true", help="refuse offboard (goto only)")
+    p.add_argument("--rate", type=float, default=25.0, help="telemetry rate in Hz (1..100)")
+    f = p.add_argument_group("fault injection (times in wall-clock seconds since start)")
+    f.add_argument(
+        "--packet-loss", type=float, default=0.0, metavar="PCT", help="drop PCT%% of datagrams"
+    )
+    f.add_argument("--latency-ms", type=float, default=0.0, help="added one-way latency")
+    f.add_argument(
+        "--outage",
+        type=parse_outage,
+        default=None,
+        metavar="T1:T2",
+        help="link silent from T1 to T2",
+    )
+    f.add_argument(
+        "--restart-at", type=float, default=None, metavar="T", help="autopilot reboots at T"
+    )
+    f.add_argument(
+        "--low-battery", action="store_true", help="start near the critical battery level"
+    )
+    f.add_argument("--seed", type=int, default=0, help="seed of the packet-loss dice")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    faults = FaultPlan(
+        packet_loss=args.packet_loss / 100.0,
+        latency_s=args.latency_ms / 1000.0,
+        outage=args.outage,
+        restart_at=args.restart_at,
+        low_battery=args.low_battery,
+        seed=args.seed,
+    )
+    config = SimConfig(
+        connect=args.connect,
+        speedup=args.speedup,
+        telemetry_hz=args.rate,
+        allow_offboard=not args.no_offboard,
+        faults=faults,
+    )
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    sim = SimVehicle(config)
+    print(f"sim-vehicle: autopilot on {config.connect} (speed-up {config.speedup:g})", flush=True)
+    try:
+        sim.run(stop=stop, duration=args.duration, status=_print_status if args.status else None)
+    finally:
+        sim.close()
+    return 0
+
+
+def _print_status(status: SimStatus) -> None:
+    print(status.line(), file=sys.stdout, flush=True)

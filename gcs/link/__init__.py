@@ -1,0 +1,1 @@
+"""The MAVSDK vehicle link: the engine's Vehicle protocol over MAVLink."""

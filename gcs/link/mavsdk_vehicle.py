@@ -1,0 +1,651 @@
+"""The engine's `Vehicle` over MAVLink: MAVSDK's asyncio client in a background thread.
+
+The engine is synchronous and steps once per frame; MAVSDK is asyncio. `MavsdkVehicle` runs an
+event loop in its own thread, keeps the latest telemetry under a lock, and streams offboard
+setpoints from the latest `Command` at `setpoint_hz` (PX4 needs > 2 Hz before and while in
+offboard). When the vehicle refuses offboard it flies the same commands with goto_location
+(DO_REPOSITION). It watches the link (no heartbeat or position for `link_timeout_s` -> link_ok
+False), re-enters offboard when the link comes back, and after an autopilot restart arms and
+takes off again. Every refusal carries MAVSDK's result name, as a `VehicleError` or an event.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import itertools
+import math
+import threading
+import time
+from collections.abc import Callable, Coroutine
+from dataclasses import dataclass, field
+from typing import Any
+
+from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+from mavsdk.asyncio.plugins.action import ActionAsync
+from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync
+from mavsdk.asyncio.plugins.offboard import OffboardAsync
+from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+from mavsdk.exceptions import MavsdkError
+from mavsdk.plugins.offboard import PositionNedYaw, VelocityNedYaw
+
+from gcs.geodesy import LocalFrame
+from gcs.link.setpoints import Setpoint, SetpointLimits, setpoint_for
+from pipeline.errors import VehicleError
+from pipeline.types import Command, CommandKind, HomePoint, Telemetry
+
+
+@dataclass(frozen=True)
+class LinkConfig:
+    """Where the vehicle is and how the link behaves; times are wall-clock seconds."""
+
+    url: str = "udpin://0.0.0.0:14540"  # PX4 SITL's offboard port
+    connect_timeout_s: float = 10.0
+    ready_timeout_s: float = 20.0  # health checks, arming and take-off, each
+    link_timeout_s: float = 1.5  # no heartbeat or position this long: the link is lost
+    setpoint_hz: float = 20.0
+    limits: SetpointLimits = field(default_factory=SetpointLimits)
+    recover_after_restart: bool = True  # re-arm and take off when the autopilot rebooted
+    goto_refresh_s: float = 1.0  # goto fallback: resend the target at most this often
+
+
+@dataclass
+class _Raw:
+    """The latest telemetry as MAVSDK delivered it (written by the loop thread only)."""
+
+    lat: float = math.nan
+    lon: float = math.nan
+    amsl: float = math.nan
+    rel_alt: float = 0.0
+    ned: tuple[float, float, float] = (0.0, 0.0, 0.0)  # vehicle's local north, east, down
+    vel_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    heading: float = 0.0
+    battery: float = math.nan
+    mode: str = "UNKNOWN"
+    armed: bool = False
+    in_air: bool = False
+    home: HomePoint | None = None
+    global_ok: bool = False
+    home_ok: bool = False
+    armable: bool = False
+    heard: float = -math.inf  # monotonic time of the last heartbeat or position
+
+
+class MavsdkVehicle:
+    """A MAVSDK-connected vehicle obeying engine `Command`s (see pipeline.vehicle.Vehicle).
+
+    Operator actions (`hold`, `resume`, `return_to_launch`, `land`, `abort`) override the
+    engine: while one is in force, `command()` only records the engine's wish for `resume()`.
+    """
+
+    def __init__(self, config: LinkConfig | None = None, home: HomePoint | None = None) -> None:
+        self.config = config or LinkConfig()
+        self._fixed_home = home
+        self._frame: LocalFrame | None = LocalFrame(home) if home else None
+        self._lock = threading.RLock()  # re-entrant: wait_for reads telemetry while holding it
+        self._raw = _Raw()
+        self._updated = threading.Condition(self._lock)
+        self._cmd = Command(CommandKind.HOLD)
+        self._hold_at = (0.0, 0.0)
+        self._override: str | None = None  # "hold", "return", "land", "abort"
+        self._control = "idle"  # "offboard", "goto", "autopilot" (RTL/land), "idle"
+        self._mission_alt = 10.0
+        self._flying = False  # we took off and have not landed on purpose
+        self._link_ok = False
+        self._error: VehicleError | None = None
+        self._events: list[str] = []
+        self._sent: list[float] = []  # monotonic times of streamed setpoints (last 10 s)
+        self._last_goto: tuple[float, tuple[float, float, float]] | None = None
+        self._recovering = False
+        self._recovery: asyncio.Future | None = None
+        self.distance_flown = 0.0
+        self._last_pos: tuple[float, float] | None = None
+        self._loop = asyncio.new_event_loop()
+        self._thread = threading.Thread(target=self._loop.run_forever, name="mavsdk-link")
+        self._thread.daemon = True
+        self._thread.start()
+        self._mavsdk: Mavsdk | None = None
+        self._tasks: list[asyncio.Task] = []
+        self._wake: asyncio.Event | None = None
+        self._closed = False
+
+    # ---- the Vehicle protocol --------------------------------------------------------------
+
+    def connect(self) -> None:
+        """Find the autopilot at the URL or raise a `VehicleError` saying none answered."""
+        if self._mavsdk is None:
+            self._run(self._connect(), self.config.connect_timeout_s + 5.0)
+
+    def start(self, altitude: float) -> None:
+        if not (math.isfinite(altitude) and 1.0 <= altitude <= 500.0):
+            raise VehicleError(f"take-off altitude must be 1..500 m, got {altitude:g}")
+        self.connect()
+        self._mission_alt = altitude
+        self._run(self._take_off(altitude), 3 * self.config.ready_timeout_s)
+
+    def command(self, cmd: Command) -> None:
+        with self._lock:
+            if cmd.kind is CommandKind.HOLD and self._cmd.kind is not CommandKind.HOLD:
+                self._hold_at = self._local_position()
+            self._cmd = cmd
+        if cmd.kind is CommandKind.LAND and self._override is None:
+            self._run(self._action("land", lambda a: a.land()), self.config.ready_timeout_s)
+            self._flying = False
+            self._control = "autopilot"
+        elif self._wake is not None:
+            self._loop.call_soon_threadsafe(self._wake.set)
+
+    def advance(self, t: float) -> Telemetry:
+        """The latest telemetry, stamped with mission time `t` (the caller paces the clock)."""
+        with self._lock:
+            err, self._error = self._error, None
+        if err is not None:
+            raise err
+        return self.telemetry(t)
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        if self._loop.is_running():
+            with contextlib.suppress(Exception):
+                asyncio.run_coroutine_threadsafe(self._shutdown(), self._loop).result(5.0)
+            self._loop.call_soon_threadsafe(self._loop.stop)
+            self._thread.join(timeout=5.0)
+        if not self._loop.is_running():
+            self._loop.close()
+
+    def __enter__(self) -> MavsdkVehicle:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # ---- operator actions ------------------------------------------------------------------
+
+    def hold(self) -> None:
+        """Stop and hover where the vehicle is, whatever the engine asks, until `resume()`."""
+        self._check_not_aborted("hold")
+        with self._lock:
+            self._hold_at = self._local_position()
+        self._override = "hold"
+        self._event("operator: hold")
+        if self._control == "autopilot" and self._flying:
+            self._run(self._enter_control(), self.config.ready_timeout_s)
+
+    def resume(self) -> None:
+        """Give control back to the engine (re-entering offboard if an action took it)."""
+        self._check_not_aborted("resume")
+        self._override = None
+        self._event("operator: resume")
+        if self._control == "autopilot":
+            self._flying = True
+            self._run(self._enter_control(), self.config.ready_timeout_s)
+
+    def return_to_launch(self) -> None:
+        """The autopilot's RTL: fly home and land there."""
+        self._check_not_aborted("return")
+        self._override = "return"
+        self._control = "autopilot"
+        self._event("operator: return to launch")
+        self._run(self._action("return to launch", lambda a: a.return_to_launch()), 10.0)
+
+    def land(self) -> None:
+        self._check_not_aborted("land")
+        self._override = "land"
+        self._control = "autopilot"
+        self._event("operator: land")
+        self._run(self._action("land", lambda a: a.land()), 10.0)
+
+    def abort(self) -> None:
+        """End the mission now: land where the vehicle is; nothing but this link's close after."""
+        self._override = "abort"
+        self._control = "autopilot"
+        self._flying = False
+        self._event("operator: abort, landing in place")
+        self._run(self._action("land", lambda a: a.land()), 10.0)
+
+    # ---- state for callers -----------------------------------------------------------------
+
+    @property
+    def link_ok(self) -> bool:
+        return self._link_ok
+
+    @property
+    def control(self) -> str:
+        """How the vehicle is being flown: offboard, goto, autopilot or idle."""
+        return self._control
+
+    def events(self) -> list[str]:
+        """Messages for the operator since the last call (link, mode and vehicle texts)."""
+        with self._lock:
+            out, self._events = self._events, []
+        return out
+
+    def setpoint_intervals(self) -> list[float]:
+        """Gaps (s) between the setpoints streamed in the last 10 s."""
+        with self._lock:
+            ts = list(self._sent)
+        return [b - a for a, b in itertools.pairwise(ts)]
+
+    def telemetry(self, t: float = 0.0) -> Telemetry:
+        with self._lock:
+            r = self._raw
+            pos = self._local_position()
+            vn, ve, _ = r.vel_ned
+            return Telemetry(
+                time=t,
+                position=pos,
+                velocity=(ve, vn),
+                altitude=r.rel_alt,
+                heading_deg=r.heading,
+                lat_deg=r.lat,
+                lon_deg=r.lon,
+                battery=r.battery if math.isfinite(r.battery) else 1.0,
+                flight_mode=r.mode,
+                armed=r.armed,
+                in_air=r.in_air,
+                link_ok=self._link_ok,
+            )
+
+    def wait_for(self, predicate: Callable[[Telemetry], bool], timeout: float) -> Telemetry | None:
+        """Block until a telemetry update satisfies `predicate`; None after `timeout` s."""
+        deadline = time.monotonic() + timeout
+        with self._updated:
+            while True:
+                tel = self.telemetry()
+                if predicate(tel):
+                    return tel
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return None
+                self._updated.wait(min(left, 0.1))
+
+    # ---- internals: the loop thread ---------------------------------------------------------
+
+    def _run(self, coro: Coroutine[Any, Any, Any], timeout: float) -> Any:
+        if self._closed:
+            coro.close()
+            raise VehicleError("the vehicle link is closed")
+        fut = asyncio.run_coroutine_threadsafe(coro, self._loop)
+        try:
+            return fut.result(timeout)
+        except TimeoutError:
+            fut.cancel()
+            raise VehicleError(f"the vehicle did not answer within {timeout:g} s") from None
+
+    async def _connect(self) -> None:
+        cfg = self.config
+        mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+        try:
+            await mavsdk.add_any_connection(cfg.url)
+        except MavsdkError as exc:
+            mavsdk.destroy()
+            raise VehicleError(f"cannot open {cfg.url}: {exc}") from None
+        system = await mavsdk.first_autopilot(timeout_s=cfg.connect_timeout_s)
+        if system is None:
+            mavsdk.destroy()
+            raise VehicleError(
+                f"no autopilot answered on {cfg.url} within {cfg.connect_timeout_s:g} s "
+                "(is the simulator or PX4 running and sending to this address?)"
+            )
+        self._mavsdk = mavsdk
+        self._action_p = ActionAsync(system)
+        self._offboard = OffboardAsync(system)
+        telemetry = TelemetryAsync(system)
+        direct = MavlinkDirectAsync(system)
+        self._wake = asyncio.Event()
+        self._heard()
+        streams: list[tuple[Any, Callable[[Any], None]]] = [
+            (telemetry.subscribe_position(), self._on_position),
+            (telemetry.subscribe_position_velocity_ned(), self._on_local),
+            (telemetry.subscribe_heading(), self._on_heading),
+            (telemetry.subscribe_battery(), self._on_battery),
+            (telemetry.subscribe_flight_mode(), self._on_mode),
+            (telemetry.subscribe_armed(), self._on_armed),
+            (telemetry.subscribe_in_air(), self._on_in_air),
+            (telemetry.subscribe_home(), self._on_home),
+            (telemetry.subscribe_health(), self._on_health),
+            (telemetry.subscribe_status_text(), self._on_status_text),
+            (direct.subscribe_message("HEARTBEAT"), lambda _m: self._heard()),
+        ]
+        self._tasks = [asyncio.ensure_future(self._pump(gen, fn)) for gen, fn in streams]
+        self._tasks.append(asyncio.ensure_future(self._control_loop()))
+        self._event(f"connected to the autopilot on {cfg.url}")
+
+    async def _shutdown(self) -> None:
+        if self._recovery is not None:
+            self._tasks.append(self._recovery)
+        for task in self._tasks:
+            task.cancel()
+        await asyncio.gather(*self._tasks, return_exceptions=True)
+        self._tasks = []
+        if self._mavsdk is not None:
+            self._mavsdk.destroy()
+            self._mavsdk = None
+
+    @staticmethod
+    async def _pump(gen: Any, fn: Callable[[Any], None]) -> None:
+        async for item in gen:
+            fn(item)
+
+    async def _take_off(self, altitude: float) -> None:
+        await self._wait_ready()
+        await self._call("arm", self._action_p.arm())
+        await self._call("set take-off altitude", self._action_p.set_takeoff_altitude(altitude))
+        await self._call("take-off", self._action_p.takeoff())
+        await self._until(
+            lambda r: r.rel_alt >= 0.9 * altitude - 0.3, "reach the take-off altitude"
+        )
+        with self._lock:
+            self._hold_at = self._local_position()
+            self._cmd = Command(CommandKind.HOLD, altitude=altitude)
+            self._last_pos = self._hold_at
+        self._flying = True
+        await self._enter_control()
+
+    async def _wait_ready(self) -> None:
+        """PX4's pre-flight checks as MAVSDK sees them: position estimate, home, armable."""
+        deadline = time.monotonic() + self.config.ready_timeout_s
+        while True:
+            with self._lock:
+                r = self._raw
+                missing = [
+                    name
+                    for name, ok in (
+                        ("global position estimate", r.global_ok),
+                        ("home position", r.home_ok and (r.home or self._fixed_home)),
+                        ("armable (pre-arm checks)", r.armable),
+                    )
+                    if not ok
+                ]
+            if not missing:
+                return
+            if time.monotonic() > deadline:
+                raise VehicleError("vehicle not ready to fly: no " + ", no ".join(missing))
+            await asyncio.sleep(0.1)
+
+    async def _until(self, pred: Callable[[_Raw], bool], what: str) -> None:
+        deadline = time.monotonic() + self.config.ready_timeout_s
+        while True:
+            with self._lock:
+                if pred(self._raw):
+                    return
+            if time.monotonic() > deadline:
+                limit = self.config.ready_timeout_s
+                raise VehicleError(f"vehicle did not {what} within {limit:g} s")
+            await asyncio.sleep(0.05)
+
+    async def _enter_control(self) -> None:
+        """Offboard after setpoints are flowing, as PX4 requires; goto if offboard is refused."""
+        for _ in range(int(0.5 * self.config.setpoint_hz)):  # >= 0.5 s of setpoints first
+            await self._send_setpoint()
+            await asyncio.sleep(1.0 / self.config.setpoint_hz)
+        try:
+            await self._offboard.start()
+        except MavsdkError as exc:
+            self._go_goto(f"offboard refused ({_reason(exc)})")
+            return
+        try:
+            await self._until(lambda r: r.mode == "OFFBOARD", "enter offboard")
+        except VehicleError:
+            self._go_goto(f"offboard not entered (vehicle stayed in {self._raw.mode})")
+            return
+        self._control = "offboard"
+        self._event("flying offboard setpoints")
+
+    def _go_goto(self, why: str) -> None:
+        self._control = "goto"
+        self._last_goto = None
+        self._event(f"{why}: flying with goto_location instead")
+
+    async def _control_loop(self) -> None:
+        period = 1.0 / self.config.setpoint_hz
+        assert self._wake is not None
+        while True:
+            self._watch_link()
+            try:
+                if self._control == "offboard" or (self._control == "idle" and self._flying):
+                    await self._send_setpoint()
+                elif self._control == "goto":
+                    await self._send_goto()
+            except MavsdkError as exc:
+                self._fail(f"setpoint refused by the vehicle: {_reason(exc)}")
+            self._wake.clear()
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(self._wake.wait(), period)
+
+    def _current_setpoint(self) -> Setpoint:
+        with self._lock:
+            r = self._raw
+            cmd = Command(CommandKind.HOLD) if self._override == "hold" else self._cmd
+            return setpoint_for(
+                cmd,
+                self._local_position(),
+                r.rel_alt,
+                r.heading,
+                self._hold_at,
+                self._mission_alt,
+                self.config.limits,
+            )
+
+    async def _send_setpoint(self) -> None:
+        sp = self._current_setpoint()
+        with self._lock:
+            r = self._raw
+            here = self._local_position()
+            n0, e0, d0 = r.ned
+            alt = r.rel_alt
+        if sp.velocity is not None:
+            ve, vn, vu = sp.velocity
+            await self._offboard.set_velocity_ned(VelocityNedYaw(vn, ve, -vu, sp.yaw_deg))
+        elif sp.position is not None:
+            # Into the vehicle's own NED frame (its origin need not be home): offset from here.
+            pe, pn, pu = sp.position
+            north, east, down = n0 + (pn - here[1]), e0 + (pe - here[0]), d0 - (pu - alt)
+            await self._offboard.set_position_ned(PositionNedYaw(north, east, down, sp.yaw_deg))
+        now = time.monotonic()
+        with self._lock:
+            self._sent.append(now)
+            if now - self._sent[0] > 10.0:
+                self._sent = [t for t in self._sent if now - t <= 10.0]
+
+    async def _send_goto(self) -> None:
+        """Fallback without offboard: the setpoint's target point as a DO_REPOSITION."""
+        if self._frame is None or self._override in ("return", "land", "abort"):
+            return
+        sp = self._current_setpoint()
+        with self._lock:
+            here = self._local_position()
+            cmd = self._cmd
+        if sp.position is not None:
+            e, n, up = sp.position
+        else:
+            ve, vn, _ = sp.velocity or (0.0, 0.0, 0.0)
+            if cmd.kind in (CommandKind.GOTO, CommandKind.RETURN) and self._override is None:
+                e, n = cmd.position if cmd.position else (0.0, 0.0)
+            else:  # a velocity: aim where it leads in 3 s
+                e, n = here[0] + 3.0 * ve, here[1] + 3.0 * vn
+            up = cmd.altitude if cmd.altitude is not None else self._mission_alt
+        target = (e, n, up)
+        now = time.monotonic()
+        last = self._last_goto
+        if last is not None and now - last[0] < self.config.goto_refresh_s:
+            moved = math.dist(last[1][:2], target[:2])
+            if moved < 1.0:
+                return
+        lat, lon, amsl = self._frame.to_geodetic(e, n, up)
+        await self._action_p.goto_location(lat, lon, amsl, sp.yaw_deg)
+        self._last_goto = (now, target)
+
+    def _watch_link(self) -> None:
+        with self._lock:
+            heard = self._raw.heard
+            r = self._raw
+            armed, in_air = r.armed, r.in_air
+        ok = time.monotonic() - heard < self.config.link_timeout_s
+        if ok == self._link_ok:
+            if ok and self._flying and not self._recovering:
+                self._check_vehicle(armed, in_air)
+            return
+        self._link_ok = ok
+        if not ok:
+            self._event(f"link lost: nothing heard for {self.config.link_timeout_s:g} s")
+            return
+        self._event("link restored")
+        if self._flying and not self._recovering:
+            self._spawn_recovery()
+
+    def _check_vehicle(self, armed: bool, in_air: bool) -> None:
+        """While flying: notice an autopilot that rebooted, or left offboard by itself."""
+        if not armed and not in_air:
+            self._spawn_recovery()
+            return
+        mode = self._raw.mode
+        if self._control == "offboard" and mode not in ("OFFBOARD", "UNKNOWN"):
+            if mode in ("RETURN_TO_LAUNCH", "LAND") and self._override is None:
+                self._control = "autopilot"
+                self._event(f"vehicle switched to {mode} by itself (failsafe): not overriding")
+            elif mode == "HOLD":
+                self._spawn_recovery()
+
+    def _spawn_recovery(self) -> None:
+        self._recovering = True
+        self._recovery = asyncio.ensure_future(self._recover())
+
+    async def _recover(self) -> None:
+        """Back in control after a link loss, a failsafe hold, or an autopilot restart."""
+        try:
+            await asyncio.sleep(0.5)  # let fresh telemetry arrive
+            with self._lock:
+                r = self._raw
+                rebooted = not r.armed and not r.in_air
+                mode = r.mode
+            if rebooted:
+                if not self.config.recover_after_restart:
+                    self._fail("the autopilot restarted and is disarmed on the ground")
+                    self._flying = False
+                    return
+                self._event("the autopilot restarted (disarmed on the ground): taking off again")
+                self._control = "idle"
+                await self._take_off(self._mission_alt)
+            elif self._control in ("offboard", "idle") and mode != "OFFBOARD":
+                self._event(f"vehicle is in {mode}: re-entering offboard")
+                await self._enter_control()
+        except (VehicleError, MavsdkError) as exc:
+            self._fail(f"could not recover control: {exc}")
+        finally:
+            self._recovering = False
+
+    async def _call(self, what: str, aw: Coroutine[Any, Any, Any]) -> Any:
+        try:
+            return await aw
+        except MavsdkError as exc:
+            raise VehicleError(f"{what} refused by the vehicle: {_reason(exc)}") from None
+
+    async def _action(self, what: str, fn: Callable[[ActionAsync], Coroutine]) -> None:
+        if self._mavsdk is None:
+            raise VehicleError(f"{what}: not connected to a vehicle")
+        await self._call(what, fn(self._action_p))
+
+    def _check_not_aborted(self, what: str) -> None:
+        if self._override == "abort":
+            raise VehicleError(f"{what}: the mission was aborted")
+
+    def _fail(self, message: str) -> None:
+        with self._lock:
+            if self._error is None:
+                self._error = VehicleError(message)
+        self._event(message)
+
+    def _event(self, text: str) -> None:
+        with self._lock:
+            self._events.append(text)
+
+    # ---- telemetry callbacks (loop thread) --------------------------------------------------
+
+    def _local_position(self) -> tuple[float, float]:
+        """East, north metres from home; call with the lock held."""
+        r = self._raw
+        if self._frame is None or not (math.isfinite(r.lat) and math.isfinite(r.lon)):
+            return (0.0, 0.0)
+        e, n, _ = self._frame.to_local(r.lat, r.lon, r.amsl if math.isfinite(r.amsl) else 0.0)
+        return (e, n)
+
+    def _heard(self) -> None:
+        with self._lock:
+            self._raw.heard = time.monotonic()
+
+    def _on_position(self, p: Any) -> None:
+        with self._updated:
+            r = self._raw
+            r.lat, r.lon, r.amsl, r.rel_alt = (
+                p.latitude_deg,
+                p.longitude_deg,
+                p.absolute_altitude_m,
+                p.relative_altitude_m,
+            )
+            r.heard = time.monotonic()
+            here = self._local_position()
+            if self._last_pos is not None and r.in_air:
+                self.distance_flown += math.dist(here, self._last_pos)
+            self._last_pos = here
+            self._updated.notify_all()
+
+    def _on_local(self, pv: Any) -> None:
+        with self._updated:
+            p, v = pv.position, pv.velocity
+            self._raw.ned = (p.north_m, p.east_m, p.down_m)
+            self._raw.vel_ned = (v.north_m_s, v.east_m_s, v.down_m_s)
+            self._updated.notify_all()
+
+    def _on_heading(self, h: Any) -> None:
+        with self._lock:
+            self._raw.heading = h.heading_deg
+
+    def _on_battery(self, b: Any) -> None:
+        with self._lock:
+            self._raw.battery = b.remaining_percent / 100.0
+
+    def _on_mode(self, mode: Any) -> None:
+        name = getattr(mode, "name", str(mode))
+        with self._updated:
+            changed = name != self._raw.mode
+            self._raw.mode = name
+            self._updated.notify_all()
+        if changed:
+            self._event(f"flight mode {name}")
+
+    def _on_armed(self, armed: bool) -> None:
+        with self._updated:
+            self._raw.armed = bool(armed)
+            self._updated.notify_all()
+
+    def _on_in_air(self, in_air: bool) -> None:
+        with self._updated:
+            self._raw.in_air = bool(in_air)
+            self._updated.notify_all()
+
+    def _on_home(self, h: Any) -> None:
+        lat, lon, alt = h.latitude_deg, h.longitude_deg, h.absolute_altitude_m
+        if not (math.isfinite(lat) and math.isfinite(lon) and math.isfinite(alt)):
+            return
+        with self._lock:
+            self._raw.home = HomePoint(lat, lon, alt)
+            if self._frame is None:  # the mission frame is fixed at the first home report
+                self._frame = LocalFrame(self._raw.home)
+
+    def _on_health(self, h: Any) -> None:
+        with self._lock:
+            self._raw.global_ok = bool(h.is_global_position_ok)
+            self._raw.home_ok = bool(h.is_home_position_ok)
+            self._raw.armable = bool(h.is_armable)
+
+    def _on_status_text(self, s: Any) -> None:
+        self._event(f"vehicle: {s.text}")
+
+
+def _reason(exc: BaseException) -> str:
+    """MAVSDK's result name (COMMAND_DENIED, TIMEOUT, ...) rather than the whole repr."""
+    result = getattr(exc, "result", None)
+    return getattr(result, "name", None) or str(exc)

@@ -1,0 +1,55 @@
+"""Fault injection for the simulated vehicle: what the network and the vehicle do wrong, and when.
+
+Times are wall-clock seconds since the simulator started (the network runs in real time even when
+the vehicle's clock is sped up), so a 3 s outage is 3 s of silence for the ground station.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from pipeline.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class FaultPlan:
+    """The faults of one run; the default injects none."""
+
+    packet_loss: float = 0.0  # share of datagrams dropped, each direction, 0..1
+    latency_s: float = 0.0  # added one-way delay
+    outage: tuple[float, float] | None = None  # no datagram passes from t1 to t2
+    restart_at: float | None = None  # the autopilot reboots at this time
+    restart_down_s: float = 2.0  # and is silent for this long while it boots
+    low_battery: bool = False  # start with a battery near its critical level
+    seed: int = 0  # for the packet-loss dice
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.packet_loss < 1.0:
+            raise ConfigError(f"packet loss must be 0..99 per cent, got {self.packet_loss:.0%}")
+        if not (math.isfinite(self.latency_s) and 0.0 <= self.latency_s <= 5.0):
+            raise ConfigError(f"latency must be 0..5000 ms, got {self.latency_s * 1000:g} ms")
+        if self.outage is not None:
+            t1, t2 = self.outage
+            if not (math.isfinite(t1) and math.isfinite(t2) and 0.0 <= t1 < t2):
+                raise ConfigError(f"an outage needs 0 <= T1 < T2, got {t1:g}:{t2:g}")
+        if self.restart_at is not None and not (
+            math.isfinite(self.restart_at) and self.restart_at >= 0
+        ):
+            raise ConfigError(f"restart time must be >= 0 s, got {self.restart_at:g}")
+
+    @property
+    def network_faults(self) -> bool:
+        return self.packet_loss > 0 or self.latency_s > 0 or self.outage is not None
+
+    def in_outage(self, t: float) -> bool:
+        return self.outage is not None and self.outage[0] <= t < self.outage[1]
+
+
+def parse_outage(text: str) -> tuple[float, float]:
+    """'T1:T2' in seconds -> (t1, t2)."""
+    try:
+        a, b = text.split(":")
+        return float(a), float(b)
+    except ValueError:
+        raise ConfigError(f"an outage is T1:T2 in seconds, e.g. 20:23, got {text!r}") from None

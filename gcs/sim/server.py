@@ -1,0 +1,495 @@
+"""The simulated vehicle on the network: MAVSDK server plugins around the autopilot logic.
+
+`SimVehicle` presents itself as a PX4 multicopter (autopilot component 1 of system 1): heartbeats
+with PX4 custom modes, home, global and local position, velocity, attitude, battery, GPS, landed
+state and SYS_STATUS with the pre-arm check bit, so a MAVSDK ground station finds it healthy and
+armable. Arming, takeoff and PX4 mode changes go through ActionServer; DO_REPOSITION, LAND,
+RETURN_TO_LAUNCH and DO_CHANGE_SPEED are taken from MavlinkDirectServer and acked here (with
+DENIED and a status text when the autopilot refuses); offboard setpoints arrive as
+SET_POSITION_TARGET_LOCAL_NED / GLOBAL_INT messages.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+from mavsdk import ComponentType, Configuration, Mavsdk
+from mavsdk.plugins.action_server import (
+    ActionServer,
+    ActionServerResult,
+    AllowableFlightModes,
+    FlightMode,
+)
+from mavsdk.plugins.mavlink_direct_server import MavlinkDirectServer, MavlinkMessage
+from mavsdk.plugins.param_server import ParamServer
+from mavsdk.plugins.telemetry_server import (
+    AngularVelocityBody,
+    Battery,
+    EulerAngle,
+    FixType,
+    GpsInfo,
+    Heading,
+    LandedState,
+    Position,
+    PositionNed,
+    PositionVelocityNed,
+    RawGps,
+    StatusText,
+    StatusTextType,
+    TelemetryServer,
+    VelocityNed,
+    VtolState,
+)
+
+from gcs.geodesy import LocalFrame
+from gcs.link.setpoints import Setpoint
+from gcs.sim.autopilot import Autopilot, AutopilotConfig, Mode, State
+from gcs.sim.faults import FaultPlan
+from gcs.sim.relay import FaultyRelay, UdpEndpoint
+from pipeline.errors import ConfigError
+from pipeline.types import HomePoint
+
+# MAVLink constants used here (common.xml).
+MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
+MAV_CMD_NAV_LAND = 21
+MAV_CMD_NAV_TAKEOFF = 22
+MAV_CMD_DO_CHANGE_SPEED = 178
+MAV_CMD_DO_REPOSITION = 192
+MAV_RESULT_ACCEPTED = 0
+MAV_RESULT_DENIED = 2
+MAV_FRAME_LOCAL_NED = 1
+MAV_FRAME_GLOBAL_INT = 5
+MAV_FRAME_GLOBAL_RELATIVE_ALT_INT = 6
+_IGNORE_POSITION = 0b000000111  # POSITION_TARGET_TYPEMASK x, y, z ignore bits
+_IGNORE_VELOCITY = 0b000111000  # vx, vy, vz ignore bits
+# SYS_STATUS sensor bits: gyro, accel, mag, baro, GPS, and the PX4 pre-arm check flag.
+_SENSORS_OK = 0x01 | 0x02 | 0x04 | 0x08 | 0x20 | 0x10000000
+_G = 9.80665
+
+_MODE_TO_MAVSDK = {
+    Mode.READY: FlightMode.READY,
+    Mode.TAKEOFF: FlightMode.TAKEOFF,
+    Mode.HOLD: FlightMode.HOLD,
+    Mode.OFFBOARD: FlightMode.OFFBOARD,
+    Mode.RETURN_TO_LAUNCH: FlightMode.RETURN_TO_LAUNCH,
+    Mode.LAND: FlightMode.LAND,
+}
+_MAVSDK_TO_MODE = {v: k for k, v in _MODE_TO_MAVSDK.items()}
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """How the simulator runs: where it connects, how fast its clock goes, what goes wrong."""
+
+    connect: str = "udpout://127.0.0.1:14540"
+    speedup: float = 1.0  # vehicle seconds per wall-clock second
+    home: HomePoint = field(default_factory=HomePoint)
+    telemetry_hz: float = 25.0  # position, velocity and attitude; the rest at 2 Hz
+    allow_offboard: bool = True  # False: Offboard.start() is refused, only goto works
+    faults: FaultPlan = field(default_factory=FaultPlan)
+    autopilot: AutopilotConfig = field(default_factory=AutopilotConfig)
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.speedup) and 0.1 <= self.speedup <= 20.0):
+            raise ConfigError(f"speed-up must be 0.1..20, got {self.speedup:g}")
+        if not 1.0 <= self.telemetry_hz <= 100.0:
+            raise ConfigError(f"telemetry rate must be 1..100 Hz, got {self.telemetry_hz:g}")
+
+
+@dataclass
+class SimStatus:
+    """What `--status` prints once a second."""
+
+    elapsed: float
+    state: State
+    setpoint_hz: float
+    forwarded: int
+    dropped: int
+    restarts: int
+
+    def line(self) -> str:
+        s = self.state
+        e, n = s.position
+        return (
+            f"t={self.elapsed:6.1f}s sim={s.time:6.1f}s {s.mode.value:<16} "
+            f"{'armed' if s.armed else 'disarmed':<8} alt={s.altitude:5.1f}m "
+            f"pos=({e:7.1f},{n:7.1f}) v={math.hypot(*s.velocity):4.1f}m/s "
+            f"batt={s.battery:4.0%} sp={self.setpoint_hz:4.1f}Hz "
+            f"pkts={self.forwarded} lost={self.dropped} restarts={self.restarts}"
+        )
+
+
+class _MavlinkSide:
+    """One boot of the autopilot's MAVSDK instance and its server plugins."""
+
+    def __init__(self, url: str, sim: SimVehicle) -> None:
+        self._sim = sim
+        self.mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.AUTOPILOT))
+        self.mavsdk.add_any_connection(url)
+        component = self.mavsdk.server_component()
+        self.params = ParamServer(component)
+        self.telemetry = TelemetryServer(component)
+        self.action = ActionServer(component)
+        self.direct = MavlinkDirectServer(component)
+        for name in ("CAL_ACC0_ID", "CAL_GYRO0_ID", "CAL_MAG0_ID"):
+            self.params.provide_param_int(name, 1)
+        self.params.provide_param_int("SYS_HITL", 0)
+        self.params.provide_param_float("MIS_TAKEOFF_ALT", sim.autopilot.takeoff_alt)
+        self.params.provide_param_float("MPC_XY_VEL_MAX", sim.config.autopilot.limits.max_speed)
+        offboard = sim.config.allow_offboard
+        self.action.set_allowable_flight_modes(
+            AllowableFlightModes(True, offboard, True, True, True, True, True)
+        )
+        self.action.set_allow_takeoff(True)
+        self.action.set_armable(True, True)
+        self.action.set_disarmable(True, True)
+        self.action.subscribe_arm_disarm(sim.on_arm_disarm)
+        # The takeoff altitude is only in the command itself (param7), so the takeoff is taken
+        # from the raw COMMAND_LONG; ActionServer has acked it already.
+        self.direct.subscribe_message("COMMAND_LONG", sim.on_command_long)
+        self.action.subscribe_flight_mode_change(sim.on_mode_change)
+        for cmd in (
+            MAV_CMD_DO_REPOSITION,
+            MAV_CMD_NAV_LAND,
+            MAV_CMD_NAV_RETURN_TO_LAUNCH,
+            MAV_CMD_DO_CHANGE_SPEED,
+        ):
+            self.direct.subscribe_command(cmd, sim.on_command)
+        self.direct.subscribe_message("SET_POSITION_TARGET_LOCAL_NED", sim.on_setpoint)
+        self.direct.subscribe_message("SET_POSITION_TARGET_GLOBAL_INT", sim.on_setpoint)
+        self.published_mode: Mode | None = None
+        self.published_armed = False
+
+    def destroy(self) -> None:
+        self.mavsdk.destroy()
+
+
+class SimVehicle:
+    """The simulator process's core: autopilot logic, its MAVLink face and the fault plan."""
+
+    def __init__(self, config: SimConfig) -> None:
+        self.config = config
+        self.frame = LocalFrame(config.home)
+        self._lock = threading.RLock()
+        self.autopilot = Autopilot(self._autopilot_config(config.autopilot.battery_start))
+        self.restarts = 0
+        self._setpoint_times: list[float] = []
+        self._reposition_speed: float | None = None
+        self._relay: FaultyRelay | None = None
+        self._t0 = time.monotonic()
+        url = config.connect
+        if url.startswith(("udp://", "udpin://", "udpout://")):
+            self._relay = FaultyRelay(UdpEndpoint.parse(url), config.faults, clock=self._t0)
+            self._relay.start()
+            url = self._relay.inner_url
+        elif config.faults.network_faults:
+            raise ConfigError("packet loss, latency and outages need a udpin:// or udpout:// URL")
+        self._url = url
+        self._side: _MavlinkSide | None = _MavlinkSide(url, self)
+        self._prev_vel = (0.0, 0.0)
+        self._slow_due = 0.0
+
+    def _autopilot_config(self, battery: float) -> AutopilotConfig:
+        """Link timeouts are wall-clock seconds, so they shrink on the sped-up vehicle clock."""
+        base, k = self.config.autopilot, self.config.speedup
+        if self.config.faults.low_battery:
+            battery = min(battery, base.battery_critical + 0.05)
+        return replace(
+            base,
+            battery_start=battery,
+            offboard_loss_s=base.offboard_loss_s * k,
+            setpoint_fresh_s=base.setpoint_fresh_s * k,
+        )
+
+    # ---- the main loop ---------------------------------------------------------------------
+
+    def elapsed(self) -> float:
+        return time.monotonic() - self._t0
+
+    def sim_time(self) -> float:
+        return self.elapsed() * self.config.speedup
+
+    def run(
+        self,
+        stop: threading.Event | None = None,
+        duration: float | None = None,
+        status: Callable[[SimStatus], None] | None = None,
+    ) -> None:
+        """Step and publish at the telemetry rate until `stop` is set or `duration` passes."""
+        stop = stop or threading.Event()
+        period = 1.0 / self.config.telemetry_hz
+        next_tick, next_status = time.monotonic(), time.monotonic() + 1.0
+        restart_at = self.config.faults.restart_at
+        while not stop.is_set() and (duration is None or self.elapsed() < duration):
+            if restart_at is not None and self.restarts == 0 and self.elapsed() >= restart_at:
+                self._reboot(stop)
+            self.tick()
+            now = time.monotonic()
+            if status is not None and now >= next_status:
+                next_status += 1.0
+                status(self.status())
+            next_tick += period
+            stop.wait(max(0.0, next_tick - time.monotonic()))
+
+    def tick(self) -> State:
+        with self._lock:
+            state = self.autopilot.step(self.sim_time())
+            messages, self.autopilot.messages = self.autopilot.messages, []
+        side = self._side
+        if side is not None:
+            self._publish(side, state, messages)
+        return state
+
+    def status(self) -> SimStatus:
+        now = self.elapsed()
+        with self._lock:
+            self._setpoint_times = [t for t in self._setpoint_times if now - t <= 1.0]
+            rate = float(len(self._setpoint_times))
+            state = self.autopilot.state()
+        stats = self._relay.stats if self._relay else None
+        return SimStatus(
+            now,
+            state,
+            rate,
+            stats.forwarded if stats else 0,
+            stats.dropped if stats else 0,
+            self.restarts,
+        )
+
+    def close(self) -> None:
+        if self._side is not None:
+            self._side.destroy()
+            self._side = None
+        if self._relay is not None:
+            self._relay.close()
+            self._relay = None
+
+    def _reboot(self, stop: threading.Event) -> None:
+        """Crash and restart: the MAVSDK instance goes away, the vehicle is found on the ground."""
+        self.restarts += 1
+        down = self.config.faults.restart_down_s
+        if self._side is not None:
+            self._side.destroy()
+            self._side = None
+        if self._relay is not None:
+            self._relay.silent_until = self.elapsed() + down
+        with self._lock:
+            where = self.autopilot.state().position
+            battery = self.autopilot.battery
+            self.autopilot = Autopilot(
+                self._autopilot_config(battery), position=where, t0=self.sim_time()
+            )
+        stop.wait(down)
+        self._side = _MavlinkSide(self._url, self)
+        self._side.telemetry.publish_status_text(
+            StatusText(StatusTextType.CRITICAL, "autopilot restarted")
+        )
+
+    # ---- telemetry out ---------------------------------------------------------------------
+
+    def _publish(self, side: _MavlinkSide, s: State, messages: list[str]) -> None:
+        e, n = s.position
+        lat, lon, amsl = self.frame.to_geodetic(e, n, s.altitude)
+        ve, vn = s.velocity
+        vel = VelocityNed(vn, ve, -s.climb_rate)
+        with contextlib.suppress(Exception):  # a publish can fail while the link is down
+            side.telemetry.publish_position(
+                Position(lat, lon, amsl, s.altitude), vel, Heading(s.heading_deg)
+            )
+            side.telemetry.publish_position_velocity_ned(
+                PositionVelocityNed(PositionNed(n, e, -s.altitude), vel)
+            )
+            side.telemetry.publish_attitude(self._attitude(s), AngularVelocityBody(0, 0, 0))
+            for text in messages:
+                side.telemetry.publish_status_text(StatusText(StatusTextType.WARNING, text))
+            self._publish_state(side, s)
+            now = time.monotonic()
+            if now >= self._slow_due:
+                self._slow_due = now + 0.5
+                self._publish_slow(side, s, lat, lon, amsl)
+
+    def _attitude(self, s: State) -> EulerAngle:
+        """Tilt from the horizontal acceleration (a multicopter leans into it): atan(a / g)."""
+        dt = 1.0 / self.config.telemetry_hz
+        ae = (s.velocity[0] - self._prev_vel[0]) / dt
+        an = (s.velocity[1] - self._prev_vel[1]) / dt
+        self._prev_vel = s.velocity
+        yaw = math.radians(s.heading_deg)
+        fwd = an * math.cos(yaw) + ae * math.sin(yaw)
+        right = -an * math.sin(yaw) + ae * math.cos(yaw)
+        pitch = -math.degrees(math.atan2(fwd, _G))
+        roll = math.degrees(math.atan2(right, _G))
+        return EulerAngle(roll, pitch, s.heading_deg, int(s.time * 1e6))
+
+    def _publish_state(self, side: _MavlinkSide, s: State) -> None:
+        if side.published_mode is not s.mode:
+            side.action.set_flight_mode_internal(_MODE_TO_MAVSDK[s.mode])
+            side.published_mode = s.mode
+        if side.published_armed != s.armed:
+            side.action.set_armed_state(s.armed)
+            side.action.set_disarmable(not s.in_air, False)
+            side.published_armed = s.armed
+
+    def _publish_slow(
+        self, side: _MavlinkSide, s: State, lat: float, lon: float, amsl: float
+    ) -> None:
+        h = self.config.home
+        side.telemetry.publish_home(Position(h.lat_deg, h.lon_deg, h.alt_m, 0.0))
+        speed = math.hypot(*s.velocity)
+        side.telemetry.publish_raw_gps(
+            RawGps(int(s.time * 1e6), lat, lon, amsl, 0.8, 1.2, speed, s.heading_deg),
+            GpsInfo(12, FixType.FIX_3D),
+        )
+        volts = 14.0 + 2.8 * s.battery  # a 4S pack, 14.0 V empty to 16.8 V full
+        side.telemetry.publish_battery(Battery(volts, s.battery))  # MAVSDK scales it to %
+        landed = (
+            LandedState.TAKING_OFF
+            if s.taking_off
+            else LandedState.LANDING
+            if s.landing
+            else LandedState.IN_AIR
+            if s.in_air
+            else LandedState.ON_GROUND
+        )
+        side.telemetry.publish_extended_sys_state(VtolState.MC, landed)
+        status = {
+            "onboard_control_sensors_present": _SENSORS_OK,
+            "onboard_control_sensors_enabled": _SENSORS_OK,
+            "onboard_control_sensors_health": _SENSORS_OK,
+            "load": 200,
+            "voltage_battery": int(volts * 1000),
+            "current_battery": -1,
+            "battery_remaining": int(100 * s.battery),
+            "drop_rate_comm": 0,
+            "errors_comm": 0,
+            "errors_count1": 0,
+            "errors_count2": 0,
+            "errors_count3": 0,
+            "errors_count4": 0,
+        }
+        side.direct.send_message(MavlinkMessage("SYS_STATUS", 0, 0, 0, 0, json.dumps(status)))
+
+    # ---- MAVLink in (MAVSDK callback threads) -----------------------------------------------
+
+    def on_arm_disarm(self, result: ActionServerResult, arm_disarm, _user=None) -> None:
+        if result != ActionServerResult.SUCCESS:
+            return
+        with self._lock:
+            why = self.autopilot.arm() if arm_disarm.arm else self.autopilot.disarm()
+        if why:
+            self._refused("arm" if arm_disarm.arm else "disarm", why)
+            if self._side is not None:  # the heartbeat already changed: put it back
+                self._side.published_armed = not self.autopilot.armed
+
+    def on_command_long(self, msg: MavlinkMessage, _user=None) -> None:
+        f = json.loads(msg.fields_json)
+        if int(f["command"]) != MAV_CMD_NAV_TAKEOFF:
+            return
+        alt = _num(f.get("param7"))
+        home_amsl = self.config.home.alt_m
+        with self._lock:
+            if alt is not None:
+                # PX4 reads AMSL, MAVSDK 4 sends metres above home: take both.
+                rel = alt - home_amsl if alt > home_amsl else alt
+                if rel > 0:
+                    self.autopilot.takeoff_alt = rel
+            why = self.autopilot.takeoff()
+        if why:
+            self._refused("takeoff", why)
+
+    def on_mode_change(self, result: ActionServerResult, mode: FlightMode, _user=None) -> None:
+        if self._side is not None:
+            self._side.published_mode = None  # MAVSDK set the heartbeat's mode: re-assert ours
+        if result != ActionServerResult.SUCCESS:
+            return
+        wanted = _MAVSDK_TO_MODE.get(mode)
+        with self._lock:
+            why = self.autopilot.request_mode(wanted) if wanted else f"mode {mode.name} unknown"
+        if why:
+            self._refused(f"mode {mode.name}", why)
+
+    def on_command(self, msg: MavlinkMessage, _user=None) -> None:
+        f = json.loads(msg.fields_json)
+        cmd = int(f["command"])
+        with self._lock:
+            if cmd == MAV_CMD_DO_REPOSITION:
+                why = self._reposition(msg.message_name, f)
+            elif cmd == MAV_CMD_NAV_LAND:
+                why = self.autopilot.land()
+            elif cmd == MAV_CMD_NAV_RETURN_TO_LAUNCH:
+                why = self.autopilot.return_to_launch()
+            else:  # DO_CHANGE_SPEED: param2 is the speed in m/s, -1 leaves it
+                speed = _num(f.get("param2"))
+                self._reposition_speed = speed if speed and speed > 0 else None
+                why = None
+        self._ack(msg, cmd, why)
+        if why:
+            self._refused(f"command {cmd}", why)
+
+    def _reposition(self, message_name: str, f: dict) -> str | None:
+        x, y, z = _num(f.get("x")), _num(f.get("y")), _num(f.get("z"))
+        if message_name == "COMMAND_LONG":
+            x, y, z = _num(f.get("param5")), _num(f.get("param6")), _num(f.get("param7"))
+        else:
+            x, y = (x or 0) / 1e7, (y or 0) / 1e7
+        if x is None or y is None or not (abs(x) <= 90 and abs(y) <= 180):
+            return "no valid latitude/longitude"
+        e, n, _ = self.frame.to_local(x, y, self.config.home.alt_m)
+        alt = None if z is None else z - self.config.home.alt_m
+        speed = _num(f.get("param1"))
+        speed = speed if speed and speed > 0 else self._reposition_speed
+        return self.autopilot.reposition((e, n), alt, speed)
+
+    def on_setpoint(self, msg: MavlinkMessage, _user=None) -> None:
+        f = json.loads(msg.fields_json)
+        mask = int(f.get("type_mask", 0))
+        pos = vel = None
+        frame = int(f.get("coordinate_frame", MAV_FRAME_LOCAL_NED))
+        if mask & _IGNORE_POSITION != _IGNORE_POSITION:
+            if msg.message_name == "SET_POSITION_TARGET_GLOBAL_INT":
+                lat, lon, alt = f["lat_int"] / 1e7, f["lon_int"] / 1e7, float(f["alt"])
+                amsl = alt + self.config.home.alt_m if frame != MAV_FRAME_GLOBAL_INT else alt
+                e, n, _ = self.frame.to_local(lat, lon, amsl)
+                pos = (e, n, amsl - self.config.home.alt_m)
+            else:
+                pos = (float(f["y"]), float(f["x"]), -float(f["z"]))
+        if mask & _IGNORE_VELOCITY != _IGNORE_VELOCITY:
+            vel = (float(f["vy"]), float(f["vx"]), -float(f["vz"]))
+        with self._lock:
+            self._setpoint_times.append(self.elapsed())
+            if len(self._setpoint_times) > 200:
+                del self._setpoint_times[:100]
+            self.autopilot.offboard_setpoint(Setpoint(pos, vel))
+
+    def _ack(self, msg: MavlinkMessage, command: int, why: str | None) -> None:
+        ack = {
+            "command": command,
+            "result": MAV_RESULT_DENIED if why else MAV_RESULT_ACCEPTED,
+            "progress": 0,
+            "result_param2": 0,
+            "target_system": msg.system_id,
+            "target_component": msg.component_id,
+        }
+        if self._side is not None:
+            out = MavlinkMessage("COMMAND_ACK", 0, 0, msg.system_id, msg.component_id)
+            out.fields_json = json.dumps(ack)
+            with contextlib.suppress(Exception):
+                self._side.direct.send_message(out)
+
+    def _refused(self, what: str, why: str) -> None:
+        with self._lock:
+            self.autopilot.messages.append(f"{what} refused: {why}")
+
+
+def _num(value: object) -> float | None:
+    """A MAVLink JSON number; NaN arrives as null."""
+    if value is None:
+        return None
+    v = float(value)  # type: ignore[arg-type]
+    return v if math.isfinite(v) else None
