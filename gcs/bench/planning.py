@@ -1,0 +1,208 @@
+"""`uavgcs bench planning`: tour quality and speed of the improved ant colony, beside its peers.
+
+TSPLIB: per instance and seed, the gap to the proven optimum and the time, for the improved ACO,
+plain Ant System, plain MAX-MIN, the improved ACO with each improvement switched off in turn, and
+OR-Tools (guided local search) and LKH-3 (elkai) when they are importable in this venv.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from gcs.bench.report import print_table, write_json
+from pipeline.aco import FEATURES, ACOParams, solve_tsp
+from pipeline.aco_problem import tour_length
+from pipeline.errors import ConfigError
+from replay.tsplib import TspInstance, read_optima, read_tsp
+
+DEFAULT_TSPLIB = Path("../shared/data/tsplib")
+
+Solver = Callable[[np.ndarray, int, float], tuple[list[int], float]]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser(
+        "planning", help="TSPLIB gaps, moving-target mission times and re-planning speed"
+    )
+    parser.add_argument(
+        "--tsplib",
+        type=Path,
+        default=DEFAULT_TSPLIB,
+        help=f"folder of .tsp files and optima.csv (default {DEFAULT_TSPLIB})",
+    )
+    parser.add_argument("--seeds", type=int, default=1, help="seeds per instance (default 1)")
+    parser.add_argument(
+        "--time-limit", type=float, default=2.0, help="seconds per instance and solver (default 2)"
+    )
+    parser.add_argument(
+        "--variants",
+        default="all",
+        help="comma list of solvers to run, or 'all' (see the table's names)",
+    )
+    parser.add_argument("--json", help="write the figures to this file")
+    parser.set_defaults(func=run)  # fmt: skip
+
+
+def aco_variants() -> dict[str, ACOParams]:
+    """The improved colony, the plain algorithms and each improvement switched off."""
+    improved = ACOParams()
+    variants = {
+        "aco": improved,
+        "ant-system": ACOParams.ant_system(),
+        "max-min": ACOParams.max_min(),
+    }
+    for feature in FEATURES:
+        variants[f"aco-no-{feature}"] = improved.without(feature)
+    return variants
+
+
+def _aco_solver(params: ACOParams) -> Solver:
+    def solve(d: np.ndarray, seed: int, limit: float) -> tuple[list[int], float]:
+        tour = solve_tsp(d, seed=seed, time_limit=limit, params=params)
+        return list(tour.order), tour.length
+
+    return solve
+
+
+def _ortools_solver(d: np.ndarray, seed: int, limit: float) -> tuple[list[int], float]:
+    """OR-Tools routing with guided local search for the same wall time (seed has no effect)."""
+    from ortools.constraint_solver import pywrapcp, routing_enums_pb2
+
+    del seed
+    n = len(d)
+    manager = pywrapcp.RoutingIndexManager(n, 1, 0)
+    routing = pywrapcp.RoutingModel(manager)
+    di = d.astype(np.int64)
+
+    def cost(i: int, j: int) -> int:
+        return int(di[manager.IndexToNode(i), manager.IndexToNode(j)])
+
+    routing.SetArcCostEvaluatorOfAllVehicles(routing.RegisterTransitCallback(cost))
+    search = pywrapcp.DefaultRoutingSearchParameters()
+    search.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PATH_CHEAPEST_ARC
+    search.local_search_metaheuristic = (
+        routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH
+    )
+    search.time_limit.FromMilliseconds(int(limit * 1000))
+    sol = routing.SolveWithParameters(search)
+    order, idx = [], routing.Start(0)
+    while not routing.IsEnd(idx):
+        order.append(manager.IndexToNode(idx))
+        idx = sol.Value(routing.NextVar(idx))
+    return order, tour_length(d, np.array(order))
+
+
+def _elkai_solver(d: np.ndarray, seed: int, limit: float) -> tuple[list[int], float]:
+    """LKH-3 through elkai with its default effort (it has no time limit; its time is reported)."""
+    import elkai
+
+    del seed, limit
+    order = elkai.DistanceMatrix(d.astype(np.int64).tolist()).solve_tsp()[:-1]
+    return order, tour_length(d, np.array(order))
+
+
+def peers() -> tuple[dict[str, Solver], list[str]]:
+    """Peer solvers importable here, and a note for each one that is absent."""
+    found: dict[str, Solver] = {}
+    notes = []
+    for name, module, solver in (
+        ("ortools-gls", "ortools", _ortools_solver),
+        ("lkh3-elkai", "elkai", _elkai_solver),
+    ):
+        if importlib.util.find_spec(module) is None:
+            notes.append(f"{name}: {module} is not installed in this venv (see pyproject [bench])")
+        else:
+            found[name] = solver
+    return found, notes
+
+
+def load_tsplib(folder: Path) -> tuple[list[TspInstance], dict[str, float]]:
+    optima_file = folder / "optima.csv"
+    if not optima_file.is_file():
+        return [], {}
+    optima = read_optima(optima_file)
+    instances = [read_tsp(p) for p in sorted(folder.glob("*.tsp"))]
+    instances = [i for i in instances if i.name in optima]
+    return sorted(instances, key=lambda i: i.n), optima
+
+
+def bench_tsplib(
+    instances: list[TspInstance],
+    optima: dict[str, float],
+    solvers: dict[str, Solver],
+    seeds: int,
+    limit: float,
+) -> dict[str, dict[str, dict[str, float]]]:
+    """{solver: {instance: {"gap_pct", "time_s", "length"}}} (means over seeds)."""
+    out: dict[str, dict[str, dict[str, float]]] = {}
+    for name, solver in solvers.items():
+        out[name] = {}
+        for inst in instances:
+            d = inst.distance_matrix()
+            gaps, times, lengths = [], [], []
+            for seed in range(seeds):
+                t0 = time.perf_counter()
+                order, length = solver(d, seed, limit)
+                times.append(time.perf_counter() - t0)
+                if sorted(order) != list(range(inst.n)):
+                    raise ConfigError(f"{name} returned an invalid tour on {inst.name}")
+                lengths.append(length)
+                gaps.append(100.0 * (length / optima[inst.name] - 1.0))
+            out[name][inst.name] = {
+                "gap_pct": float(np.mean(gaps)), "gap_max_pct": float(np.max(gaps)),
+                "time_s": float(np.mean(times)), "length": float(np.mean(lengths)),
+            }  # fmt: skip
+        gaps_all = [v["gap_pct"] for v in out[name].values()]
+        out[name]["mean"] = {"gap_pct": float(np.mean(gaps_all)) if gaps_all else float("nan")}
+    return out
+
+
+def _warm_up() -> None:
+    """Compile (or load from numba's cache) every kernel before anything is timed."""
+    pts = np.random.default_rng(0).random((12, 2))
+    d = np.hypot(*(pts[:, None] - pts[None]).transpose(2, 0, 1))
+    for params in aco_variants().values():
+        solve_tsp(d, iterations=2, params=params)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.seeds < 1 or not args.time_limit > 0:
+        raise ConfigError("--seeds must be >= 1 and --time-limit positive")
+    _warm_up()
+    solvers: dict[str, Solver] = {k: _aco_solver(p) for k, p in aco_variants().items()}
+    found, notes = peers()
+    solvers.update(found)
+    if args.variants != "all":
+        wanted = [v.strip() for v in args.variants.split(",") if v.strip()]
+        unknown = [v for v in wanted if v not in solvers]
+        if unknown:
+            raise ConfigError(f"unknown solver(s) {unknown}; known: {', '.join(solvers)}")
+        solvers = {k: solvers[k] for k in wanted}
+    for note in notes:
+        print(f"note: {note}")
+    figures: dict[str, object] = {"time_limit_s": args.time_limit, "seeds": args.seeds}
+    instances, optima = load_tsplib(args.tsplib)
+    if not instances:
+        print(f"note: no TSPLIB instances with optima in {args.tsplib}; TSPLIB part skipped")
+    else:
+        tsp = bench_tsplib(instances, optima, solvers, args.seeds, args.time_limit)
+        names = [i.name for i in instances]
+        rows = [
+            [s] + [tsp[s][n]["gap_pct"] for n in names] + [tsp[s]["mean"]["gap_pct"]]
+            + [float(np.mean([tsp[s][n]["time_s"] for n in names]))]
+            for s in tsp
+        ]  # fmt: skip
+        print_table(
+            f"TSPLIB gap to optimum, % (mean of {args.seeds} seed(s), {args.time_limit:g} s limit)",
+            ["solver", *names, "mean gap", "mean time s"],
+            rows,
+        )
+        figures["tsplib"] = tsp
+    write_json(args.json, figures)
+    return 0
