@@ -105,7 +105,7 @@ class MissionRecorder:
         metadata: Mapping[str, Any] | None = None,
         *,
         start_ns: int = 0,
-        jpeg_quality: int = 90,
+        jpeg_quality: int = 80,
         chunk_size: int = 1 << 20,
     ) -> None:
         if not 1 <= jpeg_quality <= 100:

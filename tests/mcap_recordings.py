@@ -22,6 +22,8 @@ from mcap.writer import CompressionType, IndexType, Writer
 from mcap_protobuf.schema import register_schema
 from mcap_ros2.writer import Writer as Ros2Writer
 
+from pipeline.types import Telemetry
+from replay.mcap_writer import MissionRecorder, geodetic
 from replay.scenario import load_scenario
 from replay.synthetic import SyntheticScene
 
@@ -169,3 +171,27 @@ def ros2_recording(
         copy.add_message(channel, log_time=msg.log_time, data=msg.data, publish_time=msg.log_time)
     copy.finish()
     return images
+
+
+def full_mission(path: Path, frames: int = 4) -> None:
+    """Every kind of message the recorder writes, for a few synthetic frames."""
+    scene = small_scene(frames=frames)
+    with MissionRecorder(path, {"scenario": "paper-multi", "seed": 3, "config": {"ants": 20}}) as r:
+        for frame in scene:
+            t = frame.timestamp
+            r.write_frame(frame)
+            boxes = {tt.target_id: tt.box for tt in frame.truth}
+            r.write_annotations(t, boxes=boxes, points=[(5.0, 6.0)], polylines=[[(0, 0), (9, 9)]])
+            r.write_scene(
+                t,
+                drone=(1.0, 2.0, 30.0),
+                targets={tt.target_id: tt.position_m for tt in frame.truth},
+                path=[(0.0, 0.0), (10.0, 5.0), (0.0, 0.0)],
+            )
+            lat, lon = geodetic(frame.georef.home, 100.0, 50.0)
+            r.write_location(t, "target-1", lat, lon)
+            r.write_telemetry(
+                Telemetry(time=t, position=(1.0, 2.0), altitude=30.0, lat_deg=47.4, lon_deg=8.5)
+            )
+            r.write_json("plan", t, {"order": [0, 2, 1, 0], "length_m": 12.5})
+            r.write_json("events", t, {"kind": "replan", "message": "target 2 moved"})

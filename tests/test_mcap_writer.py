@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from mcap.reader import NonSeekingReader, make_reader
 from mcap_protobuf.decoder import DecoderFactory
-from mcap_recordings import small_scene
+from mcap_recordings import full_mission, small_scene
 
 from pipeline.errors import ConfigError, GcsError
 from pipeline.types import HomePoint, Telemetry
@@ -17,33 +17,10 @@ from replay.mcap_channels import JSON_SCHEMAS
 from replay.mcap_writer import MissionRecorder, geodetic, record_frames, software_version
 
 
-def _mission(path: Path, frames: int = 4) -> None:
-    scene = small_scene(frames=frames)
-    with MissionRecorder(path, {"scenario": "paper-multi", "seed": 3, "config": {"ants": 20}}) as r:
-        for frame in scene:
-            t = frame.timestamp
-            r.write_frame(frame)
-            boxes = {tt.target_id: tt.box for tt in frame.truth}
-            r.write_annotations(t, boxes=boxes, points=[(5.0, 6.0)], polylines=[[(0, 0), (9, 9)]])
-            r.write_scene(
-                t,
-                drone=(1.0, 2.0, 30.0),
-                targets={tt.target_id: tt.position_m for tt in frame.truth},
-                path=[(0.0, 0.0), (10.0, 5.0), (0.0, 0.0)],
-            )
-            lat, lon = geodetic(frame.georef.home, 100.0, 50.0)
-            r.write_location(t, "target-1", lat, lon)
-            r.write_telemetry(
-                Telemetry(time=t, position=(1.0, 2.0), altitude=30.0, lat_deg=47.4, lon_deg=8.5)
-            )
-            r.write_json("plan", t, {"order": [0, 2, 1, 0], "length_m": 12.5})
-            r.write_json("events", t, {"kind": "replan", "message": "target 2 moved"})
-
-
 @pytest.fixture(scope="module")
 def mission(tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("rec") / "mission.mcap"
-    _mission(path)
+    full_mission(path)
     return path
 
 
@@ -148,7 +125,7 @@ def test_file_passes_the_crc_validating_stream_reader(mission: Path) -> None:
 
 def test_same_input_gives_byte_identical_files(tmp_path: Path, mission: Path) -> None:
     again = tmp_path / "again.mcap"
-    _mission(again)
+    full_mission(again)
     assert again.read_bytes() == mission.read_bytes()
 
 

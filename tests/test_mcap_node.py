@@ -1,0 +1,121 @@
+"""Files the project writes, read by an independent implementation: Foxglove's TypeScript
+@mcap/core (with @mcap/support's codecs and protobufjs) under Node, via tests/node/check.mjs.
+
+The npm packages are pinned by tests/node/package-lock.json and installed once with `npm ci` into
+a cache folder keyed by the lockfile's hash (never into the repo); the tests skip, saying why, when
+node or npm is missing or the install fails (no registry access).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+from mcap_recordings import full_mission
+
+NODE_DIR = Path(__file__).parent / "node"
+SAMPLE = Path(__file__).resolve().parents[1] / "data" / "sample.mcap"
+
+
+@pytest.fixture(scope="module")
+def checker() -> Path:
+    """The folder holding check.mjs next to an installed node_modules."""
+    node, npm = shutil.which("node"), shutil.which("npm")
+    if node is None or npm is None:
+        pytest.skip("node and npm are needed for the independent MCAP reader check")
+    lock = (NODE_DIR / "package-lock.json").read_bytes()
+    cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
+    folder = cache / "uavgcs" / f"mcap-node-{hashlib.sha256(lock).hexdigest()[:16]}"
+    if not (folder / "node_modules" / "@mcap" / "core").is_dir():
+        folder.mkdir(parents=True, exist_ok=True)
+        for name in ("package.json", "package-lock.json"):
+            shutil.copy(NODE_DIR / name, folder / name)
+        try:
+            done = subprocess.run(
+                [npm, "ci", "--ignore-scripts", "--no-audit", "--no-fund"],
+                cwd=folder,
+                capture_output=True,
+                text=True,
+                timeout=300,
+            )
+        except subprocess.TimeoutExpired:
+            pytest.skip("npm ci of @mcap/core timed out")
+        if done.returncode != 0:
+            shutil.rmtree(folder / "node_modules", ignore_errors=True)
+            pytest.skip(f"npm ci of @mcap/core failed: {done.stderr.strip()[-300:]}")
+    shutil.copy(NODE_DIR / "check.mjs", folder / "check.mjs")
+    return folder
+
+
+def _node_check(checker: Path, path: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        ["node", str(checker / "check.mjs"), str(path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+
+
+def _python_counts(path: Path) -> dict[str, int]:
+    counts: dict[str, int] = {}
+    with path.open("rb") as f:
+        for _, channel, _ in make_reader(f, validate_crcs=True).iter_messages():
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    return counts
+
+
+@pytest.fixture(scope="module")
+def mission(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("node") / "mission.mcap"
+    full_mission(path)
+    return path
+
+
+def test_mission_recording_reads_and_decodes_in_foxglove_typescript(checker, mission) -> None:
+    done = _node_check(checker, mission)
+    assert done.returncode == 0, done.stderr
+    report = json.loads(done.stdout)
+    counts = _python_counts(mission)
+    assert report["stream"] == counts
+    assert report["indexed"] == counts
+    assert report["decoded"] == sum(counts.values())
+    assert report["ordered"] is True
+    assert report["footer"] is True
+    samples = report["samples"]
+    assert samples["/camera/image"]["format"] == "jpeg"
+    assert samples["/camera/image"]["frame_id"] == "camera"
+    assert samples["/camera/image"]["bytes"] > 1000
+    assert samples["/camera/annotations"]["texts"] == 6  # paper-multi: six targets, one id each
+    assert samples["/scene"]["entities"][0] == "drone"
+    assert samples["/scene"]["entities"][-1] == "plan"
+    assert samples["/uavgcs/telemetry"]["keys"][:3] == ["altitude", "armed", "battery"]
+    assert report["metadata"]["uavgcs"]["seed"] == "3"
+    assert ["foxglove.SceneUpdate", "protobuf"] in report["schemas"]
+
+
+def test_the_independent_reader_rejects_a_corrupted_chunk(checker, mission, tmp_path) -> None:
+    data = bytearray(mission.read_bytes())
+    with mission.open("rb") as f:
+        chunk = make_reader(f).get_summary().chunk_indexes[0]
+    # a byte inside the first chunk's payload: framing intact, content (and CRC) not
+    data[chunk.chunk_start_offset + chunk.chunk_length // 2] ^= 0xFF
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    done = _node_check(checker, bad)
+    assert done.returncode != 0
+    assert "crc" in done.stderr.lower() or "decompress" in done.stderr.lower()
+
+
+@pytest.mark.skipif(not SAMPLE.is_file(), reason="data/sample.mcap is not in this checkout")
+def test_shipped_sample_reads_in_foxglove_typescript(checker) -> None:
+    done = _node_check(checker, SAMPLE)
+    assert done.returncode == 0, done.stderr
+    report = json.loads(done.stdout)
+    assert report["indexed"] == _python_counts(SAMPLE)
+    assert report["decoded"] == sum(report["indexed"].values())
