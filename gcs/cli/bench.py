@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import importlib
 
-BENCHES = ("gcs.bench.synth",)
+BENCHES = ("gcs.bench.synth", "gcs.bench.prediction", "gcs.bench.planning", "gcs.bench.tracking")
 
 
 def register(sub: argparse._SubParsersAction) -> None:

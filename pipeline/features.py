@@ -1,0 +1,268 @@
+"""Dense per-cell image features for correlation filters: FHOG, gray and Lab colour.
+
+FHOG follows Felzenszwalb et al., "Object Detection with Discriminatively Trained Part-Based
+Models" (TPAMI 2010), as KCF uses it: per-cell histograms of 18 contrast-sensitive gradient
+orientations with bilinear spatial and orientation interpolation, normalised by the four 2x2
+blocks around the cell and clipped at 0.2, then reduced to 31 channels (18 sensitive + 9
+insensitive + 4 texture). Everything works on a batch of equal-size patches so that all targets of
+a frame go through one call; the histogram loop is compiled with numba.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import cv2
+import numba
+import numpy as np
+
+HOG_CHANNELS = 31
+_ORIENTS = 18  # contrast-sensitive orientation bins over 360 degrees
+_CLIP = 0.2  # Felzenszwalb's truncation of normalised histogram values
+_TEXTURE_GAIN = 0.2357  # 1 / sqrt(18): keeps the 4 texture channels on the scale of the others
+
+
+def channel_count(colour: bool) -> int:
+    """Channels per cell: FHOG, mean gray, and the Lab a/b means when `colour` is set."""
+    return HOG_CHANNELS + 1 + (2 if colour else 0)
+
+
+def extract_features(patches: np.ndarray, cell: int, colour: bool = True) -> np.ndarray:
+    """(N, H, W, 3) BGR uint8 patches -> (N, H/cell, W/cell, C) float32 features.
+
+    H and W must be multiples of `cell`. Channels: 31 FHOG, the cell's mean gray minus 0.5, and
+    (with `colour`) Lab a and b of the cell's mean colour, centred and scaled to about +-0.5.
+    """
+    n, h, w, _ = patches.shape
+    if h % cell or w % cell:
+        raise ValueError(f"patch size {w}x{h} is not a multiple of the cell size {cell}")
+    hc, wc = h // cell, w // cell
+    stacked = patches.reshape(n * h, w, 3)  # one tall image: one cv2 call for the whole batch
+    gray = cv2.cvtColor(stacked, cv2.COLOR_BGR2GRAY)
+    out = np.empty((n, hc, wc, channel_count(colour)), np.float32)
+    out[..., :HOG_CHANNELS] = fhog(gray.reshape(n, h, w), cell)
+    # Cells tile each patch exactly, so area-averaging the stack averages every cell of every patch.
+    mean_gray = cv2.resize(gray, (wc, n * hc), interpolation=cv2.INTER_AREA)
+    out[..., HOG_CHANNELS] = mean_gray.reshape(n, hc, wc) * (1.0 / 255.0) - 0.5
+    if colour:  # Lab of the cell's mean colour: 1/cell^2 of the cost of averaging Lab pixels
+        mean_bgr = cv2.resize(stacked, (wc, n * hc), interpolation=cv2.INTER_AREA)
+        lab = cv2.cvtColor(mean_bgr, cv2.COLOR_BGR2LAB).astype(np.float32)
+        out[..., HOG_CHANNELS + 1 :] = (lab[..., 1:].reshape(n, hc, wc, 2) - 128.0) / 64.0
+    return out
+
+
+def fhog(gray: np.ndarray, cell: int) -> np.ndarray:
+    """(N, H, W) uint8 gray -> (N, H/cell, W/cell, 31) Felzenszwalb HOG."""
+    if gray.ndim != 3 or gray.dtype != np.uint8:
+        raise ValueError(f"fhog needs an (N, H, W) uint8 batch, got {gray.dtype} {gray.shape}")
+    magnitude, angle = _gradients(np.ascontiguousarray(gray))
+    return _normalise(_orientation_histograms(magnitude, angle, cell))
+
+
+def _gradients(gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Gradient magnitude and angle in [0, 2 pi] (cv2's vectorised polar conversion)."""
+    dx, dy = _differences(gray)
+    width = gray.shape[2]
+    dx, dy = dx.reshape(-1, width), dy.reshape(-1, width)
+    return cv2.magnitude(dx, dy).reshape(gray.shape), cv2.phase(dx, dy).reshape(gray.shape)
+
+
+@numba.njit(cache=True)
+def _differences(gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centred differences [-1, 0, 1] of gray/255 inside each patch, one-sided at its border."""
+    n, h, w = gray.shape
+    dx = np.empty((n, h, w), np.float32)
+    dy = np.empty((n, h, w), np.float32)
+    s = np.float32(1.0 / 255.0)
+    for k in range(n):
+        for y in range(h):
+            ym, yp = max(y - 1, 0), min(y + 1, h - 1)
+            for x in range(w):
+                dx[k, y, x] = s * (
+                    np.float32(gray[k, y, min(x + 1, w - 1)]) - gray[k, y, max(x - 1, 0)]
+                )
+                dy[k, y, x] = s * (np.float32(gray[k, yp, x]) - gray[k, ym, x])
+    return dx, dy
+
+
+@numba.njit(cache=True, fastmath=True)
+def _orientation_histograms(magnitude: np.ndarray, angle: np.ndarray, cell: int) -> np.ndarray:
+    """Per-cell gradient-magnitude histograms over 18 orientations, bilinear in space and angle."""
+    n, h, w = magnitude.shape
+    hc, wc = h // cell, w // cell
+    hist = np.zeros((n, hc + 2, wc + 2, _ORIENTS), np.float32)  # a margin cell: no bound checks
+    col = np.empty(w, np.int64)  # left cell (+1 for the margin) and weight of the right one
+    col_w = np.empty(w, np.float32)
+    for x in range(w):
+        fx = (x + 0.5) / cell - 0.5  # pixel centre in cell coordinates
+        c = math.floor(fx)
+        col[x] = c + 1
+        col_w[x] = fx - c
+    bins_per_rad = np.float32(_ORIENTS / (2.0 * math.pi))
+    for k in range(n):
+        for y in range(h):
+            fy = (y + 0.5) / cell - 0.5
+            r = math.floor(fy)
+            wy = np.float32(fy - r)
+            r += 1
+            for x in range(w):
+                fo = angle[k, y, x] * bins_per_rad
+                o0 = int(fo)
+                wo = fo - o0
+                o0 %= _ORIENTS
+                o1 = (o0 + 1) % _ORIENTS
+                c = col[x]
+                wx = col_w[x]
+                top = magnitude[k, y, x] * (1 - wy)
+                bottom = magnitude[k, y, x] * wy
+                _vote(hist[k, r, c], o0, o1, wo, top * (1 - wx))
+                _vote(hist[k, r, c + 1], o0, o1, wo, top * wx)
+                _vote(hist[k, r + 1, c], o0, o1, wo, bottom * (1 - wx))
+                _vote(hist[k, r + 1, c + 1], o0, o1, wo, bottom * wx)
+    return hist[:, 1:-1, 1:-1]
+
+
+@numba.njit(inline="always", fastmath=True)
+def _vote(cell_hist: np.ndarray, o0: int, o1: int, wo: float, m: float) -> None:
+    """Split a weighted gradient vote between its two nearest orientation bins."""
+    cell_hist[o0] += m * (1 - wo)
+    cell_hist[o1] += m * wo
+
+
+@numba.njit(cache=True, fastmath=True)
+def _normalise(hist: np.ndarray) -> np.ndarray:
+    """Block-normalise, clip and reduce 18-bin histograms to the 31 FHOG channels."""
+    n, hc, wc, _ = hist.shape
+    half = _ORIENTS // 2
+    energy = np.zeros((n, hc, wc), np.float32)  # squared norm of the contrast-insensitive histogram
+    for k in range(n):
+        for i in range(hc):
+            for j in range(wc):
+                e = np.float32(0.0)
+                for b in range(half):
+                    v = hist[k, i, j, b] + hist[k, i, j, b + half]
+                    e += v * v
+                energy[k, i, j] = e
+    out = np.empty((n, hc, wc, HOG_CHANNELS), np.float32)
+    clip = np.float32(_CLIP)
+    for k in range(n):
+        for i in range(hc):
+            up, down = max(i - 1, 0), min(i + 1, hc - 1)
+            for j in range(wc):
+                left, right = max(j - 1, 0), min(j + 1, wc - 1)
+                # 1 / norm of the four 2x2 blocks that contain cell (i, j), clamped at the borders.
+                e = energy[k, i, j] + np.float32(1e-6)
+                n0 = 1 / math.sqrt(e + energy[k, up, j] + energy[k, i, left] + energy[k, up, left])
+                n1 = 1 / math.sqrt(
+                    e + energy[k, up, j] + energy[k, i, right] + energy[k, up, right]
+                )
+                n2 = 1 / math.sqrt(
+                    e + energy[k, down, j] + energy[k, i, left] + energy[k, down, left]
+                )
+                n3 = 1 / math.sqrt(
+                    e + energy[k, down, j] + energy[k, i, right] + energy[k, down, right]
+                )
+                t0 = t1 = t2 = t3 = np.float32(0.0)
+                for b in range(_ORIENTS):
+                    h_b = hist[k, i, j, b]
+                    v0, v1 = min(h_b * n0, clip), min(h_b * n1, clip)
+                    v2, v3 = min(h_b * n2, clip), min(h_b * n3, clip)
+                    out[k, i, j, b] = 0.5 * (v0 + v1 + v2 + v3)
+                    t0, t1, t2, t3 = t0 + v0, t1 + v1, t2 + v2, t3 + v3
+                for b in range(half):
+                    h_b = hist[k, i, j, b] + hist[k, i, j, b + half]
+                    out[k, i, j, _ORIENTS + b] = 0.5 * (
+                        min(h_b * n0, clip)
+                        + min(h_b * n1, clip)
+                        + min(h_b * n2, clip)
+                        + min(h_b * n3, clip)
+                    )
+                out[k, i, j, 27] = _TEXTURE_GAIN * t0  # texture: summed over orientations
+                out[k, i, j, 28] = _TEXTURE_GAIN * t1
+                out[k, i, j, 29] = _TEXTURE_GAIN * t2
+                out[k, i, j, 30] = _TEXTURE_GAIN * t3
+    return out
+
+
+class Pyramid:
+    """A frame and its exact 2x area-averaged reductions, made on demand, shared by all patches.
+
+    Sampling a region shrunk by more than 2x from the full frame would alias; an exact 2x
+    INTER_AREA step is a fast special case in OpenCV. Reduced levels cover only `roi`
+    (x0, y0, x1, y1), the part of the frame the patches of this frame can reach.
+    """
+
+    def __init__(self, image: np.ndarray, roi: tuple[int, int, int, int] | None = None) -> None:
+        h, w = image.shape[:2]
+        x0, y0, x1, y1 = roi or (0, 0, w, h)
+        x0, y0 = min(max(x0, 0), w - 2), min(max(y0, 0), h - 2)
+        x1, y1 = max(min(x1, w), x0 + 2), max(min(y1, h), y0 + 2)
+        self.image = image
+        self._origin = (float(x0), float(y0))
+        self._roi = image[y0:y1, x0:x1]
+        self._levels: list[np.ndarray] = []  # level k is reduced 2^(k+1) times
+
+    def level(self, shrink: float) -> tuple[np.ndarray, float, tuple[float, float]]:
+        """The level for a region shrunk by `shrink`: (pixels, scale, origin in frame pixels).
+
+        Frame coordinate x (continuous, pixel centres at +0.5) is (x - origin) * scale there.
+        """
+        depth = max(0, math.floor(math.log2(1.0 / shrink))) if shrink < 0.5 else 0
+        if depth == 0:
+            return self.image, 1.0, (0.0, 0.0)
+        while len(self._levels) < depth:
+            top = self._levels[-1] if self._levels else self._roi
+            h, w = top.shape[:2]
+            if h < 4 or w < 4:
+                break
+            even = top[: h // 2 * 2, : w // 2 * 2]
+            self._levels.append(cv2.resize(even, (w // 2, h // 2), interpolation=cv2.INTER_AREA))
+        depth = min(depth, len(self._levels))
+        if depth == 0:
+            return self.image, 1.0, (0.0, 0.0)
+        return self._levels[depth - 1], 0.5**depth, self._origin
+
+
+def sample_patch(
+    image: np.ndarray | Pyramid,
+    center: tuple[float, float],
+    size: tuple[float, float],
+    out: tuple[int, int],
+) -> np.ndarray:
+    """Resample the image region of `size` (w, h) around `center` to `out` (w, h) pixels.
+
+    Sub-pixel exact (bilinear, pixel centres at +0.5), edge pixels replicated outside the image;
+    regions shrunk more than 2x are read from an area-averaged pyramid level, so they do not alias.
+    """
+    return sample_patches(image, center, [size], out)[0]
+
+
+def sample_patches(
+    image: np.ndarray | Pyramid,
+    center: tuple[float, float],
+    sizes: Sequence[tuple[float, float]],
+    out: tuple[int, int],
+) -> np.ndarray:
+    """(len(sizes), out_h, out_w, 3): concentric regions, each resampled like `sample_patch`."""
+    pyramid = image if isinstance(image, Pyramid) else Pyramid(image)
+    ow, oh = out
+    shrink = min(ow / max(s[0] for s in sizes), oh / max(s[1] for s in sizes))
+    source, g, (ox, oy) = pyramid.level(shrink)
+    cx, cy = (center[0] - ox) * g, (center[1] - oy) * g
+    patches = np.empty((len(sizes), oh, ow, 3), np.uint8)
+    for i, (sw, sh) in enumerate(sizes):
+        sx, sy = sw * g / ow, sh * g / oh
+        # Output pixel u maps to source index x = sx * u + cx + sx * (0.5 - ow / 2) - 0.5.
+        M = np.array(
+            [[sx, 0.0, cx + sx * (0.5 - ow / 2) - 0.5], [0.0, sy, cy + sy * (0.5 - oh / 2) - 0.5]]
+        )
+        cv2.warpAffine(
+            source,
+            M,
+            (ow, oh),
+            dst=patches[i],
+            flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+            borderMode=cv2.BORDER_REPLICATE,
+        )
+    return patches

@@ -1,0 +1,423 @@
+"""Kernelized correlation filter tracking (Henriques et al., TPAMI 2015) with DSST scale.
+
+KCF learns a ridge regression over all cyclic shifts of a padded, cosine-windowed feature patch
+around the target. With a Gaussian kernel the solution is diagonal in the Fourier domain:
+
+    alpha_f = y_f / (k_f^{xx} + lambda)                      (KCF eq. 17)
+    response(z) = F^-1(k_f^{xz} * alpha_f)                    (KCF eq. 22)
+    k^{xz} = exp(-max(0, |x|^2 + |z|^2 - 2 F^-1(sum_c conj(x_f,c) z_f,c)) / (sigma^2 N))  (eq. 31)
+
+Every target uses the same template grid (T x T cells), so `track_frame` runs the patches of all
+targets of a frame through one feature extraction and one batched FFT. `KCFTracker` is the
+single-target tracker with OpenCV's interface; `pipeline.tracking` builds the multi-target one.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.fft as fft
+
+from pipeline.errors import ConfigError
+from pipeline.features import Pyramid, extract_features, sample_patches
+from pipeline.scale import ScaleFilter
+from pipeline.types import Box
+
+
+@dataclass(frozen=True)
+class KCFParams:
+    """Tracker parameters; the defaults are the ones benchmarked (`uavgcs bench tracking`)."""
+
+    padding: float = 2.5  # context on each axis, in units of sqrt(w * h) of the target
+    cell_size: int = 4  # pixels per feature cell
+    template_cells: int = 24  # side of the (square) template grid, in cells
+    colour: bool = True  # add Lab colour channels to FHOG and gray
+    lam: float = 1e-4  # ridge regularisation lambda
+    kernel_sigma: float = 0.5  # Gaussian kernel bandwidth
+    output_sigma_factor: float = 0.1  # regression target width, per geometric-mean target side
+    learning_rate: float = 0.02  # model interpolation factor per frame
+    motion_gain: float = 0.5  # weight of the newest displacement in the velocity estimate
+    n_scales: int = 17  # samples of the 1-D scale filter
+    scale_step: float = 1.02  # size ratio between neighbouring scale samples
+    scale_cells: int = 8  # side of a scale sample, in cells
+    scale_learning_rate: float = 0.025
+    scale_lam: float = 1e-2
+    scale_sigma_factor: float = 0.25
+    min_scale: float = 0.2  # size limits relative to the initial box
+    max_scale: float = 5.0
+    lost_psr: float = 4.0  # below this peak-to-sidelobe ratio the target is lost
+    lost_peak_ratio: float = 0.3  # ... or below this share of the usual peak
+    reacquire_psr: float = 6.0  # a lost target is re-acquired above both of these
+    reacquire_peak_ratio: float = 0.5
+    redetect_grid: int = 3  # a lost target is searched in a grid of g x g windows
+    psr_exclusion: int = 2  # cells either side of the peak left out of the sidelobe
+
+    def __post_init__(self) -> None:
+        checks = {
+            "padding": self.padding >= 0.5,
+            "cell_size": self.cell_size >= 1,
+            "template_cells": self.template_cells >= 8 and self.template_cells % 2 == 0,
+            "lam": self.lam > 0,
+            "kernel_sigma": self.kernel_sigma > 0,
+            "output_sigma_factor": self.output_sigma_factor > 0,
+            "learning_rate": 0 < self.learning_rate <= 1,
+            "motion_gain": 0 <= self.motion_gain <= 1,
+            "n_scales": self.n_scales >= 3 and self.n_scales % 2 == 1,
+            "scale_step": self.scale_step > 1,
+            "scale_cells": self.scale_cells >= 2,
+            "scale_learning_rate": 0 < self.scale_learning_rate <= 1,
+            "min_scale": 0 < self.min_scale <= 1 <= self.max_scale,
+            "redetect_grid": self.redetect_grid >= 1 and self.redetect_grid % 2 == 1,
+            "psr_exclusion": 0 <= self.psr_exclusion < self.template_cells // 4,
+        }
+        bad = [name for name, ok in checks.items() if not ok]
+        if bad:
+            raise ConfigError(f"invalid KCF parameters: {', '.join(bad)} (see KCFParams)")
+
+    @property
+    def template_px(self) -> int:
+        return self.template_cells * self.cell_size
+
+
+def check_frame(image: np.ndarray) -> np.ndarray:
+    """A BGR uint8 HxWx3 frame; gray HxW (or HxWx1) frames are widened to three channels."""
+    if not isinstance(image, np.ndarray):
+        raise ConfigError(f"a frame must be a numpy image, got {type(image).__name__}")
+    if image.dtype != np.uint8:
+        raise ConfigError(f"frames must be uint8 images, got dtype {image.dtype}")
+    if image.ndim == 3 and image.shape[2] == 1:
+        image = image[:, :, 0]
+    if image.ndim == 2:
+        image = np.repeat(image[:, :, None], 3, axis=2)
+    if image.ndim != 3 or image.shape[2] != 3:
+        raise ConfigError(f"frames must be HxW gray or HxWx3 BGR, got shape {image.shape}")
+    if image.shape[0] < 2 or image.shape[1] < 2:
+        raise ConfigError(f"frame of {image.shape[1]}x{image.shape[0]} pixels is too small")
+    return image
+
+
+def check_box(box: Box | Sequence[float], image: np.ndarray) -> Box:
+    """A finite, positive-size box that overlaps the frame; else a ConfigError saying why."""
+    b = box if isinstance(box, Box) else Box(*(float(v) for v in box))
+    if not b.is_valid():
+        raise ConfigError(f"a target box needs a finite position and positive size, got {b}")
+    h, w = image.shape[:2]
+    if b.x + b.w <= 0 or b.y + b.h <= 0 or b.x >= w or b.y >= h:
+        raise ConfigError(f"target box {b.as_tuple()} lies outside the {w}x{h} frame")
+    return b
+
+
+def gaussian_correlation(
+    xf: np.ndarray, zf: np.ndarray, x_energy: np.ndarray, z_energy: np.ndarray, sigma: float
+) -> np.ndarray:
+    """k_f^{xz} for batches: xf, zf are (..., T, T//2+1, C) rfft2 spectra, energies |x|^2 (...).
+
+    KCF eq. 31: k^{xz} = exp(-max(0, |x|^2 + |z|^2 - 2 F^-1(sum_c conj(x_f) z_f)) / (sigma^2 N)),
+    N = T * T * C, so sigma is independent of the template size.
+    """
+    t, c = xf.shape[-3], xf.shape[-1]
+    cross = fft.irfft2(np.sum(np.conj(xf) * zf, axis=-1), s=(t, t), axes=(-2, -1))
+    dist = np.maximum(x_energy[..., None, None] + z_energy[..., None, None] - 2 * cross, 0)
+    k = np.exp(dist * (-1.0 / (sigma * sigma * t * t * c))).astype(np.float32)
+    return fft.rfft2(k, axes=(-2, -1))
+
+
+class TargetFilter:
+    """One target's translation model, scale filter, motion and health; `track_frame` drives it."""
+
+    def __init__(self, params: KCFParams, box: Box) -> None:
+        p = params
+        self.params = p
+        self.center = box.center
+        self.base_size = (box.w, box.h)
+        context = p.padding * math.sqrt(box.w * box.h)
+        self.base_window = (box.w + context, box.h + context)
+        self.scale = 1.0
+        self.velocity = (0.0, 0.0)
+        self.lost = False
+        self.frames_lost = 0
+        self.peak = 1.0
+        self.psr = math.inf
+        self.peak_ref: float | None = None  # running mean of the peaks while tracking
+        t = p.template_cells
+        # Regression target: a Gaussian over cyclic shifts, peak at zero shift (KCF sec. 5.1).
+        tw, th = t * box.w / self.base_window[0], t * box.h / self.base_window[1]
+        sigma = p.output_sigma_factor * math.sqrt(tw * th)
+        shifts = np.fft.fftfreq(t, 1.0 / t)
+        d2 = shifts[:, None] ** 2 + shifts[None, :] ** 2
+        self.label_f = fft.rfft2(np.exp(-0.5 * d2 / sigma**2)).astype(np.complex64)
+        self.xf: np.ndarray | None = None
+        self.x_energy = 0.0
+        self.alphaf: np.ndarray | None = None
+        self.scale_filter = ScaleFilter(p.n_scales, p.scale_step, p.scale_sigma_factor, p.scale_lam)
+
+    @property
+    def size(self) -> tuple[float, float]:
+        return (self.base_size[0] * self.scale, self.base_size[1] * self.scale)
+
+    @property
+    def window(self) -> tuple[float, float]:
+        return (self.base_window[0] * self.scale, self.base_window[1] * self.scale)
+
+    @property
+    def box(self) -> Box:
+        return Box.from_center(*self.center, *self.size)
+
+    def search_centers(self, frame_shape: tuple[int, ...]) -> list[tuple[float, float]]:
+        """Where to look this frame: ahead by the velocity, or a grid of windows when lost."""
+        h, w = frame_shape[:2]
+        cx, cy = self.center
+        if not self.lost:
+            cx, cy = cx + self.velocity[0], cy + self.velocity[1]
+            return [(min(max(cx, 0.0), w), min(max(cy, 0.0), h))]
+        g = self.params.redetect_grid
+        ww, wh = self.window
+        offsets = [(i - g // 2) * 0.5 for i in range(g)]  # half a window apart
+        cx, cy = min(max(cx, 0.0), w), min(max(cy, 0.0), h)
+        return [(cx + ox * ww, cy + oy * wh) for oy in offsets for ox in offsets]
+
+    def learn(self, xf: np.ndarray, x_energy: float, rate: float) -> None:
+        """KCF eq. 17 on the new patch, blended into the model with `rate` (1: first frame)."""
+        p = self.params
+        kf = gaussian_correlation(
+            xf, xf, np.float32(x_energy), np.float32(x_energy), p.kernel_sigma
+        )
+        alphaf = self.label_f / (kf + p.lam)
+        if self.xf is None or self.alphaf is None or rate >= 1.0:
+            self.xf, self.alphaf, self.x_energy = xf, alphaf, x_energy
+        else:
+            self.xf = (1 - rate) * self.xf + rate * xf
+            self.alphaf = (1 - rate) * self.alphaf + rate * alphaf
+            self.x_energy = _spectrum_energy(self.xf)
+
+
+def _spectrum_energy(xf: np.ndarray) -> float:
+    """|x|^2 from an rfft2 spectrum (Parseval; the half spectrum counts twice but for its edges)."""
+    t = xf.shape[0]
+    power = np.abs(xf) ** 2
+    total = 2 * power.sum() - power[:, 0].sum() - power[:, -1].sum()  # T even: Nyquist column
+    return float(total / (t * t))
+
+
+def _hann2d(t: int) -> np.ndarray:
+    h = np.hanning(t + 2)[1:-1]
+    return np.outer(h, h).astype(np.float32)[:, :, None]
+
+
+class _Workspace:
+    """Arrays shared by every filter with the same parameters (cosine window)."""
+
+    def __init__(self, params: KCFParams) -> None:
+        self.cos_window = _hann2d(params.template_cells)
+
+
+_WORKSPACES: dict[KCFParams, _Workspace] = {}
+
+
+def _workspace(params: KCFParams) -> _Workspace:
+    ws = _WORKSPACES.get(params)
+    if ws is None:
+        ws = _WORKSPACES[params] = _Workspace(params)
+    return ws
+
+
+def _translation_spectra(
+    image: Pyramid, params: KCFParams, windows: Sequence[tuple[tuple[float, float], tuple]]
+) -> tuple[np.ndarray, np.ndarray]:
+    """rfft2 spectra and energies of the windowed feature patches at (center, size) windows."""
+    px = params.template_px
+    patches = np.concatenate([sample_patches(image, c, [s], (px, px)) for c, s in windows])
+    feats = extract_features(patches, params.cell_size, params.colour)
+    feats *= _workspace(params).cos_window
+    energy = np.einsum("nijc,nijc->n", feats, feats)
+    return fft.rfft2(feats, axes=(1, 2)), energy
+
+
+def _scale_samples(
+    image: Pyramid, params: KCFParams, filters: Sequence[TargetFilter]
+) -> list[np.ndarray]:
+    """Per filter, its (S, D) stack of scale samples around the current centre and size."""
+    side = params.scale_cells * params.cell_size
+    patches = [
+        sample_patches(
+            image,
+            f.center,
+            [(f.size[0] * k, f.size[1] * k) for k in f.scale_filter.factors],
+            (side, side),
+        )
+        for f in filters
+    ]
+    feats = extract_features(np.concatenate(patches), params.cell_size, params.colour)
+    return list(feats.reshape(len(filters), params.n_scales, -1))
+
+
+def start_filter(image: np.ndarray, params: KCFParams, box: Box) -> TargetFilter:
+    """A filter trained on the first frame around `box` (image and box already checked)."""
+    f = TargetFilter(params, box)
+    image = Pyramid(image)
+    xf, energy = _translation_spectra(image, params, [(f.center, f.window)])
+    f.learn(xf[0], float(energy[0]), 1.0)
+    f.scale_filter.learn(_scale_samples(image, params, [f])[0], 1.0)
+    return f
+
+
+def track_frame(image: np.ndarray, filters: Sequence[TargetFilter]) -> None:
+    """Advance every filter by one frame: detect, re-detect when lost, rescale, learn.
+
+    All filters must share one KCFParams; their patches are batched per stage.
+    """
+    if not filters:
+        return
+    params = filters[0].params
+    t = params.template_cells
+    frame_shape = image.shape
+    owners: list[int] = []
+    windows: list[tuple[tuple[float, float], tuple[float, float]]] = []
+    for i, f in enumerate(filters):
+        for c in f.search_centers(frame_shape):
+            owners.append(i)
+            windows.append((c, f.window))
+    image = Pyramid(image, _reach(windows))
+    zf, z_energy = _translation_spectra(image, params, windows)
+    xf = np.stack([f.xf for f in filters])[owners]
+    alphaf = np.stack([f.alphaf for f in filters])[owners]
+    x_energy = np.array([f.x_energy for f in filters], np.float32)[owners]
+    kzf = gaussian_correlation(xf, zf, x_energy, z_energy, params.kernel_sigma)
+    responses = fft.irfft2(kzf * alphaf, s=(t, t), axes=(1, 2))
+
+    found: list[TargetFilter] = []
+    for i, f in enumerate(filters):
+        picks = [j for j, o in enumerate(owners) if o == i]
+        best = max(picks, key=lambda j: float(responses[j].max()))
+        peak, psr, (dy, dx) = _analyse(responses[best], params.psr_exclusion)
+        (wcx, wcy), (ww, wh) = windows[best]
+        new_center = (wcx + dx * ww / t, wcy + dy * wh / t)
+        if _accept(f, peak, psr) and _inside(new_center, frame_shape):
+            if f.lost:  # re-acquired: the jump from the last good box is no velocity
+                f.velocity = (0.0, 0.0)
+            else:  # exponential smoothing of the per-frame displacement
+                g = params.motion_gain
+                f.velocity = (
+                    (1 - g) * f.velocity[0] + g * (new_center[0] - f.center[0]),
+                    (1 - g) * f.velocity[1] + g * (new_center[1] - f.center[1]),
+                )
+            f.center = new_center
+            f.lost, f.frames_lost = False, 0
+            f.peak_ref = peak if f.peak_ref is None else 0.9 * f.peak_ref + 0.1 * peak
+            found.append(f)
+        else:
+            f.lost = True
+            f.frames_lost += 1
+        f.peak, f.psr = peak, psr
+
+    if not found:
+        return
+    # The scale samples, taken at the new centre, also teach the scale filter: at a few per cent
+    # of change per frame, sampling again at the new size would cost a lot and change little.
+    for f, samples in zip(found, _scale_samples(image, params, found), strict=True):
+        change = f.scale_filter.estimate(samples)
+        f.scale = min(max(f.scale * change, params.min_scale), params.max_scale)
+        f.scale_filter.learn(samples, params.scale_learning_rate)
+    xf_new, e_new = _translation_spectra(image, params, [(f.center, f.window) for f in found])
+    for f, spec, energy in zip(found, xf_new, e_new, strict=True):
+        f.learn(spec, float(energy), params.learning_rate)
+
+
+def _reach(windows: Sequence[tuple[tuple[float, float], tuple[float, float]]]) -> tuple[int, ...]:
+    """The frame region any patch of this frame can touch: the search windows grown by a window
+    on each side (the training window moves by less than half a window from its search window)."""
+    x0 = min(c[0] - 1.5 * s[0] for c, s in windows)
+    y0 = min(c[1] - 1.5 * s[1] for c, s in windows)
+    x1 = max(c[0] + 1.5 * s[0] for c, s in windows)
+    y1 = max(c[1] + 1.5 * s[1] for c, s in windows)
+    return (math.floor(x0), math.floor(y0), math.ceil(x1), math.ceil(y1))
+
+
+def _inside(center: tuple[float, float], frame_shape: tuple[int, ...]) -> bool:
+    return 0 <= center[0] < frame_shape[1] and 0 <= center[1] < frame_shape[0]
+
+
+def _accept(f: TargetFilter, peak: float, psr: float) -> bool:
+    """Is this response the target? Hysteresis: re-acquiring asks for more than keeping."""
+    p = f.params
+    ref = f.peak_ref if f.peak_ref is not None else peak
+    ratio = peak / ref if ref > 0 else 0.0
+    if f.lost:
+        return psr >= p.reacquire_psr and ratio >= p.reacquire_peak_ratio
+    return psr >= p.lost_psr and ratio >= p.lost_peak_ratio
+
+
+def _analyse(response: np.ndarray, exclusion: int) -> tuple[float, float, tuple[float, float]]:
+    """Peak value, peak-to-sidelobe ratio and sub-cell (dy, dx) shift of a cyclic response."""
+    t = response.shape[0]
+    iy, ix = np.unravel_index(int(np.argmax(response)), response.shape)
+    peak = float(response[iy, ix])
+    # PSR = (peak - mean) / std of the response outside a small window around the peak.
+    mask = np.ones_like(response, dtype=bool)
+    rows = np.arange(iy - exclusion, iy + exclusion + 1) % t
+    cols = np.arange(ix - exclusion, ix + exclusion + 1) % t
+    mask[np.ix_(rows, cols)] = False
+    side = response[mask]
+    psr = float((peak - side.mean()) / (side.std() + 1e-12))
+    dy = _subcell(response[(iy - 1) % t, ix], peak, response[(iy + 1) % t, ix]) + iy
+    dx = _subcell(response[iy, (ix - 1) % t], peak, response[iy, (ix + 1) % t]) + ix
+    # Cyclic shifts past half the grid are negative displacements.
+    dy = dy - t if dy > t / 2 else dy
+    dx = dx - t if dx > t / 2 else dx
+    return peak, psr, (float(dy), float(dx))
+
+
+def _subcell(left: float, mid: float, right: float) -> float:
+    """Vertex offset of the parabola through three neighbouring samples, in -0.5..0.5."""
+    curvature = left - 2 * mid + right
+    if curvature >= 0:
+        return 0.0
+    return float(np.clip(0.5 * (left - right) / curvature, -0.5, 0.5))
+
+
+class KCFTracker:
+    """Single-target KCF with OpenCV's tracker interface: `init(image, box)`, `update(image)`."""
+
+    def __init__(self, params: KCFParams | None = None) -> None:
+        self.params = params or KCFParams()
+        self._filter: TargetFilter | None = None
+
+    def init(self, image_bgr: np.ndarray, box: Box | Sequence[float]) -> None:
+        """Start tracking the (x, y, w, h) box in this frame."""
+        image = check_frame(image_bgr)
+        self._filter = start_filter(image, self.params, check_box(box, image))
+
+    def update(self, image_bgr: np.ndarray) -> tuple[bool, tuple[float, float, float, float]]:
+        """Track into the next frame: (ok, box); when lost, ok is False and box the last good."""
+        f = self._require()
+        track_frame(check_frame(image_bgr), [f])
+        return (not f.lost, f.box.as_tuple())
+
+    @property
+    def peak(self) -> float:
+        """Maximum of the last correlation response (about 1 on a perfect match)."""
+        return self._require().peak
+
+    @property
+    def psr(self) -> float:
+        """Peak-to-sidelobe ratio of the last response: how much the peak stands out."""
+        return self._require().psr
+
+    @property
+    def confidence(self) -> float:
+        """0..1: the last peak relative to the usual peak of this target."""
+        return filter_confidence(self._require())
+
+    def _require(self) -> TargetFilter:
+        if self._filter is None:
+            raise ConfigError("KCFTracker.init(image, box) must be called before update()")
+        return self._filter
+
+
+def filter_confidence(f: TargetFilter) -> float:
+    """0..1 confidence of a filter's last response: its peak over the target's usual peak."""
+    ref = f.peak_ref or f.peak
+    return float(min(max(f.peak / ref, 0.0), 1.0)) if ref > 0 else 0.0
