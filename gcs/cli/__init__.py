@@ -19,6 +19,7 @@ SUBCOMMANDS = (
     "gcs.cli.synth",
     "gcs.cli.bench",
     "gcs.cli.info",
+    "gcs.cli.record_sequence",
     "gcs.cli.sim_vehicle",
 )
 
