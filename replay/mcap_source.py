@@ -17,7 +17,6 @@ from __future__ import annotations
 import heapq
 import json
 import math
-import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -76,8 +75,9 @@ class SourceReport:
 class McapFrameSource:
     """Iterate it for `Frame`s; `seek(seconds)` sets where the next pass starts.
 
-    `pace` is None (as fast as possible), 1.0 (real time) or any positive multiple of real time.
-    Frame timestamps are seconds since the recording's first message, whatever the seek point.
+    Frames come as fast as they decode; pacing them to the wall clock is the mission loop's job
+    (`pipeline.mission.run_mission(pace=...)`). Frame timestamps are seconds since the
+    recording's first message, whatever the seek point.
     """
 
     def __init__(
@@ -87,19 +87,15 @@ class McapFrameSource:
         topic: str | None = None,
         metres_per_pixel: float | None = None,
         home: HomePoint | None = None,
-        pace: float | None = None,
         start: float = 0.0,
     ) -> None:
         if metres_per_pixel is not None and not (
             math.isfinite(metres_per_pixel) and metres_per_pixel > 0
         ):
             raise ConfigError(f"metres per pixel must be positive, got {metres_per_pixel}")
-        if pace is not None and not (math.isfinite(pace) and pace > 0):
-            raise ConfigError(f"pace must be a positive multiple of real time, got {pace}")
         self.path = Path(path)
         self.info: RecordingInfo = inspect_mcap(self.path)
         self.topic = topic = choose_image_topic(self.info, topic)
-        self.pace = pace
         self._mpp = metres_per_pixel
         self._home = home
         topics = {c.topic for c in self.info.channels}
@@ -245,7 +241,6 @@ class McapFrameSource:
         georef: Georeference | None = None
         truth: tuple[int, tuple[TruthTarget, ...]] | None = None
         decoders: dict[int, ImageDecoder] = {}
-        clock0: tuple[float, float] | None = None  # (wall, recording) times of the first frame
         for log_time, schema, channel, data in messages:
             if channel.topic == GEOREF_TOPIC:
                 georef = self._parse_georef(data) or georef
@@ -263,12 +258,6 @@ class McapFrameSource:
                 self.report.undecodable += 1
                 continue
             t = (log_time - self.origin_ns) / 1e9
-            if self.pace:
-                clock0 = clock0 or (time.monotonic(), t)
-                # wall time of this frame: first frame's wall time + recording elapsed / pace
-                wait = clock0[0] + (t - clock0[1]) / self.pace - time.monotonic()
-                if wait > 0:
-                    time.sleep(wait)
             yield Frame(
                 index=self.report.frames,
                 timestamp=t,

@@ -1,9 +1,8 @@
-"""The MCAP frame source: image schemas and encodings, topic choice, seek, pace, georeference."""
+"""The MCAP frame source: image schemas and encodings, topic choice, seek, georeference."""
 
 from __future__ import annotations
 
 import base64
-import time
 from pathlib import Path
 
 import numpy as np
@@ -48,8 +47,8 @@ def test_synthetic_recording_round_trips_time_truth_and_georeference(drifting) -
         assert got.georef.home == want.georef.home
         assert got.image.shape == want.image.shape
         assert got.image.dtype == np.uint8
-        # JPEG at quality 90: close to the rendered frame, not equal
-        assert np.abs(got.image.astype(int) - want.image).mean() < 4.0
+        # JPEG at the recorder's quality 80: close to the rendered frame, not equal
+        assert np.abs(got.image.astype(int) - want.image).mean() < 6.0
     assert source.report.frames == 15
     assert not source.report.notes
 
@@ -150,21 +149,6 @@ def _strip_index(src: Path, dst: Path) -> Path:
             writer.add_message(ids[ch.id], log_time=msg.log_time, data=msg.data, publish_time=0)
         writer.finish()
     return dst
-
-
-def test_pace_holds_real_time_multiples(tmp_path: Path) -> None:
-    path = tmp_path / "pace.mcap"
-    foxglove_recording(path, frames=5)  # 0.4 s of recording
-    t0 = time.monotonic()
-    list(McapFrameSource(path, pace=2.0))
-    paced = time.monotonic() - t0
-    t0 = time.monotonic()
-    list(McapFrameSource(path))
-    fast = time.monotonic() - t0
-    assert paced >= 0.2 - 0.01  # 0.4 s at twice real time
-    assert fast < paced
-    with pytest.raises(ConfigError, match="pace"):
-        McapFrameSource(path, pace=0.0)
 
 
 def test_georeference_falls_back_to_options_then_to_one_metre_per_pixel(tmp_path: Path) -> None:
