@@ -30,7 +30,7 @@ from mavsdk.exceptions import MavsdkError
 from mavsdk.plugins.offboard import PositionNedYaw, VelocityNedYaw
 
 from gcs.geodesy import LocalFrame
-from gcs.link.setpoints import Setpoint, SetpointLimits, setpoint_for
+from gcs.link.setpoints import Setpoint, SetpointLimits, setpoint_for, stopping_point
 from pipeline.errors import VehicleError
 from pipeline.types import Command, CommandKind, HomePoint, Telemetry
 
@@ -92,6 +92,7 @@ class MavsdkVehicle:
         self._mission_alt = 10.0
         self._flying = False  # we took off and have not landed on purpose
         self._link_ok = False
+        self._linked = False  # the link has been up once (later ups are restorations)
         self._error: VehicleError | None = None
         self._events: list[str] = []
         self._sent: list[float] = []  # monotonic times of streamed setpoints (last 10 s)
@@ -125,10 +126,14 @@ class MavsdkVehicle:
 
     def command(self, cmd: Command) -> None:
         with self._lock:
-            if cmd.kind is CommandKind.HOLD and self._cmd.kind is not CommandKind.HOLD:
-                self._hold_at = self._local_position()
-            self._cmd = cmd
-        if cmd.kind is CommandKind.LAND and self._override is None:
+            previous, self._cmd = self._cmd.kind, cmd
+            if cmd.kind is CommandKind.HOLD and previous is not CommandKind.HOLD:
+                self._hold_at = self._stopping_point()
+        if (
+            cmd.kind is CommandKind.LAND
+            and previous is not CommandKind.LAND
+            and self._override is None
+        ):
             self._run(self._action("land", lambda a: a.land()), self.config.ready_timeout_s)
             self._flying = False
             self._control = "autopilot"
@@ -167,7 +172,7 @@ class MavsdkVehicle:
         """Stop and hover where the vehicle is, whatever the engine asks, until `resume()`."""
         self._check_not_aborted("hold")
         with self._lock:
-            self._hold_at = self._local_position()
+            self._hold_at = self._stopping_point()
         self._override = "hold"
         self._event("operator: hold")
         if self._control == "autopilot" and self._flying:
@@ -339,8 +344,9 @@ class MavsdkVehicle:
         )
         with self._lock:
             self._hold_at = self._local_position()
-            self._cmd = Command(CommandKind.HOLD, altitude=altitude)
             self._last_pos = self._hold_at
+            if not self._flying:  # a first take-off hovers; after a restart the mission goes on
+                self._cmd = Command(CommandKind.HOLD, altitude=altitude)
         self._flying = True
         await self._enter_control()
 
@@ -488,9 +494,11 @@ class MavsdkVehicle:
             if ok and self._flying and not self._recovering:
                 self._check_vehicle(armed, in_air)
             return
-        self._link_ok = ok
+        first, self._link_ok, self._linked = not self._linked, ok, True
         if not ok:
             self._event(f"link lost: nothing heard for {self.config.link_timeout_s:g} s")
+            return
+        if first:
             return
         self._event("link restored")
         if self._flying and not self._recovering:
@@ -571,6 +579,11 @@ class MavsdkVehicle:
             return (0.0, 0.0)
         e, n, _ = self._frame.to_local(r.lat, r.lon, r.amsl if math.isfinite(r.amsl) else 0.0)
         return (e, n)
+
+    def _stopping_point(self) -> tuple[float, float]:
+        """Where the vehicle can stop from its current velocity; call with the lock held."""
+        vn, ve, _ = self._raw.vel_ned
+        return stopping_point(self._local_position(), (ve, vn), self.config.limits.brake_accel)
 
     def _heard(self) -> None:
         with self._lock:

@@ -27,10 +27,10 @@ class Setpoint:
 
 @dataclass(frozen=True)
 class SetpointLimits:
-    """How hard the link asks the vehicle to fly (kept below a PX4 quadrotor's defaults)."""
+    """How hard the link asks the vehicle to fly."""
 
-    max_speed: float = 12.0  # m/s horizontal
-    brake_accel: float = 2.5  # m/s^2 assumed for stopping on a GOTO point
+    max_speed: float = 15.0  # m/s horizontal (the paper's drone; PX4 MPC_XY_VEL_MAX is 12)
+    brake_accel: float = 3.0  # m/s^2 assumed for stopping on a GOTO point
     arrive_radius: float = 0.3  # m: inside it, hold the point with a position setpoint
     max_climb: float = 2.0  # m/s
     altitude_gain: float = 1.0  # 1/s: climb rate per metre of altitude error
@@ -71,6 +71,14 @@ def setpoint_for(
         v = min(vmax, math.sqrt(2.0 * limits.brake_accel * d))
         return Setpoint(velocity=(de / d * v, dn / d * v, climb), yaw_deg=bearing_deg(de, dn))
     return Setpoint(position=(hold_at[0], hold_at[1], alt_sp), yaw_deg=heading_deg)
+
+
+def stopping_point(
+    position: tuple[float, float], velocity: tuple[float, float], accel: float
+) -> tuple[float, float]:
+    """Where braking at `accel` stops: p + v |v| / (2 a), the hold point of a moving vehicle."""
+    k = math.hypot(*velocity) / (2.0 * accel)
+    return (position[0] + velocity[0] * k, position[1] + velocity[1] * k)
 
 
 def _capped(v: tuple[float, float], vmax: float) -> tuple[float, float]:

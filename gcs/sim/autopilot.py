@@ -14,7 +14,7 @@ import enum
 import math
 from dataclasses import dataclass, field
 
-from gcs.link.setpoints import Setpoint
+from gcs.link.setpoints import Setpoint, stopping_point
 from pipeline.types import Command, CommandKind
 from pipeline.vehicle import KinematicLimits, KinematicVehicle
 
@@ -34,9 +34,7 @@ class Mode(enum.Enum):
 class AutopilotConfig:
     """Vehicle limits and failsafe timings (defaults close to a PX4 quadrotor)."""
 
-    limits: KinematicLimits = field(
-        default_factory=lambda: KinematicLimits(max_speed=12.0, max_accel=4.0, climb_rate=3.0)
-    )
+    limits: KinematicLimits = field(default_factory=KinematicLimits)  # the paper's drone
     endurance_s: float = 1200.0  # flight time on a full battery at hover
     battery_start: float = 1.0  # remaining share at power-up
     battery_critical: float = 0.15  # below this the vehicle returns home (PX4 BAT_CRIT_THR)
@@ -62,6 +60,10 @@ class State:
     in_air: bool
     landing: bool
     taking_off: bool
+
+    @property
+    def ground_speed(self) -> float:
+        return math.hypot(*self.velocity)
 
 
 class Autopilot:
@@ -146,7 +148,9 @@ class Autopilot:
         if not self._last.in_air:
             return "not flying"
         self.mode = Mode.HOLD
-        self._drive(Command(CommandKind.GOTO, position=self._last.position, altitude=self._alt()))
+        s = self._last
+        stop = stopping_point(s.position, s.velocity, self.config.limits.max_accel)
+        self._drive(Command(CommandKind.GOTO, position=stop, altitude=self._alt()))
         return None
 
     def reposition(

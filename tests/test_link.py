@@ -1,0 +1,137 @@
+"""The MAVSDK link against `uavgcs sim-vehicle` subprocesses on loopback, faults included."""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import pytest
+from vehicle_fixtures import free_udp_port, running_sim, wait_until
+
+from gcs.geodesy import LocalFrame
+from gcs.link.mavsdk_vehicle import LinkConfig, MavsdkVehicle
+from pipeline.errors import VehicleError
+from pipeline.types import Command, CommandKind, HomePoint, Telemetry
+
+pytestmark = pytest.mark.timeout(90)
+
+
+def at(goal: tuple[float, float], radius: float = 1.0):
+    return lambda t: math.dist(t.position, goal) < radius and t.ground_speed < 0.5
+
+
+def fly_to(v: MavsdkVehicle, goal: tuple[float, float], speed: float, timeout: float) -> Telemetry:
+    v.command(Command(CommandKind.GOTO, position=goal, speed=speed))
+    tel = v.wait_for(at(goal), timeout)
+    assert tel is not None, f"never reached {goal}: {v.telemetry()} {v.events()}"
+    return tel
+
+
+def test_no_autopilot_is_a_clear_error_within_the_timeout() -> None:
+    v = MavsdkVehicle(LinkConfig(url=f"udpin://127.0.0.1:{free_udp_port()}", connect_timeout_s=1))
+    t0 = time.monotonic()
+    with pytest.raises(VehicleError, match="no autopilot answered"):
+        v.start(10.0)
+    assert time.monotonic() - t0 < 4.0
+    v.close()
+    v.close()  # twice is fine
+
+
+def test_a_whole_flight_offboard(tmp_path: Path) -> None:
+    with running_sim(tmp_path) as sim, sim.link() as v:
+        v.connect()
+        with pytest.raises(VehicleError, match="land refused by the vehicle: COMMAND_DENIED"):
+            v.land()  # on the ground: the simulator denies it and MAVSDK's reason comes through
+        v.start(10.0)
+        tel = v.telemetry()
+        assert tel.armed
+        assert tel.in_air
+        assert tel.altitude == pytest.approx(10.0, abs=1.0)
+        assert tel.flight_mode == "OFFBOARD"
+        assert v.control == "offboard"
+
+        tel = fly_to(v, (60.0, 40.0), speed=10.0, timeout=20)
+        # lat/lon and local metres agree through the geodesy around the vehicle's home
+        e, n, _ = LocalFrame(HomePoint()).to_local(tel.lat_deg, tel.lon_deg, 488.0 + tel.altitude)
+        assert (e, n) == pytest.approx(tel.position, abs=0.01)
+        assert v.distance_flown == pytest.approx(math.hypot(60, 40), rel=0.1)
+
+        v.command(Command(CommandKind.VELOCITY, velocity=(0.0, -6.0)))
+        fast = v.wait_for(lambda t: t.velocity[1] < -5.5, 10)
+        assert fast is not None
+        assert abs(fast.velocity[0]) < 0.5
+
+        v.hold()  # operator hold overrides the engine until resume
+        v.command(Command(CommandKind.GOTO, position=(0.0, 0.0)))
+        stopped = v.wait_for(lambda t: t.ground_speed < 0.2, 10)
+        assert stopped is not None
+        time.sleep(0.5)
+        assert math.dist(v.telemetry().position, stopped.position) < 0.5
+        v.resume()
+        fly_to(v, (0.0, 0.0), speed=12.0, timeout=20)
+
+        v.command(Command(CommandKind.LAND))
+        landed = v.wait_for(lambda t: not t.armed and not t.in_air, 20)
+        assert landed is not None
+        assert landed.altitude < 0.2
+
+        gaps = v.setpoint_intervals()
+        assert len(gaps) > 50
+        assert sum(gaps) / len(gaps) < 0.1  # streamed at >= 10 Hz
+        events = " | ".join(v.events())
+        assert "flying offboard setpoints" in events
+        assert "operator: hold" in events
+        assert "landed: disarmed" in events
+
+
+def test_goto_fallback_when_offboard_is_refused(tmp_path: Path) -> None:
+    with running_sim(tmp_path, "--no-offboard") as sim, sim.link() as v:
+        v.start(8.0)
+        assert v.control == "goto"
+        assert any("offboard" in e and "goto_location" in e for e in v.events())
+        tel = fly_to(v, (30.0, -20.0), speed=8.0, timeout=20)
+        assert tel.flight_mode == "HOLD"  # PX4 flies DO_REPOSITION in Hold
+
+
+def test_outage_pauses_then_control_resumes(tmp_path: Path) -> None:
+    with running_sim(tmp_path, "--outage", "5:8") as sim, sim.link() as v:
+        v.start(10.0)
+        v.command(Command(CommandKind.GOTO, position=(200.0, 0.0), speed=5.0))
+        assert wait_until(lambda: not v.advance(0.0).link_ok, 12), v.events()
+        assert wait_until(lambda: v.advance(0.0).link_ok, 8), v.events()
+        fly_to(v, (20.0, 20.0), speed=10.0, timeout=30)
+        events = " | ".join(v.events())
+        assert "link lost" in events
+        assert "link restored" in events
+        assert v.telemetry().flight_mode == "OFFBOARD"
+
+
+def test_autopilot_restart_is_detected_and_the_flight_resumes(tmp_path: Path) -> None:
+    with running_sim(tmp_path, "--restart-at", "5") as sim, sim.link() as v:
+        v.start(10.0)
+        v.command(Command(CommandKind.GOTO, position=(300.0, 0.0), speed=8.0))
+        assert wait_until(lambda: "restarts=1" in sim.output(), 15)
+        fly_to(v, (-20.0, 10.0), speed=12.0, timeout=40)
+        events = " | ".join(v.events())
+        assert "the autopilot restarted" in events
+        assert v.telemetry().armed
+
+
+def test_restart_without_recovery_fails_with_a_clear_error(tmp_path: Path) -> None:
+    with (
+        running_sim(tmp_path, "--restart-at", "4") as sim,
+        sim.link(recover_after_restart=False) as v,
+    ):
+        v.start(10.0)
+        v.command(Command(CommandKind.GOTO, position=(300.0, 0.0), speed=8.0))
+
+        def raised() -> bool:
+            try:
+                v.advance(0.0)
+            except VehicleError as exc:
+                assert "restarted" in str(exc)
+                return True
+            return False
+
+        assert wait_until(raised, 20)
