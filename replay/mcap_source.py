@@ -110,6 +110,11 @@ class McapFrameSource:
         self.seek(start)
 
     @property
+    def start(self) -> float:
+        """Where the next pass starts, seconds after the recording's first message."""
+        return self._start
+
+    @property
     def georef_source(self) -> str:
         if self.has_georef:
             return "recording"
