@@ -52,7 +52,9 @@ class KCFParams:
     lost_peak_ratio: float = 0.3  # ... or below this share of the usual peak
     reacquire_psr: float = 6.0  # a lost target is re-acquired above both of these
     reacquire_peak_ratio: float = 0.5
+    peak_ref_rate: float = 0.1  # how fast the usual peak follows the current one
     redetect_grid: int = 3  # a lost target is searched in a grid of g x g windows
+    coast_frames: int = 10  # ... centred where its velocity would have taken it, up to this
     psr_exclusion: int = 2  # cells either side of the peak left out of the sidelobe
 
     def __post_init__(self) -> None:
@@ -65,12 +67,14 @@ class KCFParams:
             "output_sigma_factor": self.output_sigma_factor > 0,
             "learning_rate": 0 < self.learning_rate <= 1,
             "motion_gain": 0 <= self.motion_gain <= 1,
+            "peak_ref_rate": 0 < self.peak_ref_rate <= 1,
             "n_scales": self.n_scales >= 3 and self.n_scales % 2 == 1,
             "scale_step": self.scale_step > 1,
             "scale_cells": self.scale_cells >= 2,
             "scale_learning_rate": 0 < self.scale_learning_rate <= 1,
             "min_scale": 0 < self.min_scale <= 1 <= self.max_scale,
             "redetect_grid": self.redetect_grid >= 1 and self.redetect_grid % 2 == 1,
+            "coast_frames": self.coast_frames >= 0,
             "psr_exclusion": 0 <= self.psr_exclusion < self.template_cells // 4,
         }
         bad = [name for name, ok in checks.items() if not ok]
@@ -176,6 +180,8 @@ class TargetFilter:
         g = self.params.redetect_grid
         ww, wh = self.window
         offsets = [(i - g // 2) * 0.5 for i in range(g)]  # half a window apart
+        coast = min(self.frames_lost, self.params.coast_frames)  # where it would be by now
+        cx, cy = cx + coast * self.velocity[0], cy + coast * self.velocity[1]
         cx, cy = min(max(cx, 0.0), w), min(max(cy, 0.0), h)
         return [(cx + ox * ww, cy + oy * wh) for oy in offsets for ox in offsets]
 
@@ -272,58 +278,94 @@ def track_frame(image: np.ndarray, filters: Sequence[TargetFilter]) -> None:
     if not filters:
         return
     params = filters[0].params
-    t = params.template_cells
-    frame_shape = image.shape
     owners: list[int] = []
     windows: list[tuple[tuple[float, float], tuple[float, float]]] = []
     for i, f in enumerate(filters):
-        for c in f.search_centers(frame_shape):
+        for c in f.search_centers(image.shape):
             owners.append(i)
             windows.append((c, f.window))
-    image = Pyramid(image, _reach(windows))
-    zf, z_energy = _translation_spectra(image, params, windows)
+    pyramid = Pyramid(image, _reach(windows))
+    found = _detect(pyramid, params, filters, owners, windows)
+    learners = _apart(found)
+    if not learners:
+        return
+    # The scale samples, taken at the new centre, also teach the scale filter: at a few per cent
+    # of change per frame, sampling again at the new size would cost a lot and change little.
+    for f, samples in zip(learners, _scale_samples(pyramid, params, learners), strict=True):
+        change = f.scale_filter.estimate(samples)
+        f.scale = min(max(f.scale * change, params.min_scale), params.max_scale)
+        f.scale_filter.learn(samples, params.scale_learning_rate)
+    windows = [(f.center, f.window) for f in learners]
+    xf_new, e_new = _translation_spectra(pyramid, params, windows)
+    r = params.peak_ref_rate
+    for f, spec, energy in zip(learners, xf_new, e_new, strict=True):
+        f.learn(spec, float(energy), params.learning_rate)
+        # The usual peak follows only frames the model learns from: a frozen model (targets
+        # crossing) keeps its reference, so a fading response there does mark the target lost.
+        f.peak_ref = f.peak if f.peak_ref is None else (1 - r) * f.peak_ref + r * f.peak
+
+
+def _detect(
+    pyramid: Pyramid,
+    params: KCFParams,
+    filters: Sequence[TargetFilter],
+    owners: list[int],
+    windows: list[tuple[tuple[float, float], tuple[float, float]]],
+) -> list[TargetFilter]:
+    """Correlate every search window with its filter's model (one batch); move the filters
+    whose best response is confident, mark the others lost. Returns the ones found."""
+    t = params.template_cells
+    zf, z_energy = _translation_spectra(pyramid, params, windows)
     xf = np.stack([f.xf for f in filters])[owners]
     alphaf = np.stack([f.alphaf for f in filters])[owners]
     x_energy = np.array([f.x_energy for f in filters], np.float32)[owners]
     kzf = gaussian_correlation(xf, zf, x_energy, z_energy, params.kernel_sigma)
-    responses = fft.irfft2(kzf * alphaf, s=(t, t), axes=(1, 2))
-
+    responses = fft.irfft2(kzf * alphaf, s=(t, t), axes=(1, 2))  # KCF eq. 22
+    peaks = responses.max(axis=(1, 2))
     found: list[TargetFilter] = []
     for i, f in enumerate(filters):
-        picks = [j for j, o in enumerate(owners) if o == i]
-        best = max(picks, key=lambda j: float(responses[j].max()))
+        best = max((j for j, o in enumerate(owners) if o == i), key=lambda j: peaks[j])
         peak, psr, (dy, dx) = _analyse(responses[best], params.psr_exclusion)
         (wcx, wcy), (ww, wh) = windows[best]
         new_center = (wcx + dx * ww / t, wcy + dy * wh / t)
-        if _accept(f, peak, psr) and _inside(new_center, frame_shape):
-            if f.lost:  # re-acquired: the jump from the last good box is no velocity
-                f.velocity = (0.0, 0.0)
-            else:  # exponential smoothing of the per-frame displacement
-                g = params.motion_gain
-                f.velocity = (
-                    (1 - g) * f.velocity[0] + g * (new_center[0] - f.center[0]),
-                    (1 - g) * f.velocity[1] + g * (new_center[1] - f.center[1]),
-                )
-            f.center = new_center
-            f.lost, f.frames_lost = False, 0
-            f.peak_ref = peak if f.peak_ref is None else 0.9 * f.peak_ref + 0.1 * peak
-            found.append(f)
-        else:
+        f.peak, f.psr = peak, psr
+        if not (_accept(f, peak, psr) and _inside(new_center, pyramid.image.shape)):
             f.lost = True
             f.frames_lost += 1
-        f.peak, f.psr = peak, psr
+            continue
+        if f.lost:  # re-acquired: the jump from the last good box is no velocity
+            f.velocity = (0.0, 0.0)
+        else:  # exponential smoothing of the per-frame displacement
+            g = params.motion_gain
+            f.velocity = (
+                (1 - g) * f.velocity[0] + g * (new_center[0] - f.center[0]),
+                (1 - g) * f.velocity[1] + g * (new_center[1] - f.center[1]),
+            )
+        f.center = new_center
+        f.lost, f.frames_lost = False, 0
+        found.append(f)
+    return found
 
-    if not found:
-        return
-    # The scale samples, taken at the new centre, also teach the scale filter: at a few per cent
-    # of change per frame, sampling again at the new size would cost a lot and change little.
-    for f, samples in zip(found, _scale_samples(image, params, found), strict=True):
-        change = f.scale_filter.estimate(samples)
-        f.scale = min(max(f.scale * change, params.min_scale), params.max_scale)
-        f.scale_filter.learn(samples, params.scale_learning_rate)
-    xf_new, e_new = _translation_spectra(image, params, [(f.center, f.window) for f in found])
-    for f, spec, energy in zip(found, xf_new, e_new, strict=True):
-        f.learn(spec, float(energy), params.learning_rate)
+
+def _apart(found: list[TargetFilter]) -> list[TargetFilter]:
+    """The filters that may learn this frame: those whose box overlaps no other target's.
+
+    Where two targets cross, the hidden one's window shows the other: learning from it would
+    teach the hidden track the other target. Two tracks on the same spot (IoU > 0.5) are one
+    target: the one with the weaker response is marked lost, so it re-detects its own target.
+    """
+    overlapping: set[int] = set()
+    for a in range(len(found)):
+        for b in range(a + 1, len(found)):
+            fa, fb = found[a], found[b]
+            iou = fa.box.iou(fb.box)
+            if iou <= 0:
+                continue
+            overlapping.update((a, b))
+            if iou > 0.5:
+                weaker = fa if filter_confidence(fa) < filter_confidence(fb) else fb
+                weaker.lost, weaker.frames_lost = True, 1
+    return [f for k, f in enumerate(found) if k not in overlapping]
 
 
 def _reach(windows: Sequence[tuple[tuple[float, float], tuple[float, float]]]) -> tuple[int, ...]:
