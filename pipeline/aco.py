@@ -57,6 +57,7 @@ class ACOParams:
     local_search: LocalSearch = "2opt+oropt"
     neighbours: int = 10  # neighbour-list length for local search
     candidates: int = 15  # candidate-list length for construction (0: all unvisited nodes)
+    ls_best: int = 2  # moving targets: only this many best ants per iteration get local search
 
     def __post_init__(self) -> None:
         if self.ants < 1:
@@ -71,6 +72,10 @@ class ACOParams:
             raise ConfigError(f"local_search must be one of {sorted(_LS_MODE)}")
         if self.neighbours < 1 or self.candidates < 0 or self.restart_after < 0:
             raise ConfigError("neighbours >= 1, candidates >= 0 and restart_after >= 0 please")
+        if self.ls_best < 1:
+            raise ConfigError(f"ls_best must be at least 1, got {self.ls_best}")
+        if self.ls_best < 1:
+            raise ConfigError(f"ls_best must be at least 1, got {self.ls_best}")
 
     @classmethod
     def ant_system(cls) -> ACOParams:
@@ -200,6 +205,9 @@ class _Moving:
         # time-to-reach between current positions: a proxy for neighbour lists and crossover only
         self.d = np.hypot(*(pts[:, None, :] - pts[None, :, :]).transpose(2, 0, 1)) / prob.speed
         self.neigh = neighbour_lists(self.d, params.neighbours)
+        self.near = np.zeros((self.n, self.n), dtype=bool)
+        self.near[np.arange(self.n)[:, None], self.neigh] = True
+        self.near |= self.near.T
         positive = self.d[self.d > 0]
         self.d_min = float(positive.min()) if positive.size else 1.0
         self.ls_mode = _LS_MODE[params.local_search]
@@ -208,30 +216,18 @@ class _Moving:
         self, tau: np.ndarray, p: ACOParams, seed: int, tours: np.ndarray, lengths: np.ndarray
     ) -> None:
         pr = self.prob
-        moving_ants(
-            tau,
-            p.alpha,
-            p.beta,
-            pr.start,
-            pr.speed,
-            pr.positions,
-            pr.velocities,
-            self.ls_mode,
-            seed,
-            tours,
-            lengths,
-        )
+        moving_ants(tau, p.alpha, p.beta, pr.start, pr.speed, pr.positions, pr.velocities,
+                    self.ls_mode, p.ls_best, self.near, seed, tours, lengths)  # fmt: skip
 
     def improve(self, tour: np.ndarray, active: np.ndarray) -> float:
-        del active  # the exact intercept search looks at every move
         pr = self.prob
         k = int(np.flatnonzero(tour == 0)[0])
         tour[:] = np.roll(tour, -k)
+        awake = np.ascontiguousarray(active[tour[1:]])  # node flags -> flags by position
         order = tour[1:] - 1
         if self.ls_mode:
-            cost = moving_local_search(
-                order, pr.start, pr.speed, pr.positions, pr.velocities, self.ls_mode == 2
-            )
+            cost = moving_local_search(order, pr.start, pr.speed, pr.positions, pr.velocities,
+                                       self.ls_mode == 2, self.near, awake)  # fmt: skip
         else:
             cost = mission_time_nb(order, pr.start, pr.speed, pr.positions, pr.velocities)
         tour[1:] = order + 1

@@ -117,17 +117,22 @@ def moving_ants(
     pos: np.ndarray,
     vel: np.ndarray,
     ls_mode: int,
+    ls_best: int,
+    near: np.ndarray,
     seed: int,
     tours: np.ndarray,
     lengths: np.ndarray,
 ) -> None:
     """Ants build start -> targets orders by eq. 8 with eta = 1 / intercept time from the ant's
-    current place and time; node 0 is the start, target j is node j + 1. Then local search."""
+    current place and time (node 0 is the start, target j is node j + 1); then the `ls_best`
+    shortest of them get local search (every intercept-cost move is dear, most ants' are wasted).
+    """
     np.random.seed(seed)
     n_ants, n = tours.shape
     m = n - 1
     visited = np.zeros(m, dtype=np.bool_)
     w = np.empty(m)
+    dts = np.empty(m)
     order = np.empty(m, dtype=np.int64)
     for k in range(n_ants):
         visited[:] = False
@@ -136,16 +141,13 @@ def moving_ants(
             total = 0.0
             for j in range(m):
                 w[j] = 0.0
+                dts[j] = np.inf
                 if not visited[j]:
-                    dt = intercept_dt(
-                        pos[j, 0] + vel[j, 0] * t - x,
-                        pos[j, 1] + vel[j, 1] * t - y,
-                        vel[j, 0],
-                        vel[j, 1],
-                        speed,
-                    )
-                    if dt < np.inf:
-                        w[j] = _weight(tau[cur, j + 1], (1.0 / (dt + 1e-9)) ** beta, alpha)
+                    dts[j] = intercept_dt(pos[j, 0] + vel[j, 0] * t - x,
+                                          pos[j, 1] + vel[j, 1] * t - y,
+                                          vel[j, 0], vel[j, 1], speed)  # fmt: skip
+                    if dts[j] < np.inf:
+                        w[j] = _weight(tau[cur, j + 1], (1.0 / (dts[j] + 1e-9)) ** beta, alpha)
                 total += w[j]
             nxt = _roulette(w, m, total) if total > 0.0 else -1
             if nxt < 0:
@@ -153,24 +155,26 @@ def moving_ants(
                     if not visited[j]:
                         nxt = j
                         break
-            dt = intercept_dt(
-                pos[nxt, 0] + vel[nxt, 0] * t - x,
-                pos[nxt, 1] + vel[nxt, 1] * t - y,
-                vel[nxt, 0],
-                vel[nxt, 1],
-                speed,
-            )
-            t += dt
+            if dts[nxt] < np.inf:
+                t += dts[nxt]
             x = pos[nxt, 0] + vel[nxt, 0] * t
             y = pos[nxt, 1] + vel[nxt, 1] * t
-            order[step] = nxt
+            tours[k, step + 1] = nxt + 1
             visited[nxt] = True
             cur = nxt + 1
-        if ls_mode > 0:
-            lengths[k] = moving_local_search(order, start, speed, pos, vel, ls_mode == 2)
-        else:
-            lengths[k] = mission_time_nb(order, start, speed, pos, vel)
         tours[k, 0] = 0
+        for step in range(m):
+            order[step] = tours[k, step + 1] - 1
+        lengths[k] = mission_time_nb(order, start, speed, pos, vel)
+    if ls_mode == 0:
+        return
+    ranked = np.argsort(lengths)
+    awake = np.ones(m, dtype=np.bool_)
+    for r in range(min(ls_best, n_ants)):
+        k = ranked[r]
+        for step in range(m):
+            order[step] = tours[k, step + 1] - 1
+        lengths[k] = moving_local_search(order, start, speed, pos, vel, ls_mode == 2, near, awake)
         for step in range(m):
             tours[k, step + 1] = order[step] + 1
 

@@ -2,8 +2,8 @@
 
 The moving-target tour (Helvig, Robins and Zelikovsky) is costed by chaining these intercepts
 along a visiting order: the drone leaves the start, meets each target where it will be, and flies
-back to the start. Coordinates are ground metres (east, north), times seconds. The numba kernels here are shared
-by the exact solver and the ant colony so every solver costs a tour the same way.
+back to the start. Coordinates are ground metres (east, north), times seconds. The numba kernels
+here are shared by the exact solver and the ant colony so every solver costs a tour the same way.
 """
 
 from __future__ import annotations
@@ -154,6 +154,32 @@ def chain_intercepts(
     return InterceptChain(tuple(times), tuple(points), t + back / s, length + back)
 
 
+@nb.njit(cache=True)
+def greedy_order_nb(
+    start: np.ndarray, speed: float, pos: np.ndarray, vel: np.ndarray
+) -> np.ndarray:
+    """Nearest-intercept order; targets that cannot be caught go last, in index order."""
+    m = pos.shape[0]
+    order = np.empty(m, dtype=np.int64)
+    done = np.zeros(m, dtype=np.bool_)
+    x, y, t = start[0], start[1], 0.0
+    for step in range(m):
+        best, nxt = np.inf, -1
+        for j in range(m):
+            if not done[j]:
+                dt = intercept_dt(pos[j, 0] + vel[j, 0] * t - x, pos[j, 1] + vel[j, 1] * t - y,
+                                  vel[j, 0], vel[j, 1], speed)  # fmt: skip
+                if nxt < 0 or dt < best:
+                    best, nxt = dt, j
+        order[step] = nxt
+        done[nxt] = True
+        if best < np.inf:
+            t += best
+            x = pos[nxt, 0] + vel[nxt, 0] * t
+            y = pos[nxt, 1] + vel[nxt, 1] * t
+    return order
+
+
 def greedy_intercept_order(
     start_pos: np.ndarray, speed: float, positions: np.ndarray, velocities: np.ndarray
 ) -> list[int]:
@@ -161,21 +187,9 @@ def greedy_intercept_order(
 
     Targets that cannot be caught from where the drone is go last, in index order.
     """
-    here, t = check_point(start_pos, "start position"), 0.0
-    s = check_speed(speed)
     pos, vel = check_targets(positions, velocities)
-    left = list(range(len(pos)))
-    order: list[int] = []
-    while left:
-        dts = [intercept_dt(*(pos[j] + vel[j] * t - here), *vel[j], s) for j in left]
-        k = int(np.argmin(dts))
-        if math.isinf(dts[k]):
-            return order + left
-        j = left.pop(k)
-        t += dts[k]
-        here = pos[j] + vel[j] * t
-        order.append(j)
-    return order
+    order = greedy_order_nb(check_point(start_pos, "start position"), check_speed(speed), pos, vel)
+    return [int(j) for j in order]
 
 
 def check_point(value: np.ndarray | Sequence[float], what: str) -> np.ndarray:

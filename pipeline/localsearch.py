@@ -7,7 +7,8 @@ is an array of nodes plus its inverse `pos`, so a 2-opt move is one segment reve
 side) and an Or-opt move (1-3 nodes moved elsewhere, either way round) one O(n) rebuild.
 
 Moving-target tours are costed by chained intercepts, which is neither symmetric nor additive over
-edges, so there every 2-opt and Or-opt move is evaluated exactly from the first changed position on.
+edges, so there each 2-opt and Or-opt move is flown out from the first changed position, pruned
+exactly as soon as it reaches a target later than the current order does.
 """
 
 from __future__ import annotations
@@ -214,38 +215,38 @@ def local_search(
 
 
 @nb.njit(cache=True)
-def _suffix_time(
+def _fly(
     order: np.ndarray,
     f: int,
+    r: int,
     t: float,
     x: float,
     y: float,
-    start: np.ndarray,
     speed: float,
     pos: np.ndarray,
     vel: np.ndarray,
-) -> float:
-    """Mission time continuing from state (t, x, y) after the first f targets of `order`."""
-    for k in range(f, order.shape[0]):
+    bound: float = np.inf,
+) -> tuple[float, float, float]:
+    """State (time, x, y) after visiting order[f:r], starting from state (t, x, y).
+
+    Gives up (time inf) once the time reaches `bound`: times only grow along the way.
+    """
+    for k in range(f, r):
         j = order[k]
-        dt = intercept_dt(
-            pos[j, 0] + vel[j, 0] * t - x,
-            pos[j, 1] + vel[j, 1] * t - y,
-            vel[j, 0],
-            vel[j, 1],
-            speed,
-        )
-        if dt == np.inf:
-            return np.inf
+        dt = intercept_dt(pos[j, 0] + vel[j, 0] * t - x, pos[j, 1] + vel[j, 1] * t - y,
+                          vel[j, 0], vel[j, 1], speed)  # fmt: skip
         t += dt
+        if t >= bound or dt == np.inf:
+            return np.inf, x, y
         x = pos[j, 0] + vel[j, 0] * t
         y = pos[j, 1] + vel[j, 1] * t
-    return t + math.hypot(start[0] - x, start[1] - y) / speed
+    return t, x, y
 
 
 @nb.njit(cache=True)
 def _prefix(
     order: np.ndarray,
+    f: int,
     start: np.ndarray,
     speed: float,
     pos: np.ndarray,
@@ -253,21 +254,146 @@ def _prefix(
     T: np.ndarray,
     X: np.ndarray,
     Y: np.ndarray,
-) -> None:
-    """State (time, x, y) after each prefix of `order`: index k is after k targets."""
+) -> float:
+    """States after each prefix of `order` (index k: after k targets), recomputed from prefix f;
+    returns the mission time."""
     T[0], X[0], Y[0] = 0.0, start[0], start[1]
-    for k in range(order.shape[0]):
-        j = order[k]
-        t = T[k] + intercept_dt(
-            pos[j, 0] + vel[j, 0] * T[k] - X[k],
-            pos[j, 1] + vel[j, 1] * T[k] - Y[k],
-            vel[j, 0],
-            vel[j, 1],
-            speed,
-        )
-        T[k + 1] = t
-        X[k + 1] = pos[j, 0] + vel[j, 0] * t
-        Y[k + 1] = pos[j, 1] + vel[j, 1] * t
+    m = order.shape[0]
+    for k in range(f, m):
+        T[k + 1], X[k + 1], Y[k + 1] = _fly(order, k, k + 1, T[k], X[k], Y[k], speed, pos, vel)
+    return T[m] + math.hypot(start[0] - X[m], start[1] - Y[m]) / speed
+
+
+@nb.njit(cache=True)
+def _try_order(
+    tmp: np.ndarray,
+    f: int,
+    e: int,
+    cur: float,
+    start: np.ndarray,
+    speed: float,
+    pos: np.ndarray,
+    vel: np.ndarray,
+    T: np.ndarray,
+    X: np.ndarray,
+    Y: np.ndarray,
+) -> float:
+    """Mission time of `tmp`, which differs from the current order only at positions f..e.
+
+    Exact pruning: after position e + 1 both orders have met the same targets and stand on the
+    same one, so (the drone being faster than every target) the one that got there later cannot
+    finish earlier. Returns inf for a move that cannot improve on `cur`.
+    """
+    m = tmp.shape[0]
+    r = e + 2 if e + 1 < m else m
+    bound = T[r] - _EPS * max(1.0, T[r]) if r < m else cur
+    t, x, y = _fly(tmp, f, r, T[f], X[f], Y[f], speed, pos, vel, bound)
+    if t == np.inf:
+        return np.inf
+    if r < m:
+        t, x, y = _fly(tmp, r, m, t, x, y, speed, pos, vel, cur)
+        if t == np.inf:
+            return np.inf
+    total = t + math.hypot(start[0] - x, start[1] - y) / speed
+    return total if total < cur - _EPS * max(1.0, cur) else np.inf
+
+
+@nb.njit(cache=True)
+def _settle(
+    order: np.ndarray,
+    tmp: np.ndarray,
+    f: int,
+    e: int,
+    keep: bool,
+    start: np.ndarray,
+    speed: float,
+    pos: np.ndarray,
+    vel: np.ndarray,
+    T: np.ndarray,
+    X: np.ndarray,
+    Y: np.ndarray,
+    cur: float,
+) -> float:
+    """After trying tmp[f..e]: adopt it (keep) or restore it; tmp equals order again after."""
+    for k in range(f, e + 1):
+        if keep:
+            order[k] = tmp[k]
+        else:
+            tmp[k] = order[k]
+    return _prefix(order, f, start, speed, pos, vel, T, X, Y) if keep else cur
+
+
+@nb.njit(cache=True)
+def _improve_at(
+    i: int,
+    order: np.ndarray,
+    tmp: np.ndarray,
+    cur: float,
+    or_opt: bool,
+    near: np.ndarray,
+    start: np.ndarray,
+    speed: float,
+    pos: np.ndarray,
+    vel: np.ndarray,
+    T: np.ndarray,
+    X: np.ndarray,
+    Y: np.ndarray,
+    span: np.ndarray,
+) -> float:
+    """First improving move touching position i: a 2-opt reversal with i at either end, or an
+    Or-opt move of the 1-3 targets starting at i. Applies it, writes its span, returns the cost."""
+    m = order.shape[0]
+    span[0] = -1
+    # 2-opt: reverse order[lo..hi]; new edges prev(lo) -> order[hi] and order[lo] -> next(hi)
+    for other in range(m):
+        if other == i:
+            continue
+        lo, hi = min(i, other), max(i, other)
+        a = order[lo - 1] + 1 if lo > 0 else 0
+        b = order[hi + 1] + 1 if hi + 1 < m else 0
+        if not (near[a, order[hi] + 1] or near[order[lo] + 1, b]):
+            continue
+        for k in range(hi - lo + 1):
+            tmp[lo + k] = order[hi - k]
+        c = _try_order(tmp, lo, hi, cur, start, speed, pos, vel, T, X, Y)
+        cur = _settle(order, tmp, lo, hi, c < np.inf, start, speed, pos, vel, T, X, Y, cur)
+        if c < np.inf:
+            span[0], span[1] = lo, hi
+            return cur
+    if not or_opt:
+        return cur
+    # Or-opt: take order[i..i+L-1] out, put it back before index q of the rest
+    for L in range(1, min(OR_MAX, m - 1) + 1):
+        if i + L > m:
+            break
+        s, e = order[i] + 1, order[i + L - 1] + 1
+        for q in range(m - L + 1):
+            # the rest's nodes either side of the insertion point (0 = the start)
+            before = q - 1 if q <= i else q - 1 + L
+            after = q if q < i else q + L
+            u = order[before] + 1 if before >= 0 else 0
+            w = order[after] + 1 if after < m else 0
+            if not (near[u, s] or near[u, e] or near[s, w] or near[e, w]):
+                continue
+            lo, hi = min(i, q), max(i, q) + L - 1
+            for rev in range(2 if L > 1 else 1):
+                if q == i and rev == 0:
+                    continue  # the same order
+                if q < i:  # order[q..i-1] shifts right behind the segment
+                    for k in range(q, i):
+                        tmp[k + L] = order[k]
+                elif q > i:  # order[i+L..q+L-1] shifts left into the gap
+                    for k in range(i, q):
+                        tmp[k] = order[k + L]
+                for z in range(L):
+                    tmp[q + z] = order[i + (L - 1 - z if rev else z)]
+                c = _try_order(tmp, lo, hi, cur, start, speed, pos, vel, T, X, Y)
+                cur = _settle(order, tmp, lo, hi, c < np.inf, start, speed, pos, vel, T, X, Y,
+                              cur)  # fmt: skip
+                if c < np.inf:
+                    span[0], span[1] = lo, hi
+                    return cur
+    return cur
 
 
 @nb.njit(cache=True)
@@ -278,63 +404,37 @@ def moving_local_search(
     pos: np.ndarray,
     vel: np.ndarray,
     or_opt: bool,
+    near: np.ndarray,
+    active: np.ndarray,
 ) -> float:
-    """First-improvement 2-opt and Or-opt on a target order under the intercept cost, in place.
+    """2-opt and Or-opt on a target order under the intercept cost, in place; the mission time.
 
-    Returns the final mission time. Each candidate is costed from its first changed position, with
-    the states of the unchanged prefix cached.
+    `near[a, b]` (nodes: 0 the start, j + 1 target j) limits moves to those that add at least one
+    near edge, like static neighbour lists (all True: every move). Don't-look bits by position:
+    only positions in `active` are examined, and a move wakes up the positions around it.
     """
     m = order.shape[0]
     T = np.empty(m + 1)
     X = np.empty(m + 1)
     Y = np.empty(m + 1)
-    _prefix(order, start, speed, pos, vel, T, X, Y)
-    cur = _suffix_time(order, m, T[m], X[m], Y[m], start, speed, pos, vel)
+    cur = _prefix(order, 0, start, speed, pos, vel, T, X, Y)
     tmp = order.copy()
-    improved = True
-    while improved:
-        improved = False
-        # 2-opt: reverse order[i..j]
-        for i in range(m - 1):
-            for j in range(i + 1, m):
-                for k in range(m):
-                    tmp[k] = order[k]
-                for k in range(j - i + 1):
-                    tmp[i + k] = order[j - k]
-                c = _suffix_time(tmp, i, T[i], X[i], Y[i], start, speed, pos, vel)
-                if c < cur - _EPS * max(1.0, cur):
-                    order[:] = tmp
-                    cur = c
-                    _prefix(order, start, speed, pos, vel, T, X, Y)
-                    improved = True
-        if not or_opt:
-            continue
-        # Or-opt: take order[i..i+L-1] out and put it back before index q of the rest
-        for L in range(1, min(OR_MAX, m - 1) + 1):
-            for i in range(m - L + 1):
-                for q in range(m - L + 1):
-                    for rev in range(2 if L > 1 else 1):
-                        if q == i and rev == 0:
-                            continue  # the same order
-                        k = 0
-                        for r in range(m):
-                            if r < i or r >= i + L:
-                                if k == q:
-                                    for z in range(L):
-                                        tmp[k + z] = order[i + (L - 1 - z if rev else z)]
-                                    k += L
-                                tmp[k] = order[r]
-                                k += 1
-                        if k == q:
-                            for z in range(L):
-                                tmp[k + z] = order[i + (L - 1 - z if rev else z)]
-                        f = min(i, q)
-                        c = _suffix_time(tmp, f, T[f], X[f], Y[f], start, speed, pos, vel)
-                        if c < cur - _EPS * max(1.0, cur):
-                            order[:] = tmp
-                            cur = c
-                            _prefix(order, start, speed, pos, vel, T, X, Y)
-                            improved = True
+    span = np.empty(2, dtype=np.int64)
+    awake = active[:m].copy()
+    pending = True
+    while pending:
+        pending = False
+        for i in range(m):
+            if not awake[i]:
+                continue
+            cur = _improve_at(i, order, tmp, cur, or_opt, near, start, speed, pos, vel, T, X, Y,
+                              span)  # fmt: skip
+            if span[0] < 0:
+                awake[i] = False
+                continue
+            for k in range(max(0, span[0] - 1), min(m, span[1] + 2)):
+                awake[k] = True
+            pending = True
     return cur
 
 

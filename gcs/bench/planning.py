@@ -3,6 +3,11 @@
 TSPLIB: per instance and seed, the gap to the proven optimum and the time, for the improved ACO,
 plain Ant System, plain MAX-MIN, the improved ACO with each improvement switched off in turn, and
 OR-Tools (guided local search) and LKH-3 (elkai) when they are importable in this venv.
+
+Moving targets: seeded random scenes; the mission time of the planner's tour against exact
+Held-Karp (n <= 12), the order planned on current positions (the paper's comparison drone, which
+ignores motion when choosing the order) and greedy nearest-intercept. Re-planning: time to a new
+tour after one target moved, warm (previous tour and pheromone) against cold.
 """
 
 from __future__ import annotations
@@ -17,8 +22,11 @@ import numpy as np
 
 from gcs.bench.report import print_table, write_json
 from pipeline.aco import FEATURES, ACOParams, solve_tsp
-from pipeline.aco_problem import tour_length
+from pipeline.aco_problem import MovingTargets, tour_length
 from pipeline.errors import ConfigError
+from pipeline.heldkarp import held_karp, held_karp_moving
+from pipeline.intercept import chain_intercepts, greedy_intercept_order
+from pipeline.planner import MovingTargetPlanner
 from replay.tsplib import TspInstance, read_optima, read_tsp
 
 DEFAULT_TSPLIB = Path("../shared/data/tsplib")
@@ -45,6 +53,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="all",
         help="comma list of solvers to run, or 'all' (see the table's names)",
     )
+    parser.add_argument(
+        "--scenes", type=int, default=5, help="random moving-target scenes per size (default 5)"
+    )
+    parser.add_argument(
+        "--sizes", default="5,10,12,20,30", help="moving-target scene sizes (default 5,10,12,20,30)"
+    )
+    parser.add_argument("--skip-tsplib", action="store_true", help="only the moving-target part")
     parser.add_argument("--json", help="write the figures to this file")
     parser.set_defaults(func=run)  # fmt: skip
 
@@ -163,12 +178,110 @@ def bench_tsplib(
     return out
 
 
+SPEED = 12.0  # drone m/s
+TARGET_SPEED = 5.0  # targets up to this, m/s
+AREA = 1000.0  # square side, m, centred on the start
+HK_MAX = 12
+
+
+def random_scene(n: int, seed: int) -> list[tuple[int, np.ndarray, np.ndarray]]:
+    """n targets uniform in the area, headings uniform, speeds uniform in 0..TARGET_SPEED."""
+    rng = np.random.default_rng(seed)
+    pos = rng.uniform(-AREA / 2, AREA / 2, (n, 2))
+    heading = rng.uniform(0, 2 * np.pi, n)
+    vel = np.c_[np.cos(heading), np.sin(heading)] * rng.uniform(0, TARGET_SPEED, n)[:, None]
+    return [(100 + k, pos[k], vel[k]) for k in range(n)]
+
+
+def _fly_order(targets: list, order: list[int]) -> float:
+    pos = np.array([t[1] for t in targets])
+    vel = np.array([t[2] for t in targets])
+    return chain_intercepts(np.zeros(2), 0.0, SPEED, pos, vel, order).mission_time
+
+
+def bench_moving(sizes: list[int], scenes: int) -> dict[str, dict[str, float]]:
+    """Mission times (mean s) and how often each method matched the exact optimum."""
+    out: dict[str, dict[str, float]] = {}
+    for n in sizes:
+        planner = MovingTargetPlanner(seed=0)
+        colony = MovingTargetPlanner(seed=0, exact_max=0)  # the ACO even where exact is cheap
+        times: dict[str, list[float]] = {}
+        plan_ms: list[float] = []
+        matches = {"planner": 0, "aco": 0}
+        for seed in range(scenes):
+            targets = random_scene(n, 1000 * n + seed)
+            pos = np.array([t[1] for t in targets])
+            vel = np.array([t[2] for t in targets])
+            t0 = time.perf_counter()
+            plan = planner.plan(np.zeros(2), 0.0, SPEED, targets, time_limit=2.0, warm=False)
+            plan_ms.append(1000 * (time.perf_counter() - t0))
+            aco = colony.plan(np.zeros(2), 0.0, SPEED, targets, time_limit=2.0, warm=False)
+            row = {"planner": plan.mission_time, "aco": aco.mission_time}
+            pts = np.vstack([np.zeros((1, 2)), pos])
+            static = np.hypot(*(pts[:, None] - pts[None]).transpose(2, 0, 1))
+            naive = held_karp(static) if n <= HK_MAX else solve_tsp(static, seed=seed)
+            row["current_positions"] = _fly_order(targets, [k - 1 for k in naive.order[1:]])
+            order = greedy_intercept_order(np.zeros(2), SPEED, pos, vel)
+            row["greedy_intercept"] = _fly_order(targets, order)
+            if n <= HK_MAX:
+                hk = held_karp_moving(MovingTargets.build(np.zeros(2), SPEED, pos, vel)).length
+                row["held_karp"] = hk
+                for k in matches:
+                    matches[k] += int(row[k] <= hk * (1 + 1e-9))
+            for k, v in row.items():
+                times.setdefault(k, []).append(v)
+        fig = {f"{k}_s": float(np.mean(v)) for k, v in times.items()}
+        fig["planner_ms"] = float(np.median(plan_ms))
+        if n <= HK_MAX:
+            fig.update({f"{k}_equal_hk": float(v) / scenes for k, v in matches.items()})
+        out[str(n)] = fig
+    return out
+
+
+def bench_replan(n: int, scenes: int) -> dict[str, float]:
+    """After one target moved 25 m: warm and cold re-plan time (median ms) and mission time."""
+    warm_ms, cold_ms, warm_t, cold_t = [], [], [], []
+    for seed in range(scenes):
+        planner = MovingTargetPlanner(seed=seed)
+        targets = random_scene(n, 7000 + seed)
+        planner.plan(np.zeros(2), 0.0, SPEED, targets, time_limit=2.0, warm=False)
+        tid, p, v = targets[seed % n]
+        moved = list(targets)
+        moved[seed % n] = (tid, p + np.array([20.0, -15.0]), v)
+        t0 = time.perf_counter()
+        warm = planner.plan(np.zeros(2), 0.0, SPEED, moved, time_limit=2.0, warm=True)
+        warm_ms.append(1000 * (time.perf_counter() - t0))
+        t0 = time.perf_counter()
+        cold = planner.plan(np.zeros(2), 0.0, SPEED, moved, time_limit=2.0, warm=False)
+        cold_ms.append(1000 * (time.perf_counter() - t0))
+        warm_t.append(warm.duration)
+        cold_t.append(cold.duration)
+    return {
+        "targets": n, "warm_ms": float(np.median(warm_ms)), "warm_max_ms": float(np.max(warm_ms)),
+        "cold_ms": float(np.median(cold_ms)), "warm_mission_s": float(np.mean(warm_t)),
+        "cold_mission_s": float(np.mean(cold_t)),
+    }  # fmt: skip
+
+
 def _warm_up() -> None:
     """Compile (or load from numba's cache) every kernel before anything is timed."""
     pts = np.random.default_rng(0).random((12, 2))
     d = np.hypot(*(pts[:, None] - pts[None]).transpose(2, 0, 1))
     for params in aco_variants().values():
         solve_tsp(d, iterations=2, params=params)
+    planner = MovingTargetPlanner(exact_max=0)
+    for warm in (False, True):
+        planner.plan(np.zeros(2), 0.0, SPEED, random_scene(12, 0), time_limit=0.2, warm=warm)
+
+
+def _sizes(text: str) -> list[int]:
+    try:
+        sizes = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError as exc:
+        raise ConfigError(f"--sizes wants comma-separated integers, got {text!r}") from exc
+    if not sizes or min(sizes) < 1:
+        raise ConfigError("--sizes needs at least one size, each >= 1")
+    return sizes
 
 
 def run(args: argparse.Namespace) -> int:
@@ -187,10 +300,10 @@ def run(args: argparse.Namespace) -> int:
     for note in notes:
         print(f"note: {note}")
     figures: dict[str, object] = {"time_limit_s": args.time_limit, "seeds": args.seeds}
-    instances, optima = load_tsplib(args.tsplib)
-    if not instances:
+    instances, optima = load_tsplib(args.tsplib) if not args.skip_tsplib else ([], {})
+    if not instances and not args.skip_tsplib:
         print(f"note: no TSPLIB instances with optima in {args.tsplib}; TSPLIB part skipped")
-    else:
+    if instances:
         tsp = bench_tsplib(instances, optima, solvers, args.seeds, args.time_limit)
         names = [i.name for i in instances]
         rows = [
@@ -204,5 +317,27 @@ def run(args: argparse.Namespace) -> int:
             rows,
         )
         figures["tsplib"] = tsp
+    sizes = _sizes(args.sizes)
+    moving = bench_moving(sizes, args.scenes)
+    cols = ["held_karp", "planner", "aco", "current_positions", "greedy_intercept"]
+    print_table(
+        f"Moving targets: mean mission time, s ({args.scenes} scenes per size, drone {SPEED} m/s)",
+        ["targets", *cols, "planner = HK", "aco = HK", "planner ms"],
+        [
+            [n] + [m.get(f"{c}_s") for c in cols]
+            + [m.get("planner_equal_hk"), m.get("aco_equal_hk"), m["planner_ms"]]
+            for n, m in moving.items()
+        ],
+    )  # fmt: skip
+    replan = bench_replan(20, max(args.scenes, 5))
+    print_table(
+        "Re-planning after one target moved (20 targets)",
+        ["targets", "warm ms (median)", "warm ms (max)", "cold ms (median)", "warm mission s",
+         "cold mission s"],
+        [[replan["targets"], replan["warm_ms"], replan["warm_max_ms"], replan["cold_ms"],
+          replan["warm_mission_s"], replan["cold_mission_s"]]],
+    )  # fmt: skip
+    figures["moving"] = moving
+    figures["replan"] = replan
     write_json(args.json, figures)
     return 0

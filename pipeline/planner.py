@@ -1,0 +1,246 @@
+"""The moving-target planner the mission engine calls: which target next, and where to meet it.
+
+It plans the closed tour start -> every catchable target once -> start on predicted intercept
+points, minimising the mission time. Small problems (up to `exact_max` targets) are solved exactly
+by Held-Karp, larger ones by the improved ant colony. Between calls it remembers the last order and
+pheromone by target id, so a re-plan after a target moved, appeared, was visited or was lost starts
+from what it knew (warm) and usually settles in a few iterations.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from pipeline.aco import ACOParams, solve_moving
+from pipeline.aco_problem import MovingTargets
+from pipeline.errors import ConfigError
+from pipeline.heldkarp import MAX_NODES, held_karp_moving
+from pipeline.intercept import chain_intercepts, check_point, check_speed, mission_time_nb
+
+Target = tuple[int, np.ndarray, np.ndarray]  # id, position (east, north), velocity
+# Fewer ants and shorter neighbour lists than on TSPLIB: every intercept-cost move is flown out,
+# and live re-planning needs milliseconds, not seconds.
+PLANNER_PARAMS = ACOParams(ants=10, neighbours=6)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A planned (or costed) tour; times are absolute, on the same clock as `start_time`."""
+
+    order: tuple[int, ...]  # target ids in visiting order
+    intercept_times: tuple[float, ...]
+    intercept_points: tuple[np.ndarray, ...]
+    unreachable: tuple[int, ...]  # ids left out of the tour; `reasons` says why
+    mission_time: float  # absolute time back at the start
+    tour_length_m: float
+    start_time: float
+    reasons: Mapping[int, str] = field(default_factory=dict)
+    solver: str = "none"  # "exact", "aco" or "evaluate"
+    iterations: int = 0
+    plan_time_s: float = 0.0
+
+    @property
+    def duration(self) -> float:
+        """Seconds from the start time until back at the start."""
+        return self.mission_time - self.start_time
+
+
+class MovingTargetPlanner:
+    """Plans and re-plans the moving-target tour; keeps warm-start state keyed by target id."""
+
+    def __init__(
+        self,
+        params: ACOParams | None = None,
+        seed: int = 0,
+        exact_max: int = 9,
+        cold_stall: int = 25,
+        warm_stall: int = 1,
+        warm_ants: int = 4,
+    ) -> None:
+        if not 0 <= exact_max <= MAX_NODES:
+            raise ConfigError(f"exact_max must be in 0..{MAX_NODES}, got {exact_max}")
+        if cold_stall < 1 or warm_stall < 1 or warm_ants < 1:
+            raise ConfigError("cold_stall, warm_stall and warm_ants must be at least 1")
+        self.params = params or PLANNER_PARAMS
+        self.seed = seed
+        self.exact_max = exact_max
+        self.cold_stall = cold_stall
+        self.warm_stall = warm_stall
+        self.warm_ants = warm_ants
+        self._order: tuple[int, ...] = ()
+        self._tau: np.ndarray | None = None
+        self._tau_ids: tuple[int, ...] = ()  # ids of pheromone nodes 1..n (node 0: the start)
+        self._calls = 0
+
+    def reset(self) -> None:
+        """Forget the previous tour and pheromone (the next plan starts cold)."""
+        self._order, self._tau, self._tau_ids = (), None, ()
+
+    def plan(
+        self,
+        start_pos: np.ndarray | Sequence[float],
+        start_time: float,
+        speed: float,
+        targets: Sequence[Target],
+        time_limit: float = 0.5,
+        warm: bool = True,
+    ) -> Plan:
+        """The least mission-time tour over the targets that the drone can catch.
+
+        `targets` are (id, position, velocity) at `start_time`. Targets not slower than the drone
+        are left out (`unreachable`, with the reason): such a target can escape from most places
+        the tour might reach it from. `time_limit` caps the colony's seconds.
+        """
+        t0 = time.perf_counter()
+        if not (time_limit > 0 and math.isfinite(time_limit)):
+            raise ConfigError(f"time limit must be positive seconds, got {time_limit}")
+        start, s, ids, prob, reasons = self._problem(start_pos, start_time, speed, targets)
+        n = len(ids)
+        iterations = 0
+        if n == 0:
+            order_idx: list[int] = []
+            solver = "exact"
+        elif n <= self.exact_max:
+            order_idx = list(held_karp_moving(prob).order)
+            solver = "exact"
+        else:
+            init_order, init_tau = (None, None)
+            if warm:
+                init_order, init_tau = self._warm_start(ids, prob)
+            params = self.params
+            if warm and init_order is not None:
+                params = replace(params, ants=min(params.ants, self.warm_ants), ls_best=1)
+            res = solve_moving(
+                prob,
+                seed=self.seed + self._calls,
+                params=params,
+                time_limit=time_limit,
+                stall_limit=self.warm_stall if init_order is not None else self.cold_stall,
+                init_order=init_order,
+                init_tau=init_tau,
+            )
+            order_idx = [int(v) - 1 for v in res.tour[1:]]
+            iterations = res.iterations
+            self._tau, self._tau_ids = res.tau, ids
+            solver = "aco"
+        self._calls += 1
+        self._order = tuple(ids[k] for k in order_idx)
+        plan = self._costed(start, start_time, s, ids, prob, order_idx, reasons, solver)
+        return replace(plan, iterations=iterations, plan_time_s=time.perf_counter() - t0)
+
+    def evaluate(
+        self,
+        start_pos: np.ndarray | Sequence[float],
+        start_time: float,
+        speed: float,
+        targets: Sequence[Target],
+        order: Sequence[int],
+    ) -> Plan:
+        """Cost a given visiting order (target ids) now, e.g. the current one for hysteresis.
+
+        Ids that are not among the catchable targets are dropped from the order; catchable targets
+        the order does not name are appended in the order given.
+        """
+        start, s, ids, prob, reasons = self._problem(start_pos, start_time, speed, targets)
+        index = {tid: k for k, tid in enumerate(ids)}
+        seq = [index[t] for t in dict.fromkeys(order) if t in index]
+        seq += [k for k in range(len(ids)) if k not in set(seq)]
+        return self._costed(start, start_time, s, ids, prob, seq, reasons, "evaluate")
+
+    def _problem(
+        self,
+        start_pos: np.ndarray | Sequence[float],
+        start_time: float,
+        speed: float,
+        targets: Sequence[Target],
+    ) -> tuple[np.ndarray, float, tuple[int, ...], MovingTargets, dict[int, str]]:
+        """Validate inputs; split catchable targets from those that outrun the drone."""
+        start = check_point(start_pos, "start position")
+        s = check_speed(speed)
+        if not math.isfinite(start_time):
+            raise ConfigError(f"start time must be finite, got {start_time}")
+        ids: list[int] = []
+        pos: list[np.ndarray] = []
+        vel: list[np.ndarray] = []
+        reasons: dict[int, str] = {}
+        seen: set[int] = set()
+        for entry in targets:
+            tid, p, v = int(entry[0]), check_point(entry[1], "target position"), \
+                check_point(entry[2], "target velocity")  # fmt: skip
+            if tid in seen:
+                raise ConfigError(f"target id {tid} is listed twice")
+            seen.add(tid)
+            vs = float(np.hypot(*v))
+            if vs >= s:
+                reasons[tid] = f"moves at {vs:.2f} m/s, not slower than the drone's {s:.2f} m/s"
+                continue
+            ids.append(tid)
+            pos.append(p)
+            vel.append(v)
+        prob = MovingTargets.build(start, s, np.reshape(pos, (-1, 2)), np.reshape(vel, (-1, 2)))
+        return start, s, tuple(ids), prob, reasons
+
+    def _warm_start(
+        self, ids: tuple[int, ...], prob: MovingTargets
+    ) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """Previous order and pheromone carried over to the current ids (None when nothing to use).
+
+        Targets that are gone drop out; new ones go where they lengthen the mission least;
+        pheromone rows and columns of new ids start at the old matrix's mean.
+        """
+        index = {tid: k for k, tid in enumerate(ids)}
+        kept = [index[t] for t in self._order if t in index]
+        if not kept:
+            return None, None
+        order = list(kept)
+        for k in range(len(ids)):
+            if k in set(order):
+                continue
+            costs = [
+                mission_time_nb(np.array([*order[:q], k, *order[q:]], dtype=np.int64),
+                                prob.start, prob.speed, prob.positions, prob.velocities)
+                for q in range(len(order) + 1)
+            ]  # fmt: skip
+            q = int(np.argmin(costs))
+            order.insert(q, k)
+        tau = None
+        if self._tau is not None:
+            n = len(ids)
+            tau = np.full((n + 1, n + 1), float(self._tau.mean()))
+            old = {tid: k + 1 for k, tid in enumerate(self._tau_ids)}
+            nodes = [0] + [old.get(t, -1) for t in ids]
+            src = np.array(nodes)
+            ok = src >= 0
+            rows = np.flatnonzero(ok)
+            tau[np.ix_(rows, rows)] = self._tau[np.ix_(src[ok], src[ok])]
+        return np.array(order, dtype=np.int64), tau
+
+    @staticmethod
+    def _costed(
+        start: np.ndarray,
+        start_time: float,
+        speed: float,
+        ids: tuple[int, ...],
+        prob: MovingTargets,
+        order_idx: Sequence[int],
+        reasons: dict[int, str],
+        solver: str,
+    ) -> Plan:
+        chain = chain_intercepts(start, start_time, speed, prob.positions, prob.velocities,
+                                 list(order_idx))  # fmt: skip
+        return Plan(
+            order=tuple(ids[k] for k in order_idx),
+            intercept_times=chain.times,
+            intercept_points=chain.points,
+            unreachable=tuple(reasons),
+            mission_time=chain.mission_time,
+            tour_length_m=chain.length_m,
+            start_time=float(start_time),
+            reasons=dict(reasons),
+            solver=solver,
+        )
