@@ -260,29 +260,26 @@ def run(args: argparse.Namespace) -> int:
     ):
         rows_by_seq[name] = run_lockstep(makers, images, truth)
 
-    names = list(makers)
-    columns = ["sequence", "frames"]
-    for n in names:
-        columns += [f"{n} P@20", f"{n} AUC", f"{n} upd/s"]
-    rows = []
+    rows: list[list[object]] = []
     for seq_name, scores in rows_by_seq.items():
-        row: list[object] = [seq_name, next(iter(scores.values())).frames]
-        for n in names:
-            row += [scores[n].precision, scores[n].success_auc, scores[n].updates_per_s]
-        rows.append(row)
+        for n, sc in scores.items():
+            rows.append([seq_name, n, sc.frames, sc.precision, sc.success_auc, sc.updates_per_s])
     real = [s for s in rows_by_seq if "#" not in s]
-    if real:
-        mean_row: list[object] = ["mean (real video)", None]
-        for n in names:
-            mean_row += [
+    for n in makers if real else ():
+        rows.append(
+            [
+                "mean (real video)",
+                n,
+                sum(rows_by_seq[s][n].frames for s in real),
                 float(np.mean([rows_by_seq[s][n].precision for s in real])),
                 float(np.mean([rows_by_seq[s][n].success_auc for s in real])),
                 float(np.mean([rows_by_seq[s][n].updates_per_s for s in real])),
             ]
-        rows.append(mean_row)
+        )
     print_table(
-        "Single-target tracking (OTB protocol: P@20 px, success AUC over 21 IoU thresholds)",
-        columns,
+        "Single-target tracking: init on frame 1 from ground truth; P@20 px, success AUC "
+        "(21 IoU thresholds), update() calls per second",
+        ["sequence", "tracker", "frames", "P@20", "AUC", "updates/s"],
         rows,
     )
     figures["sequences"] = {

@@ -1,0 +1,64 @@
+"""`uavgcs bench tracking`: the OTB scores and a short end-to-end run."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from gcs.bench.tracking import OURS, score
+from gcs.cli import main
+from pipeline.types import Box
+
+
+def test_scores_follow_the_otb_definitions() -> None:
+    truth = [Box(0, 0, 10, 10), None, Box(100, 100, 10, 10), Box(50, 50, 20, 20)]
+    boxes = [Box(0, 0, 10, 10), Box(9, 9, 9, 9), Box(130, 100, 10, 10), Box(55, 50, 20, 20)]
+    s = score(boxes, truth, seconds=2.0)
+    assert s.frames == 3  # the frame without truth is not scored
+    assert s.precision == pytest.approx(2 / 3)  # errors 0, 30, 5 px
+    # IoUs 1, 0, 0.6: over thresholds 0, 0.05, ..., 1 (IoU > t), 21 points.
+    expected = np.mean([int(t < 1) + int(t < 0.6) for t in np.linspace(0, 1, 21)]) / 3
+    assert s.success_auc == pytest.approx(expected)
+    assert s.updates_per_s == pytest.approx(2.0)
+
+
+def _sequence(root: Path, n: int = 12) -> None:
+    (root / "img").mkdir(parents=True)
+    rng = np.random.default_rng(0)
+    # Smooth ground under a sharply textured target, as seen from a drone.
+    background = cv2.GaussianBlur(rng.integers(0, 255, (120, 160, 3), dtype=np.uint8), (0, 0), 6)
+    target = rng.integers(0, 255, (20, 20, 3), dtype=np.uint8)
+    lines = []
+    for i in range(n):
+        image = background.copy()
+        x, y = 40 + 2 * i, 50
+        image[y : y + 20, x : x + 20] = target
+        cv2.imwrite(str(root / "img" / f"{i + 1:06d}.png"), image)
+        lines.append(f"{x},{y},20,20")
+    (root / "groundtruth_rect.txt").write_text("\n".join(lines))
+
+
+def test_bench_runs_end_to_end_and_writes_json(tmp_path: Path, capsys) -> None:
+    _sequence(tmp_path / "seqs" / "slide")
+    out = tmp_path / "b.json"
+    args = ["bench", "tracking", "--sequences", str(tmp_path / "seqs"), "--scenario", "crossing"]
+    args += ["--frames", "8", "--targets", "3", "--multi-frames", "4", "--json", str(out)]
+    assert main(args) == 0
+    figures = json.loads(out.read_text())
+    slide = figures["sequences"]["slide"][OURS]
+    assert slide["frames"] == 11
+    assert slide["precision"] == 1.0
+    assert set(figures["sequences"]) == {"slide", "crossing#0", "crossing#1"}
+    assert any(k.startswith(OURS) for k in figures["multi_target"])
+    printed = capsys.readouterr().out
+    assert "P@20" in printed
+    assert "ms/frame" in printed
+
+
+def test_bench_says_when_a_given_sequence_folder_is_missing(tmp_path: Path, capsys) -> None:
+    assert main(["bench", "tracking", "--sequences", str(tmp_path / "none")]) == 2
+    assert "does not exist" in capsys.readouterr().err
