@@ -17,7 +17,12 @@ from pathlib import Path
 
 import pytest
 from mcap.reader import make_reader
-from mcap_recordings import full_mission
+from mcap_recordings import full_mission, small_scene
+
+from gcs.cli.replay import run_replay
+from pipeline.engine_config import EngineConfig
+from replay.mcap_source import McapFrameSource
+from replay.mcap_writer import record_frames
 
 NODE_DIR = Path(__file__).parent / "node"
 SAMPLE = Path(__file__).resolve().parents[1] / "data" / "sample.mcap"
@@ -118,4 +123,16 @@ def test_shipped_sample_reads_in_foxglove_typescript(checker) -> None:
     assert done.returncode == 0, done.stderr
     report = json.loads(done.stdout)
     assert report["indexed"] == _python_counts(SAMPLE)
+    assert report["decoded"] == sum(report["indexed"].values())
+
+
+def test_replay_result_reads_in_foxglove_typescript(checker, tmp_path) -> None:
+    source, result = tmp_path / "scene.mcap", tmp_path / "result.mcap"
+    record_frames(small_scene(frames=8), source, {"seed": 3})
+    run_replay(McapFrameSource(source), EngineConfig(), truth_observer=True, out=result)
+    done = _node_check(checker, result)
+    assert done.returncode == 0, done.stderr
+    report = json.loads(done.stdout)
+    assert report["indexed"] == _python_counts(result)
+    assert report["indexed"]["/uavgcs/mission"] == 8
     assert report["decoded"] == sum(report["indexed"].values())

@@ -1,0 +1,108 @@
+"""The report of one replay: a Markdown page of metrics and two PNG plots beside it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from pipeline.errors import GcsError
+from replay.plots import plot_paths
+
+if TYPE_CHECKING:
+    from gcs.cli.replay import ReplayOutcome
+
+TRAJECTORIES = "trajectories.png"
+TRACKING_ERROR = "tracking_error.png"
+
+
+def write_report(folder: Path, outcome: ReplayOutcome) -> Path:
+    """report.md plus trajectories.png (drone and targets over the first frame) and, with
+    ground truth, tracking_error.png (centre error of each target over time)."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise GcsError(f"cannot create report folder {folder}: {exc.strerror}") from exc
+    s = outcome.summary
+    figures = []
+    if outcome.first_frame is not None:
+        tracks = {
+            tid: np.array([(e, n) for _, e, n in points])
+            for tid, points in outcome.target_tracks.items()
+        }
+        plot_paths(
+            folder / TRAJECTORIES,
+            outcome.first_frame,
+            {"drone": outcome.result.path},
+            tracks,
+            title=f"{Path(s['recording']).name}: drone path and estimated target tracks",
+        )
+        figures.append(("Trajectories", TRAJECTORIES))
+    if outcome.tracking_errors:
+        _plot_errors(folder / TRACKING_ERROR, outcome.tracking_errors)
+        figures.append(("Tracking error", TRACKING_ERROR))
+    path = folder / "report.md"
+    path.write_text(_markdown(s, figures), encoding="utf-8")
+    return path
+
+
+def _markdown(s: dict, figures: list[tuple[str, str]]) -> str:
+    def num(value: float | None, unit: str = "", digits: int = 1) -> str:
+        return "-" if value is None else f"{value:.{digits}f}{unit}"
+
+    rows = [
+        ("frames replayed", str(s["frames"])),
+        ("frames skipped (undecodable)", str(s["frames_skipped"])),
+        ("targets visited", f"{s['targets_visited']} of {s['targets_total']}"),
+        ("mission time", num(s["mission_time_s"], " s")),
+        ("path length", num(s["distance_m"], " m")),
+        ("re-plans", str(s["replans"])),
+        ("returned home / landed", f"{s['returned_home']} / {s['landed']}"),
+        ("ended by", s["ended_by"]),
+    ]
+    if "precision20" in s:
+        rows += [
+            ("tracking precision @ 20 px", num(s["precision20"], digits=3)),
+            ("tracking success AUC", num(s["success_auc"], digits=3)),
+        ]
+    lines = [
+        f"# Replay of {Path(s['recording']).name}",
+        "",
+        f"Topic `{s['topic']}`, georeference: {s['georeference']}.",
+        "",
+        "| metric | value |",
+        "|---|---|",
+        *(f"| {k} | {v} |" for k, v in rows),
+        "",
+    ]
+    if s["visits"]:
+        lines += ["## Visits", "", "| target | mission time |", "|---|---|"]
+        lines += [f"| {v['target_id']} | {v['time_s']:.1f} s |" for v in s["visits"]]
+        lines.append("")
+    if s["not_visited"]:
+        lines += ["## Not visited", ""]
+        lines += [f"- target {k}: {why}" for k, why in s["not_visited"].items()]
+        lines.append("")
+    notes = ([s["damage"]] if s["damage"] else []) + s["corrupt_chunks"] + s["notes"]
+    if notes:
+        lines += ["## Notes on the recording", "", *(f"- {n}" for n in dict.fromkeys(notes)), ""]
+    for title, name in figures:
+        lines += [f"## {title}", "", f"![{title}]({name})", ""]
+    return "\n".join(lines)
+
+
+def _plot_errors(out: Path, errors: dict[int, list[tuple[float, float]]]) -> None:
+    fig = Figure(figsize=(8, 4), dpi=110)
+    ax = fig.subplots()
+    for target_id, series in sorted(errors.items()):
+        t, err = np.array(series).T
+        ax.plot(t, err, lw=1.2, label=f"T{target_id}")
+    ax.axhline(20.0, color="black", ls="--", lw=0.8, label="20 px")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("centre error (px)")
+    ax.set_title("Tracker box centre against ground truth", fontsize=10)
+    ax.legend(fontsize=8, ncol=4)
+    fig.tight_layout()
+    fig.savefig(out)
