@@ -20,6 +20,7 @@ SUBCOMMANDS = (
     "gcs.cli.bench",
     "gcs.cli.info",
     "gcs.cli.record_sequence",
+    "gcs.cli.replay",
     "gcs.cli.sim_vehicle",
 )
 

@@ -5,7 +5,13 @@ from __future__ import annotations
 import argparse
 import importlib
 
-BENCHES = ("gcs.bench.synth", "gcs.bench.prediction", "gcs.bench.planning", "gcs.bench.tracking")
+BENCHES = (
+    "gcs.bench.synth",
+    "gcs.bench.prediction",
+    "gcs.bench.planning",
+    "gcs.bench.tracking",
+    "gcs.bench.replay",
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
