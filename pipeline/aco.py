@@ -298,7 +298,7 @@ def _run(
     while True:
         if limit is not None and it >= limit:
             break
-        if time_limit is not None and time.perf_counter() - t_start >= time_limit:
+        if it and time_limit is not None and time.perf_counter() - t_start >= time_limit:
             break
         if target is not None and best_cost <= target + 1e-9:
             break

@@ -51,30 +51,43 @@ def intercept_dt(px: float, py: float, vx: float, vy: float, speed: float) -> fl
 
 
 @nb.njit(cache=True)
-def mission_time_nb(
+def fly(
     order: np.ndarray,
-    start: np.ndarray,
+    f: int,
+    r: int,
+    t: float,
+    x: float,
+    y: float,
     speed: float,
     pos: np.ndarray,
     vel: np.ndarray,
+    bound: float = np.inf,
+) -> tuple[float, float, float]:
+    """State (time, x, y) after visiting order[f:r], starting from state (t, x, y).
+
+    Gives up (time inf) once the time reaches `bound`: times only grow along the way.
+    """
+    for k in range(f, r):
+        j = order[k]
+        dt = intercept_dt(pos[j, 0] + vel[j, 0] * t - x, pos[j, 1] + vel[j, 1] * t - y,
+                          vel[j, 0], vel[j, 1], speed)  # fmt: skip
+        t += dt
+        if t >= bound or dt == np.inf:
+            return np.inf, x, y
+        x = pos[j, 0] + vel[j, 0] * t
+        y = pos[j, 1] + vel[j, 1] * t
+    return t, x, y
+
+
+@nb.njit(cache=True)
+def mission_time_nb(
+    order: np.ndarray, start: np.ndarray, speed: float, pos: np.ndarray, vel: np.ndarray
 ) -> float:
     """Mission time of start -> targets in `order` -> start; inf if one escapes.
 
     Times count from the start; `pos` are the targets' positions then and `vel` their velocities.
     """
-    x = start[0]
-    y = start[1]
-    t = 0.0
-    for k in range(order.shape[0]):
-        j = order[k]
-        tx = pos[j, 0] + vel[j, 0] * t
-        ty = pos[j, 1] + vel[j, 1] * t
-        dt = intercept_dt(tx - x, ty - y, vel[j, 0], vel[j, 1], speed)
-        if dt == np.inf:
-            return np.inf
-        t += dt
-        x = pos[j, 0] + vel[j, 0] * t
-        y = pos[j, 1] + vel[j, 1] * t
+    t, x, y = fly(order, 0, order.shape[0], 0.0, start[0], start[1], speed, pos, vel)
     return t + math.hypot(start[0] - x, start[1] - y) / speed
 
 

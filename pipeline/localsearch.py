@@ -18,7 +18,7 @@ import math
 import numba as nb
 import numpy as np
 
-from pipeline.intercept import intercept_dt
+from pipeline.intercept import fly
 
 _EPS = 1e-9  # improvements smaller than this are noise and could make the search cycle
 OR_MAX = 3  # longest segment an Or-opt move relocates
@@ -215,35 +215,6 @@ def local_search(
 
 
 @nb.njit(cache=True)
-def _fly(
-    order: np.ndarray,
-    f: int,
-    r: int,
-    t: float,
-    x: float,
-    y: float,
-    speed: float,
-    pos: np.ndarray,
-    vel: np.ndarray,
-    bound: float = np.inf,
-) -> tuple[float, float, float]:
-    """State (time, x, y) after visiting order[f:r], starting from state (t, x, y).
-
-    Gives up (time inf) once the time reaches `bound`: times only grow along the way.
-    """
-    for k in range(f, r):
-        j = order[k]
-        dt = intercept_dt(pos[j, 0] + vel[j, 0] * t - x, pos[j, 1] + vel[j, 1] * t - y,
-                          vel[j, 0], vel[j, 1], speed)  # fmt: skip
-        t += dt
-        if t >= bound or dt == np.inf:
-            return np.inf, x, y
-        x = pos[j, 0] + vel[j, 0] * t
-        y = pos[j, 1] + vel[j, 1] * t
-    return t, x, y
-
-
-@nb.njit(cache=True)
 def _prefix(
     order: np.ndarray,
     f: int,
@@ -260,7 +231,7 @@ def _prefix(
     T[0], X[0], Y[0] = 0.0, start[0], start[1]
     m = order.shape[0]
     for k in range(f, m):
-        T[k + 1], X[k + 1], Y[k + 1] = _fly(order, k, k + 1, T[k], X[k], Y[k], speed, pos, vel)
+        T[k + 1], X[k + 1], Y[k + 1] = fly(order, k, k + 1, T[k], X[k], Y[k], speed, pos, vel)
     return T[m] + math.hypot(start[0] - X[m], start[1] - Y[m]) / speed
 
 
@@ -287,11 +258,11 @@ def _try_order(
     m = tmp.shape[0]
     r = e + 2 if e + 1 < m else m
     bound = T[r] - _EPS * max(1.0, T[r]) if r < m else cur
-    t, x, y = _fly(tmp, f, r, T[f], X[f], Y[f], speed, pos, vel, bound)
+    t, x, y = fly(tmp, f, r, T[f], X[f], Y[f], speed, pos, vel, bound)
     if t == np.inf:
         return np.inf
     if r < m:
-        t, x, y = _fly(tmp, r, m, t, x, y, speed, pos, vel, cur)
+        t, x, y = fly(tmp, r, m, t, x, y, speed, pos, vel, cur)
         if t == np.inf:
             return np.inf
     total = t + math.hypot(start[0] - x, start[1] - y) / speed

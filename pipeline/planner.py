@@ -9,6 +9,7 @@ from what it knew (warm) and usually settles in a few iterations.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Mapping, Sequence
@@ -76,6 +77,7 @@ class MovingTargetPlanner:
         self._tau: np.ndarray | None = None
         self._tau_ids: tuple[int, ...] = ()  # ids of pheromone nodes 1..n (node 0: the start)
         self._calls = 0
+        _compile_kernels()
 
     def reset(self) -> None:
         """Forget the previous tour and pheromone (the next plan starts cold)."""
@@ -244,3 +246,12 @@ class MovingTargetPlanner:
             reasons=dict(reasons),
             solver=solver,
         )
+
+
+@functools.cache
+def _compile_kernels() -> None:
+    """Compile (or load from numba's cache) the kernels once, before any plan is timed."""
+    rng = np.random.default_rng(0)
+    prob = MovingTargets.build(np.zeros(2), 10.0, rng.uniform(-9, 9, (5, 2)), np.zeros((5, 2)))
+    held_karp_moving(prob)
+    solve_moving(prob, iterations=1, init_order=np.arange(5))

@@ -1,0 +1,71 @@
+"""Held-Karp against brute force, static and moving."""
+
+import itertools
+
+import numpy as np
+import pytest
+
+from pipeline.aco_problem import MovingTargets, tour_length
+from pipeline.errors import ConfigError
+from pipeline.heldkarp import MAX_NODES, held_karp, held_karp_moving
+from pipeline.intercept import chain_intercepts
+
+
+def _matrix(n: int, seed: int) -> np.ndarray:
+    pts = np.random.default_rng(seed).uniform(0, 100, (n, 2))
+    return np.hypot(*(pts[:, None] - pts[None]).transpose(2, 0, 1))
+
+
+def _brute_static(d: np.ndarray) -> float:
+    n = len(d)
+    return min(tour_length(d, np.array((0, *p))) for p in itertools.permutations(range(1, n)))
+
+
+@pytest.mark.parametrize("n", [2, 3, 4, 6, 8])
+def test_static_matches_brute_force(n: int) -> None:
+    for seed in range(3):
+        d = _matrix(n, seed)
+        tour = held_karp(d)
+        assert sorted(tour.order) == list(range(n))
+        assert tour.order[0] == 0
+        assert tour.length == pytest.approx(_brute_static(d))
+        assert tour.length == pytest.approx(tour_length(d, np.array(tour.order)))
+
+
+def test_asymmetric_matrix_is_solved_in_its_direction() -> None:
+    d = np.array([[0, 1, 9, 9], [9, 0, 1, 9], [9, 9, 0, 1], [1, 9, 9, 0]], dtype=float)
+    tour = held_karp(d)
+    assert tour.order == (0, 1, 2, 3)
+    assert tour.length == 4
+
+
+def _scene(n: int, seed: int, speed: float = 10.0) -> MovingTargets:
+    rng = np.random.default_rng(seed)
+    pos = rng.uniform(-200, 200, (n, 2))
+    vel = rng.uniform(-4, 4, (n, 2))
+    return MovingTargets.build(np.zeros(2), speed, pos, vel)
+
+
+@pytest.mark.parametrize("n", [1, 2, 4, 6])
+def test_moving_matches_brute_force(n: int) -> None:
+    for seed in range(3):
+        prob = _scene(n, seed)
+        best = min(
+            chain_intercepts(prob.start, 0.0, prob.speed, prob.positions, prob.velocities,
+                             list(p)).mission_time
+            for p in itertools.permutations(range(n))
+        )  # fmt: skip
+        tour = held_karp_moving(prob)
+        assert sorted(tour.order) == list(range(n))
+        assert tour.length == pytest.approx(best)
+
+
+def test_no_targets_and_too_many() -> None:
+    assert held_karp_moving(_scene(0, 0)).order == ()
+    assert held_karp(np.zeros((0, 0))).order == ()
+    with pytest.raises(ConfigError):
+        held_karp(_matrix(MAX_NODES + 2, 0))
+    with pytest.raises(ConfigError):
+        held_karp(np.zeros((3, 4)))
+    with pytest.raises(ConfigError):
+        held_karp(np.array([[0, np.nan], [1, 0]]))

@@ -1,0 +1,93 @@
+"""Intercept maths against analytic cases, and chained intercepts along an order."""
+
+import math
+
+import numpy as np
+import pytest
+
+from pipeline.errors import ConfigError
+from pipeline.intercept import chain_intercepts, greedy_intercept_order, intercept_time
+
+
+def test_head_on_target_closes_at_the_sum_of_speeds() -> None:
+    # target 100 m east coming west at 5 m/s, drone 15 m/s: meet after 100 / 20 s
+    assert intercept_time((0, 0), 15.0, (100, 0), (-5, 0)) == pytest.approx(5.0)
+
+
+def test_receding_target_closes_at_the_difference() -> None:
+    assert intercept_time((0, 0), 15.0, (100, 0), (5, 0)) == pytest.approx(10.0)
+
+
+def test_perpendicular_target_meets_on_the_pythagorean_triangle() -> None:
+    # target at (0, 30) moving east at 4 m/s, drone 5 m/s: (4t)^2 + 30^2 = (5t)^2 -> t = 10
+    t = intercept_time((0, 0), 5.0, (0, 30), (4, 0))
+    assert t == pytest.approx(10.0)
+
+
+def test_faster_target_running_away_is_unreachable() -> None:
+    assert intercept_time((0, 0), 5.0, (100, 0), (6, 0)) is None
+    # equal speed, running away: never; equal speed coming closer: at half the gap
+    assert intercept_time((0, 0), 5.0, (100, 0), (5, 0)) is None
+    assert intercept_time((0, 0), 5.0, (100, 0), (-5, 0)) == pytest.approx(10.0)
+
+
+def test_faster_target_coming_closer_can_still_be_met() -> None:
+    t = intercept_time((0, 0), 5.0, (100, 0), (-10, 0))
+    assert t == pytest.approx(100 / 15)
+
+
+def test_target_at_the_drone_is_met_now() -> None:
+    assert intercept_time((3, 4), 5.0, (3, 4), (1, 1)) == 0.0
+
+
+@pytest.mark.parametrize(
+    ("drone", "speed", "target", "vel"),
+    [((0, 0), 0.0, (1, 1), (0, 0)), ((0, 0), -1.0, (1, 1), (0, 0)),
+     ((math.nan, 0), 5.0, (1, 1), (0, 0)), ((0, 0), 5.0, (math.inf, 1), (0, 0)),
+     ((0, 0), 5.0, (1, 1), (0,))],
+)  # fmt: skip
+def test_bad_input_is_a_config_error(drone, speed, target, vel) -> None:
+    with pytest.raises(ConfigError):
+        intercept_time(drone, speed, target, vel)
+
+
+def test_chain_meets_each_target_where_it_is_and_returns_home() -> None:
+    pos = np.array([[100.0, 0.0], [100.0, 100.0]])
+    vel = np.array([[0.0, 2.0], [-3.0, 0.0]])
+    chain = chain_intercepts((0, 0), 10.0, 10.0, pos, vel, [0, 1])
+    assert chain.feasible
+    for k, j in enumerate([0, 1]):
+        # the meeting point is where the target is at the meeting time
+        expected = pos[j] + vel[j] * (chain.times[k] - 10.0)
+        np.testing.assert_allclose(chain.points[k], expected)
+    # each leg is flown at full speed: distance = speed * time
+    legs = np.diff([10.0, *chain.times])
+    hops = np.linalg.norm(np.diff(np.vstack([[0, 0], *chain.points]), axis=0), axis=1)
+    np.testing.assert_allclose(hops, 10.0 * legs)
+    back = np.linalg.norm(chain.points[-1]) / 10.0
+    assert chain.mission_time == pytest.approx(chain.times[-1] + back)
+    assert chain.length_m == pytest.approx(hops.sum() + 10.0 * back)
+
+
+def test_chain_reports_the_first_target_that_escapes() -> None:
+    pos = np.array([[10.0, 0.0], [50.0, 0.0]])
+    vel = np.array([[0.0, 0.0], [20.0, 0.0]])
+    chain = chain_intercepts((0, 0), 0.0, 10.0, pos, vel, [0, 1])
+    assert not chain.feasible
+    assert chain.unreachable_at == 1
+    assert math.isinf(chain.mission_time)
+    assert len(chain.times) == 1
+
+
+def test_chain_rejects_a_bad_order_and_mismatched_arrays() -> None:
+    pos = np.zeros((2, 2))
+    with pytest.raises(ConfigError):
+        chain_intercepts((0, 0), 0.0, 1.0, pos, np.zeros((2, 2)), [0, 2])
+    with pytest.raises(ConfigError):
+        chain_intercepts((0, 0), 0.0, 1.0, pos, np.zeros((3, 2)), [0, 1])
+
+
+def test_greedy_chases_the_soonest_catch_first() -> None:
+    pos = np.array([[100.0, 0.0], [10.0, 0.0], [0.0, 50.0]])
+    vel = np.zeros((3, 2))
+    assert greedy_intercept_order((0, 0), 5.0, pos, vel) == [1, 2, 0]

@@ -1,0 +1,123 @@
+"""The moving-target planner: optimal on small scenes, warm re-plans, unreachable targets."""
+
+import math
+
+import numpy as np
+import pytest
+
+from pipeline.aco_problem import MovingTargets
+from pipeline.errors import ConfigError
+from pipeline.heldkarp import held_karp_moving
+from pipeline.planner import MovingTargetPlanner
+
+
+def _scene(n: int, seed: int) -> list:
+    rng = np.random.default_rng(seed)
+    pos = rng.uniform(-400, 400, (n, 2))
+    heading = rng.uniform(0, 2 * np.pi, n)
+    vel = np.c_[np.cos(heading), np.sin(heading)] * rng.uniform(0, 4, n)[:, None]
+    return [(10 + k, pos[k], vel[k]) for k in range(n)]
+
+
+def _optimum(targets: list, speed: float = 10.0) -> float:
+    pos = np.array([t[1] for t in targets])
+    vel = np.array([t[2] for t in targets])
+    return held_karp_moving(MovingTargets.build(np.zeros(2), speed, pos, vel)).length
+
+
+@pytest.mark.parametrize("n", [6, 10, 12])
+def test_colony_matches_held_karp(n: int) -> None:
+    planner = MovingTargetPlanner(exact_max=0)  # force the ant colony
+    for seed in range(3):
+        targets = _scene(n, 50 * n + seed)
+        plan = planner.plan((0, 0), 100.0, 10.0, targets, warm=False)
+        assert plan.solver == "aco"
+        assert sorted(plan.order) == sorted(t[0] for t in targets)
+        assert plan.duration == pytest.approx(_optimum(targets))
+
+
+def test_plan_is_consistent_in_absolute_time() -> None:
+    targets = _scene(7, 1)
+    plan = MovingTargetPlanner().plan((0, 0), 50.0, 10.0, targets)
+    by_id = {t[0]: t for t in targets}
+    assert plan.solver == "exact"
+    assert plan.start_time == 50.0
+    assert list(plan.intercept_times) == sorted(plan.intercept_times)
+    for tid, t, p in zip(plan.order, plan.intercept_times, plan.intercept_points, strict=True):
+        _, pos, vel = by_id[tid]
+        np.testing.assert_allclose(p, pos + vel * (t - 50.0))
+    back = np.linalg.norm(plan.intercept_points[-1]) / 10.0
+    assert plan.mission_time == pytest.approx(plan.intercept_times[-1] + back)
+    again = MovingTargetPlanner().evaluate((0, 0), 50.0, 10.0, targets, plan.order)
+    assert again.mission_time == pytest.approx(plan.mission_time)
+
+
+def test_evaluate_costs_a_worse_order_higher() -> None:
+    targets = _scene(8, 2)
+    planner = MovingTargetPlanner()
+    best = planner.plan((0, 0), 0.0, 10.0, targets)
+    worse = planner.evaluate((0, 0), 0.0, 10.0, targets, tuple(reversed(best.order[1:])))
+    assert sorted(worse.order) == sorted(best.order)
+    assert worse.mission_time >= best.mission_time
+
+
+def test_warm_replan_follows_added_removed_and_moved_targets() -> None:
+    planner = MovingTargetPlanner(exact_max=0)
+    targets = _scene(16, 3)
+    first = planner.plan((0, 0), 0.0, 10.0, targets)
+    changed = targets[2:]  # two visited or lost
+    tid, p, v = changed[0]
+    changed[0] = (tid, p + 30.0, v)  # one moved
+    changed.append((99, np.array([120.0, -80.0]), np.array([1.0, 0.5])))  # one new
+    second = planner.plan((0, 0), 5.0, 10.0, changed)
+    assert sorted(second.order) == sorted(t[0] for t in changed)
+    assert second.iterations <= first.iterations
+    cold = MovingTargetPlanner(exact_max=0).plan((0, 0), 5.0, 10.0, changed, warm=False)
+    assert second.mission_time <= cold.mission_time * 1.05
+
+
+def test_targets_not_slower_than_the_drone_are_left_out_with_a_reason() -> None:
+    targets = [*_scene(4, 4), (77, np.array([50.0, 0.0]), np.array([12.0, 0.0]))]
+    plan = MovingTargetPlanner().plan((0, 0), 0.0, 10.0, targets)
+    assert plan.unreachable == (77,)
+    assert "12.00 m/s" in plan.reasons[77]
+    assert 77 not in plan.order
+    assert len(plan.order) == 4
+
+
+@pytest.mark.parametrize("n", [0, 1, 2])
+def test_few_targets(n: int) -> None:
+    targets = _scene(n, 5)
+    plan = MovingTargetPlanner().plan((1, 2), 3.0, 10.0, targets)
+    assert len(plan.order) == n
+    if n == 0:
+        assert plan.mission_time == 3.0
+        assert plan.tour_length_m == 0.0
+    else:
+        assert math.isfinite(plan.mission_time)
+
+
+def test_duplicate_positions_are_fine() -> None:
+    p, v = np.array([30.0, 40.0]), np.zeros(2)
+    plan = MovingTargetPlanner().plan((0, 0), 0.0, 5.0, [(1, p, v), (2, p, v), (3, -p, v)])
+    assert sorted(plan.order) == [1, 2, 3]
+    assert plan.duration == pytest.approx(200 / 5)
+
+
+@pytest.mark.parametrize(
+    "targets",
+    [[(1, np.array([np.nan, 0.0]), np.zeros(2))], [(1, np.zeros(2), np.array([np.inf, 0.0]))],
+     [(1, np.zeros(2), np.zeros(2)), (1, np.ones(2), np.zeros(2))]],
+)  # fmt: skip
+def test_bad_targets_are_config_errors(targets: list) -> None:
+    with pytest.raises(ConfigError):
+        MovingTargetPlanner().plan((0, 0), 0.0, 5.0, targets)
+
+
+def test_bad_drone_and_planner_settings() -> None:
+    with pytest.raises(ConfigError):
+        MovingTargetPlanner().plan((0, 0), 0.0, 0.0, [])
+    with pytest.raises(ConfigError):
+        MovingTargetPlanner().plan((0, 0), math.nan, 5.0, [])
+    with pytest.raises(ConfigError):
+        MovingTargetPlanner(exact_max=99)
