@@ -22,6 +22,8 @@ SUBCOMMANDS = (
     "gcs.cli.record_sequence",
     "gcs.cli.replay",
     "gcs.cli.sim_vehicle",
+    "gcs.cli.console",
+    "gcs.cli.demo",
 )
 
 

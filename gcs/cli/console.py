@@ -1,0 +1,73 @@
+"""`uavgcs console`: the Textual operator console on a source and a vehicle."""
+
+from __future__ import annotations
+
+import argparse
+
+from pipeline.engine_config import EngineConfig
+
+
+def add_console_options(p: argparse.ArgumentParser, vehicle_default: str) -> None:
+    """Options `console` and `demo` share."""
+    p.add_argument(
+        "--vehicle",
+        default=vehicle_default,
+        metavar="none|sim|URL",
+        help="none: the in-process drone; sim: start the simulated vehicle; or a MAVSDK URL such "
+        "as udpin://0.0.0.0:14540 for PX4 SITL (default: %(default)s)",
+    )
+    p.add_argument("--config", metavar="TOML", help="mission settings ([mission] table)")
+    p.add_argument(
+        "--observer",
+        choices=("tracker", "truth"),
+        default="tracker",
+        help="follow targets with the KCF tracker, or with the source's ground truth",
+    )
+    p.add_argument("--speed", type=float, default=1.0, help="replay speed (in-process drone only)")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "console",
+        help="the operator console: video, map, targets, plan; mark targets and fly the mission",
+        description="A terminal ground station. Drag a box on the video (or press m) to mark a "
+        "target, s to start the mission, ? for every key.",
+    )
+    p.add_argument(
+        "--source",
+        required=True,
+        metavar="SPEC",
+        help="synthetic:SCENARIO[:SEED] or FILE.mcap",
+    )
+    p.add_argument("--topic", help="image topic of an .mcap source (default: the only one)")
+    add_console_options(p, "none")
+    p.add_argument("--paused", action="store_true", help="start with the video paused")
+    p.add_argument(
+        "--mark-truth",
+        action="store_true",
+        help="mark every ground-truth target of the first frame (synthetic and recorded truth)",
+    )
+    p.set_defaults(func=run)
+
+
+def config_from(args: argparse.Namespace) -> EngineConfig:
+    return EngineConfig.from_toml(args.config) if args.config else EngineConfig()
+
+
+def run(args: argparse.Namespace) -> int:
+    from gcs.console.app import ConsoleApp
+    from gcs.console.launch import launch
+
+    started = launch(
+        args.source,
+        args.vehicle,
+        topic=args.topic,
+        config=config_from(args),
+        observer=args.observer,
+        speed=args.speed,
+    )
+    session = started.session
+    session.playing = not args.paused
+    session.mark_truth = args.mark_truth
+    ConsoleApp(session, notices=started.notices).run()
+    return 0

@@ -1,0 +1,1 @@
+"""The Textual operator console: `uavgcs console` and `uavgcs demo`."""

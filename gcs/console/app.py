@@ -1,0 +1,252 @@
+"""The operator console: a Textual app over a `MissionSession`.
+
+The app only draws and forwards: the session's thread runs the mission loop, the app polls its
+latest view on a timer (`UI_HZ`) and queues the operator's requests. Impossible requests are
+answered with a notice (the session's `refusal`), never an exception.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import signal
+import threading
+from collections.abc import Sequence
+from typing import ClassVar
+
+from textual.app import App, ComposeResult
+from textual.binding import Binding, BindingType
+from textual.containers import Horizontal, Vertical
+from textual.widgets import Footer
+
+from gcs.console.actions import ACTIONS
+from gcs.console.commands import OperatorCommands
+from gcs.console.help import HelpScreen
+from gcs.console.mapview import MapPane
+from gcs.console.panels import EventLog, PlanPane, StatusLine, TargetsTable, VehiclePane
+from gcs.console.session import SPEEDS, MissionSession, SessionView
+from gcs.console.video import VideoPane
+from pipeline.engine import (
+    AddTarget,
+    HoldMission,
+    MissionState,
+    RemoveTarget,
+    ReplanNow,
+    ResumeMission,
+    ReturnHome,
+    StartMission,
+)
+
+UI_HZ = 15.0
+NARROW = 100  # below this many columns the map pane folds away
+SHORT = 30  # below this many rows the event log folds away
+
+
+class ConsoleApp(App[None]):
+    """Video, map, targets, vehicle, plan and log around one mission session."""
+
+    TITLE = "uavgcs console"
+    COMMANDS = App.COMMANDS | {OperatorCommands}
+    CSS = """
+    Screen { layout: vertical; }
+    #main { height: 1fr; }
+    #video { width: 3fr; }
+    #side { width: 2fr; }
+    #map { height: 1fr; }
+    #targets { height: 12; }
+    #bottom { height: 8; }
+    #vehicle { width: 1fr; height: 100%; }
+    #plan { width: 1fr; height: 100%; }
+    #log { width: 2fr; height: 100%; }
+    Screen.narrow #map { display: none; }
+    Screen.narrow #side { width: 42; }
+    Screen.narrow #targets { height: 1fr; }
+    Screen.short #log { display: none; }
+    Screen.short #bottom { height: 7; }
+    """
+    BINDINGS: ClassVar[list[BindingType]] = [
+        Binding(a.keys, a.action, a.label, show=a.footer, priority=a.action == "quit")
+        for a in ACTIONS
+    ]
+
+    def __init__(
+        self,
+        session: MissionSession,
+        *,
+        autorun: bool = True,
+        autostart_s: float | None = None,
+        notices: Sequence[str] = (),
+    ) -> None:
+        super().__init__()
+        self.session = session
+        self._autorun = autorun
+        self._autostart_s = autostart_s
+        self._notices = tuple(notices)
+        self._thread: threading.Thread | None = None
+        self._shown = -1
+        self.view: SessionView | None = None
+
+    def compose(self) -> ComposeResult:
+        yield StatusLine(id="status")
+        with Horizontal(id="main"):
+            yield VideoPane(id="video")
+            with Vertical(id="side"):
+                yield MapPane(id="map")
+                yield TargetsTable(id="targets")
+        with Horizontal(id="bottom"):
+            yield VehiclePane(id="vehicle")
+            yield PlanPane(id="plan")
+            yield EventLog(id="log", wrap=True, max_lines=500, min_width=20)
+        yield Footer()
+
+    def on_mount(self) -> None:
+        titles = {
+            "video": "video",
+            "map": "map, metres",
+            "targets": "targets",
+            "vehicle": "vehicle",
+        }
+        titles |= {"plan": "plan", "log": "events"}
+        for wid, title in titles.items():
+            self.query_one(f"#{wid}").border_title = title
+        self._fold(self.size.width, self.size.height)
+        self._log = self.query_one(EventLog)
+        self._panes = [
+            self.query_one(pane)
+            for pane in (VideoPane, MapPane, TargetsTable, VehiclePane, PlanPane, StatusLine)
+        ]
+        for text in self._notices:
+            self.notify(text, severity="warning", timeout=8)
+        if self._autostart_s is not None:
+            self.set_timer(self._autostart_s, self._autostart)
+        self.set_interval(1.0 / UI_HZ, self.poll)
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGHUP, signal.SIGTERM):  # terminal closed, or asked to stop:
+            loop.add_signal_handler(sig, self.exit)  # exit the normal way, stopping the vehicle
+        if self._autorun:
+            self._thread = threading.Thread(target=self.session.run, name="mission-loop")
+            self._thread.start()
+
+    def on_unmount(self) -> None:
+        self.session.stop()
+        if self._thread is not None:
+            self._thread.join(timeout=15.0)
+        else:
+            self.session.close()
+
+    def on_resize(self) -> None:
+        self._fold(self.size.width, self.size.height)
+
+    def _fold(self, width: int, height: int) -> None:
+        self.screen.set_class(width < NARROW, "narrow")
+        self.screen.set_class(height < SHORT, "short")
+
+    # -- the view --------------------------------------------------------------------------------
+
+    def poll(self) -> None:
+        """Pull the session's latest view and log lines; redraw what changed."""
+        for line in self.session.drain():
+            self._log.add(line)
+            if line.severity != "information":
+                self.notify(line.text, severity=line.severity)  # type: ignore[arg-type]
+        view = self.session.latest()
+        if view is None or view.seq == self._shown:
+            return
+        self._shown, self.view = view.seq, view
+        for pane in self._panes:
+            pane.show(view)  # type: ignore[attr-defined]
+
+    def _autostart(self) -> None:
+        """Start once the first targets are on the screen (the first frame may take a while)."""
+        if self.view is None or not self.view.snapshot.targets:
+            self.set_timer(0.25, self._autostart)
+        elif self.view.snapshot.mission is MissionState.IDLE:
+            self.notify("starting the mission")
+            self.action_start()
+
+    def _refused(self, check: str) -> bool:
+        reason = self.session.refusal(check)
+        if reason:
+            self.notify(reason, severity="warning")
+        return reason is not None
+
+    # -- operator actions ------------------------------------------------------------------------
+
+    def on_video_pane_marked(self, message: VideoPane.Marked) -> None:
+        self.session.act(AddTarget(message.box))
+        self.notify(f"target marked at ({message.box.x:.0f}, {message.box.y:.0f})", timeout=2)
+
+    def action_mark(self) -> None:
+        if self.view is None:
+            self.notify("no picture yet", severity="warning")
+            return
+        self.query_one(VideoPane).begin_selection()
+
+    def action_delete(self) -> None:
+        if self._refused("delete"):
+            return
+        target = self.query_one(TargetsTable).selected_target()
+        if target is not None:
+            self.session.act(RemoveTarget(target))
+
+    def action_start(self) -> None:
+        if not self._refused("start"):
+            self.session.act(StartMission())
+
+    def action_hold(self) -> None:
+        if not self._refused("hold"):
+            self.session.act(HoldMission())
+
+    def action_resume(self) -> None:
+        if not self._refused("resume"):
+            self.session.act(ResumeMission())
+
+    def action_home(self) -> None:
+        if not self._refused("return"):
+            self.session.act(ReturnHome())
+
+    def action_replan(self) -> None:
+        if not self._refused("replan"):
+            self.session.act(ReplanNow())
+
+    def action_connect(self) -> None:
+        if not self._refused("connect"):
+            self.session.connect()
+
+    def action_take_off(self) -> None:
+        if not self._refused("take_off"):
+            self.session.take_off()
+
+    def action_land(self) -> None:
+        if not self._refused("land"):
+            self.session.land()
+
+    def action_toggle_play(self) -> None:
+        if self.view is not None and self.view.playing:
+            self.session.pause()
+        else:
+            self.session.play()
+
+    def action_step(self) -> None:
+        if self.view is not None and self.view.playing:
+            self.notify("pause first (space) to step frame by frame", severity="warning")
+            return
+        self.session.step()
+
+    def action_seek(self, delta_s: float) -> None:
+        self.session.seek(delta_s)
+
+    def action_speed(self, direction: int) -> None:
+        if self._refused("speed"):
+            return
+        now = self.session.speed
+        known = min(range(len(SPEEDS)), key=lambda i: abs(SPEEDS[i] - now))
+        if not math.isfinite(now):
+            known = len(SPEEDS) - 1
+        speed = SPEEDS[min(max(known + direction, 0), len(SPEEDS) - 1)]
+        self.session.set_speed(speed)
+        self.notify(f"replay speed x{speed:g}", timeout=1.5)
+
+    def action_help(self) -> None:
+        if not isinstance(self.screen, HelpScreen):
+            self.push_screen(HelpScreen())

@@ -1,0 +1,60 @@
+"""Build a console session from command-line choices (shared by `console` and `demo`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from gcs.console.feed import FrameFeed, open_feed
+from gcs.console.session import MissionSession
+from gcs.console.vehicles import KinematicLink, VehicleLink, open_link
+from pipeline.engine import MissionEngine
+from pipeline.engine_config import EngineConfig
+from pipeline.errors import ConfigError, GcsError
+from pipeline.observe import Observer, TrackerObserver, TruthObserver
+
+
+@dataclass
+class Launch:
+    session: MissionSession
+    notices: list[str] = field(default_factory=list)
+
+
+def make_observer(kind: str) -> Observer:
+    if kind == "tracker":
+        return TrackerObserver()
+    if kind == "truth":
+        return TruthObserver()
+    raise ConfigError(f"observer must be tracker or truth, got {kind!r}")
+
+
+def launch(
+    source: str,
+    vehicle: str = "none",
+    *,
+    topic: str | None = None,
+    config: EngineConfig | None = None,
+    observer: str = "tracker",
+    speed: float = 1.0,
+    duration_s: float | None = None,
+    fallback: bool = False,
+    sim_speedup: float = 1.0,
+) -> Launch:
+    """Open the feed and the vehicle and build the session; `fallback` turns a vehicle that
+    cannot start into the in-process drone with a notice (the demo), instead of an error."""
+    if not speed > 0:
+        raise ConfigError(f"--speed must be positive, got {speed}")
+    feed: FrameFeed = open_feed(source, topic, duration_s)
+    notices: list[str] = []
+    try:
+        link: VehicleLink = open_link(vehicle, sim_speedup)
+    except GcsError as exc:
+        if not fallback:
+            raise
+        link = KinematicLink()
+        notices.append(f"{exc}; flying the in-process drone instead (--vehicle none)")
+    engine = MissionEngine(config or EngineConfig(), observer=make_observer(observer))
+    if link.fixed_speed is not None and speed != link.fixed_speed:
+        if speed != 1.0:
+            notices.append(f"the replay runs at x{link.fixed_speed:g} with a live vehicle")
+        speed = link.fixed_speed
+    return Launch(MissionSession(feed, engine, link, speed=speed), notices)

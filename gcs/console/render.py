@@ -1,0 +1,188 @@
+"""Pictures in a terminal: a pixel canvas drawn as half-block cells in true colour.
+
+Each terminal cell shows two stacked pixels: the upper one as the foreground of "▀", the lower
+one as its background, so a cell is (about) square-pixelled. The video and the map both paint
+into a `Canvas` (an RGB array two pixel rows per cell row, drawn on with OpenCV) plus text labels
+on cells, and turn it into Textual `Strip`s. Colours are quantised to 5 bits a channel, which
+lets runs of equal cells merge into one segment and keeps the style cache small.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from rich.color import Color
+from rich.segment import Segment
+from rich.style import Style
+from textual.strip import Strip
+
+Rgb = tuple[int, int, int]
+UPPER_HALF = "▀"
+_STYLE_CACHE: dict[tuple[int, int, int], Style] = {}
+_CACHE_LIMIT = 65536
+
+# Ten colours that stay apart on terrain and on the dark map, one per target id (mod 10).
+PALETTE: tuple[Rgb, ...] = (
+    (255, 90, 90),
+    (80, 200, 255),
+    (120, 255, 120),
+    (255, 170, 40),
+    (220, 120, 255),
+    (255, 255, 90),
+    (60, 255, 220),
+    (255, 120, 200),
+    (170, 200, 60),
+    (150, 160, 255),
+)
+LOST: Rgb = (255, 60, 0)
+DIM: Rgb = (140, 140, 140)
+DRONE: Rgb = (255, 255, 255)
+PATH: Rgb = (255, 220, 0)
+SELECTION: Rgb = (255, 255, 255)
+
+
+def target_colour(target_id: int) -> Rgb:
+    return PALETTE[target_id % len(PALETTE)]
+
+
+def _style(fg: int, bg: int, bold: bool = False) -> Style:
+    """Cached style for packed 0xRRGGBB colours."""
+    key = (fg, bg, bold)
+    style = _STYLE_CACHE.get(key)
+    if style is None:
+        if len(_STYLE_CACHE) >= _CACHE_LIMIT:
+            _STYLE_CACHE.clear()
+        style = Style(
+            color=Color.from_rgb(fg >> 16, (fg >> 8) & 255, fg & 255),
+            bgcolor=Color.from_rgb(bg >> 16, (bg >> 8) & 255, bg & 255),
+            bold=bold,
+        )
+        _STYLE_CACHE[key] = style
+    return style
+
+
+def _pack(rgb: np.ndarray) -> np.ndarray:
+    q = (rgb.astype(np.uint32) & 0xF8) | 0x04  # 5 bits a channel, centred in its bin
+    return (q[..., 0] << 16) | (q[..., 1] << 8) | q[..., 2]
+
+
+def _pack1(rgb: Rgb) -> int:
+    return (rgb[0] << 16) | (rgb[1] << 8) | rgb[2]
+
+
+class Canvas:
+    """`cols` x `rows` cells = `cols` x 2`rows` RGB pixels, plus text labels on cells."""
+
+    def __init__(self, cols: int, rows: int, background: Rgb = (0, 0, 0)) -> None:
+        self.cols, self.rows = max(0, cols), max(0, rows)
+        self.pixels = np.empty((2 * self.rows, self.cols, 3), np.uint8)
+        self.pixels[:] = background
+        self.labels: dict[tuple[int, int], tuple[str, Rgb]] = {}
+
+    # -- painting in pixel coordinates (x right, y down, 2 rows a cell) ------------------------
+
+    def blit(self, image_rgb: np.ndarray, x0: int, y0: int) -> None:
+        h, w = image_rgb.shape[:2]
+        self.pixels[y0 : y0 + h, x0 : x0 + w] = image_rgb
+
+    def line(self, points: np.ndarray, colour: Rgb, closed: bool = False) -> None:
+        pts = np.round(np.asarray(points, np.float64)).astype(np.int32).reshape(-1, 1, 2)
+        if len(pts) >= 2 and np.all(np.abs(pts) < 1e5):
+            cv2.polylines(self.pixels, [pts], closed, colour, 1, cv2.LINE_8)
+
+    def rect(self, x: float, y: float, w: float, h: float, colour: Rgb, dashed: bool = False):
+        if not dashed:
+            self.line(np.array([[x, y], [x + w, y], [x + w, y + h], [x, y + h]]), colour, True)
+            return
+        corners = [(x, y), (x + w, y), (x + w, y + h), (x, y + h)]
+        for (ax, ay), (bx, by) in zip(corners, corners[1:] + corners[:1], strict=True):
+            n = max(2, int(max(abs(bx - ax), abs(by - ay)) / 2))
+            for k in range(0, n, 2):  # every other stretch of about two pixels
+                t0, t1 = k / n, min(1.0, (k + 1) / n)
+                seg = np.array([[ax + (bx - ax) * t0, ay + (by - ay) * t0]])
+                seg = np.vstack([seg, [[ax + (bx - ax) * t1, ay + (by - ay) * t1]]])
+                self.line(seg, colour)
+
+    def cross(self, x: float, y: float, colour: Rgb, r: int = 2) -> None:
+        self.line(np.array([[x - r, y], [x + r, y]]), colour)
+        self.line(np.array([[x, y - r], [x, y + r]]), colour)
+
+    def ellipse(self, x: float, y: float, ax: float, ay: float, angle_deg: float, colour: Rgb):
+        if not (np.isfinite([x, y, ax, ay, angle_deg]).all() and max(ax, ay) < 1e4):
+            return
+        axes = (max(1, round(ax)), max(1, round(ay)))
+        cv2.ellipse(self.pixels, (round(x), round(y)), axes, angle_deg, 0, 360, colour, 1)
+
+    def dot(self, x: float, y: float, colour: Rgb, r: int = 1) -> None:
+        if np.isfinite([x, y]).all() and abs(x) < 1e5 and abs(y) < 1e5:
+            cv2.circle(self.pixels, (round(x), round(y)), r, colour, -1)
+
+    # -- text on cells ---------------------------------------------------------------------------
+
+    def text(self, x: float, y: float, text: str, colour: Rgb) -> None:
+        """Write `text` starting at the cell holding pixel (x, y), clipped to the canvas."""
+        if not np.isfinite([x, y]).all():
+            return
+        col, row = int(x), int(y) // 2
+        if not 0 <= row < self.rows:
+            return
+        for k, ch in enumerate(text):
+            if 0 <= col + k < self.cols:
+                self.labels[(row, col + k)] = (ch, colour)
+
+    # -- output ----------------------------------------------------------------------------------
+
+    def strips(self) -> list[Strip]:
+        """One Strip per cell row; runs of identical cells merged into one segment."""
+        if self.rows == 0 or self.cols == 0:
+            return [Strip.blank(self.cols) for _ in range(self.rows)]
+        packed = _pack(self.pixels)
+        upper, lower = packed[0::2], packed[1::2]
+        out = []
+        for row in range(self.rows):
+            fg_row, bg_row = upper[row].tolist(), lower[row].tolist()
+            segments: list[Segment] = []
+            run_key: tuple[int, int] | None = None
+            run_len = 0
+            for col in range(self.cols):
+                label = self.labels.get((row, col))
+                if label is not None:
+                    if run_len:
+                        segments.append(Segment(UPPER_HALF * run_len, _style(*run_key)))  # type: ignore[misc]
+                        run_len, run_key = 0, None
+                    ch, colour = label
+                    bg = (fg_row[col] >> 1 & 0x7F7F7F) + (bg_row[col] >> 1 & 0x7F7F7F)
+                    segments.append(Segment(ch, _style(_pack1(colour), _darken(bg), True)))
+                    continue
+                key = (fg_row[col], bg_row[col])
+                if key == run_key:
+                    run_len += 1
+                else:
+                    if run_len:
+                        segments.append(Segment(UPPER_HALF * run_len, _style(*run_key)))  # type: ignore[misc]
+                    run_key, run_len = key, 1
+            if run_len:
+                segments.append(Segment(UPPER_HALF * run_len, _style(*run_key)))  # type: ignore[misc]
+            out.append(Strip(segments, self.cols))
+        return out
+
+
+def _darken(rgb: int) -> int:
+    """Half as bright: labels stay readable on any terrain."""
+    return rgb >> 1 & 0x7F7F7F
+
+
+def fit(src_w: int, src_h: int, cols: int, rows: int) -> tuple[int, int, int, int]:
+    """Largest (x0, y0, w, h) pixel rectangle with the source's aspect inside cols x 2*rows."""
+    if src_w <= 0 or src_h <= 0 or cols <= 0 or rows <= 0:
+        return (0, 0, 0, 0)
+    scale = min(cols / src_w, 2 * rows / src_h)
+    w, h = max(1, int(src_w * scale)), max(1, int(src_h * scale))
+    h -= h % 2 if h > 1 else 0
+    return ((cols - w) // 2, (2 * rows - h) // 2 // 2 * 2, w, h)
+
+
+def downsample(image_bgr: np.ndarray, w: int, h: int) -> np.ndarray:
+    """Area-averaged RGB thumbnail (INTER_AREA keeps small targets visible as a blended dot)."""
+    small = cv2.resize(image_bgr, (w, h), interpolation=cv2.INTER_AREA)
+    return cv2.cvtColor(small, cv2.COLOR_BGR2RGB)

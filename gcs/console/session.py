@@ -1,0 +1,493 @@
+"""The console's mission loop: source, engine and vehicle stepped off the UI thread.
+
+It is `pipeline.mission.run_mission`'s step sequence (advance the vehicle to the frame's time, step
+the engine with the operator's queued actions, command the vehicle) made interactive: a worker
+thread calls `run()`, the UI queues operator requests with the methods below (each runs in the
+loop thread between two steps, so the engine is only ever touched by one thread) and polls
+`latest()` and `drain()` on its own timer. Nothing here blocks the UI: a slow planner or a
+vehicle call slows this thread only.
+
+The mission clock never runs backwards: a seek moves the video, and time goes on from where it
+was by one frame interval, so the engine and the vehicle see an ordinary (if surprising) next
+frame. When the video ends during a mission the drone is sent home on the last frame.
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass, replace
+
+from gcs.console.feed import FrameFeed
+from gcs.console.vehicles import VehicleLink
+from pipeline.engine import (
+    Action,
+    AddTarget,
+    HoldMission,
+    MissionEngine,
+    MissionState,
+    RemoveTarget,
+    ReturnHome,
+    Snapshot,
+    StartMission,
+    TargetState,
+)
+from pipeline.errors import GcsError
+from pipeline.mission import truth_boxes
+from pipeline.types import Command, CommandKind, Frame
+
+SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
+TRAIL_POINTS = 400
+TRAIL_SPACING_S = 0.2
+FLYING_STATES = (MissionState.ACTIVE, MissionState.HELD, MissionState.RETURNING)
+
+
+@dataclass(frozen=True)
+class LogLine:
+    """One line of the event log: engine events and the session's own messages alike."""
+
+    time: float
+    kind: str
+    text: str
+    severity: str = "information"  # "information", "warning" or "error": a toast for the latter
+
+
+@dataclass(frozen=True)
+class SessionView:
+    """Everything the screen shows, published after each step (immutable, safe across threads)."""
+
+    seq: int
+    frame: Frame
+    snapshot: Snapshot
+    trail: tuple[tuple[float, float], ...]
+    playing: bool
+    speed: float
+    video_s: float  # position in the source
+    duration_s: float | None
+    source: str
+    link: str
+    link_name: str
+    busy: str | None  # a vehicle operation in flight ("take-off", "connect", ...)
+    ended: bool  # the source has no more frames
+
+
+def active_targets(snap: Snapshot) -> int:
+    gone = (TargetState.VISITED, TargetState.STALE)
+    return sum(t.state not in gone for t in snap.targets)
+
+
+class MissionSession:
+    """Owns the feed, the engine and the vehicle link; one thread steps them."""
+
+    def __init__(
+        self,
+        feed: FrameFeed,
+        engine: MissionEngine,
+        link: VehicleLink,
+        speed: float = 1.0,
+        playing: bool = True,
+        mark_truth: bool = False,
+    ) -> None:
+        self.feed, self.engine, self.link = feed, engine, link
+        self.speed = speed
+        self.playing = playing
+        self.mark_truth = mark_truth  # mark every ground-truth target of the first frame
+        self._queue: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
+        self._wake = threading.Event()
+        self._stop = threading.Event()
+        self._pending: list[Action] = []
+        self._after_takeoff: list[Action] = []
+        self._log: deque[LogLine] = deque(maxlen=2000)
+        self._log_lock = threading.Lock()
+        self._latest: SessionView | None = None
+        self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_POINTS)
+        self._trail_t = -math.inf
+        self._seq = 0
+        self._frame: Frame | None = None
+        self._last_t: float | None = None
+        self._offset = 0.0
+        self._seeked = False
+        self._ended = False
+        self._step_once = not playing  # a paused session still shows its first frame
+        self._landing_override = False
+        self._origin: tuple[float, float] | None = None  # (wall, mission) at the last (re)start
+        self._ops = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vehicle-op")
+        self._busy: tuple[str, Future] | None = None
+        self._connected_once = not link.live
+
+    # -- requests from the UI (any thread) -------------------------------------------------------
+
+    def submit(self, fn: Callable[[], None]) -> None:
+        self._queue.put(fn)
+        self._wake.set()
+
+    def act(self, action: Action) -> None:
+        """Queue an engine action for the next step (start, hold, mark, remove, ...)."""
+        self.submit(lambda: self._engine_action(action))
+
+    def play(self) -> None:
+        self.submit(lambda: self._set_playing(True))
+
+    def pause(self) -> None:
+        self.submit(lambda: self._set_playing(False))
+
+    def step(self) -> None:
+        """One frame while paused."""
+        self.submit(lambda: setattr(self, "_step_once", True))
+
+    def seek(self, delta_s: float) -> None:
+        self.submit(lambda: self._seek(delta_s))
+
+    def set_speed(self, speed: float) -> None:
+        self.submit(lambda: self._set_speed(speed))
+
+    def connect(self) -> None:
+        self.submit(lambda: self._vehicle_op("connect", self._connect))
+
+    def take_off(self) -> None:
+        self.submit(lambda: self._vehicle_op("take-off", self._take_off))
+
+    def land(self) -> None:
+        self.submit(self._land)
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._wake.set()
+
+    # -- what the UI reads (any thread) ----------------------------------------------------------
+
+    def latest(self) -> SessionView | None:
+        return self._latest
+
+    def drain(self) -> list[LogLine]:
+        """Log lines since the last call."""
+        with self._log_lock:
+            out = list(self._log)
+            self._log.clear()
+        return out
+
+    def refusal(self, what: str) -> str | None:
+        """Why `what` (an operator action's name) cannot be done now, or None if it can."""
+        view = self._latest
+        snap = view.snapshot if view else None
+        mission = snap.mission if snap else MissionState.IDLE
+        tel = snap.telemetry if snap else None
+        in_air = bool(tel and tel.in_air)
+        linked = view is not None and view.link in ("connected", "in-process")
+        busy = view.busy if view else None
+        checks: dict[str, str | None] = {
+            "start": (
+                "mark a target first: drag a box on the video, or press m"
+                if not snap or active_targets(snap) == 0
+                else f"the mission is already {mission.value}"
+                if mission is not MissionState.IDLE
+                else None
+            ),
+            "hold": None if mission is MissionState.ACTIVE else "the mission is not flying",
+            "resume": None if mission is MissionState.HELD else "the mission is not held",
+            "return": (
+                None
+                if mission in (MissionState.ACTIVE, MissionState.HELD) or in_air
+                else "the drone is not flying"
+            ),
+            "replan": None if snap and active_targets(snap) else "no targets to plan for",
+            "take_off": (
+                "no vehicle link: connect first (c)"
+                if not linked
+                else "already flying"
+                if in_air
+                else None
+            ),
+            "land": None if in_air else "the drone is on the ground",
+            "connect": (
+                "the in-process drone needs no connection"
+                if not self.link.live
+                else "already connected"
+                if view and view.link == "connected"
+                else None
+            ),
+            "speed": (
+                f"the replay runs at x{self.link.fixed_speed:g} with a live vehicle"
+                if self.link.fixed_speed is not None
+                else None
+            ),
+            "delete": None if snap and snap.targets else "no target to delete",
+        }
+        reason = checks.get(what)
+        if reason is None and busy and what in ("take_off", "land", "connect", "start"):
+            reason = f"wait: {busy} in progress"
+        return reason
+
+    # -- the loop (the worker thread) ------------------------------------------------------------
+
+    def run(self) -> None:
+        """Step until `stop()`; paced to the wall clock at `speed`."""
+        try:
+            if self.link.live:
+                self._vehicle_op("connect", self._connect)
+            while not self._stop.is_set():
+                self._wait_until_due()
+                if self._stop.is_set():
+                    break
+                self.tick()
+        except Exception as exc:  # a bug must reach the operator, not die silently in a thread
+            self._say("error", f"mission loop stopped: {type(exc).__name__}: {exc}", "error")
+            raise
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        self._ops.shutdown(wait=True, cancel_futures=True)
+        self.link.close()
+
+    def tick(self) -> bool:
+        """Run queued requests, then step a frame if playing (or asked to); True if it did."""
+        while True:
+            try:
+                self._queue.get_nowait()()
+            except queue.Empty:
+                break
+        self._finish_vehicle_op()
+        if not (self.playing or self._step_once) or self._stop.is_set():
+            return False
+        self._step_once = False
+        frame = self._next_frame()
+        if frame is None:
+            return False
+        self._step(frame)
+        return True
+
+    def _wait_until_due(self) -> None:
+        """Sleep until the next frame is due or a request arrives."""
+        if not (self.playing or self._step_once) or self._frame is None:
+            if not self.playing and not self._step_once:
+                self._wake.wait(0.1)
+                self._wake.clear()
+            return
+        if self._last_t is None:
+            return
+        next_t = self._last_t + self._frame_interval()
+        now = time.monotonic()
+        if self._origin is None:
+            self._origin = (now, self._last_t)
+        due = self._origin[0] + (next_t - self._origin[1]) / self.speed
+        if due > now and not self._step_once:
+            self._wake.wait(due - now)
+            self._wake.clear()
+
+    def _frame_interval(self) -> float:
+        fps = getattr(self.feed, "fps", None)
+        return 1.0 / fps if fps else 1.0 / 30.0
+
+    def _next_frame(self) -> Frame | None:
+        frame = None if self._ended else self.feed.next_frame()
+        if frame is None and self._frame is None:
+            self.playing = False
+            self._say("source", "the source has no frames", "error")
+            return None
+        if frame is None:  # the video ended: hold its last picture, let the clock run on
+            if not self._ended:
+                self._ended = True
+                self._on_source_end()
+            snap = self._latest.snapshot if self._latest else None
+            if snap is None or snap.mission not in (*FLYING_STATES, MissionState.LANDING):
+                self.playing = False
+                return None
+            frame = self._frame
+        assert frame is not None
+        t = frame.timestamp + self._offset
+        if self._last_t is not None and (self._seeked or self._ended or t <= self._last_t):
+            t = self._last_t + self._frame_interval()
+            self._offset = t - frame.timestamp
+        self._seeked = False
+        self._frame = frame
+        return replace(frame, timestamp=t) if t != frame.timestamp else frame
+
+    def _on_source_end(self) -> None:
+        snap = self._latest.snapshot if self._latest else None
+        if snap is not None and snap.mission in (MissionState.ACTIVE, MissionState.HELD):
+            self._pending.append(ReturnHome())
+            self._say("source", "the video ended: returning home", "warning")
+        else:
+            self._say("source", "end of the video", "information")
+
+    def _step(self, frame: Frame) -> None:
+        tel = self.link.vehicle.advance(frame.timestamp)
+        if not self._connected_once:
+            tel = replace(tel, link_ok=True)  # not connected yet is not a lost link
+        if self._latest is None and self.mark_truth:
+            boxes = truth_boxes(frame)
+            self._pending[:0] = [AddTarget(b) for b in boxes]
+            if not boxes:
+                self._say(
+                    "source", "the source has no ground truth to mark targets from", "warning"
+                )
+        actions, self._pending = self._pending, []
+        try:
+            command, snap = self.engine.step(frame, tel, actions)
+        except GcsError as exc:
+            self._say("refused", str(exc), "warning")
+            command, snap = self.engine.step(frame, tel, ())
+        self._command(command, snap)
+        for event in snap.events:
+            severity = "warning" if event.kind in ("link-lost", "notice") else "information"
+            self._say(event.kind, event.message, severity, event.time)
+        for text in self.link.messages():
+            self._say("vehicle", text)
+        if frame.timestamp - self._trail_t >= TRAIL_SPACING_S:
+            self._trail.append(tel.position)
+            self._trail_t = frame.timestamp
+        self._last_t = frame.timestamp
+        self._publish(frame, snap)
+
+    def _command(self, command: Command, snap: Snapshot) -> None:
+        if self._busy is not None or not self._connected_once:
+            return  # the vehicle is taking off or connecting: it is not ours to command yet
+        if self._landing_override:
+            command = Command(CommandKind.LAND)
+        elif snap.mission is MissionState.COMPLETE:
+            return  # landed: the last command (land) stands
+        try:
+            self.link.vehicle.command(command)
+        except GcsError as exc:
+            self._say("vehicle", f"command refused: {exc}", "warning")
+
+    def _publish(self, frame: Frame, snap: Snapshot) -> None:
+        self._seq += 1
+        duration = self.feed.duration_s
+        busy = self._busy[0] if self._busy else None
+        self._latest = SessionView(
+            seq=self._seq,
+            frame=self._frame or frame,
+            snapshot=snap,
+            trail=tuple(self._trail),
+            playing=self.playing,
+            speed=self.speed,
+            video_s=(self._frame or frame).timestamp,
+            duration_s=duration,
+            source=self.feed.label,
+            link=self.link.status(),
+            link_name=self.link.name,
+            busy=busy,
+            ended=self._ended,
+        )
+
+    def _republish(self) -> None:
+        """Refresh the view after a request that changed no frame (pause, speed, link)."""
+        if self._latest is not None and self._frame is not None:
+            self._publish(self._frame, self._latest.snapshot)
+
+    def _say(self, kind: str, text: str, severity: str = "information", t: float | None = None):
+        when = t if t is not None else (self._last_t or 0.0)
+        with self._log_lock:
+            self._log.append(LogLine(when, kind, text, severity))
+
+    # -- requests, run in the loop thread ---------------------------------------------------------
+
+    def _engine_action(self, action: Action) -> None:
+        if not self.playing:
+            self._step_once = True  # on a paused video, step a frame so the action takes effect
+        if isinstance(action, StartMission):
+            tel = self._latest.snapshot.telemetry if self._latest else None
+            if tel is None or not tel.in_air:
+                self._after_takeoff.append(action)
+                self._vehicle_op("take-off", self._take_off)
+                return
+        if isinstance(action, RemoveTarget | ReturnHome):
+            self._landing_override = False
+        self._pending.append(action)
+
+    def _set_playing(self, playing: bool) -> None:
+        if playing and self._ended and not self._flying():
+            self._say("source", "the video has ended; seek back to replay it", "warning")
+            return
+        self.playing, self._origin = playing, None
+        if not playing and self.link.live and self._flying():
+            self._say("source", "video paused: the drone holds where it is", "warning")
+            self.link.vehicle.command(Command(CommandKind.HOLD))
+        self._republish()
+
+    def _flying(self) -> bool:
+        snap = self._latest.snapshot if self._latest else None
+        return bool(snap and (snap.mission in FLYING_STATES or snap.telemetry.in_air))
+
+    def _seek(self, delta_s: float) -> None:
+        if self._frame is None:
+            return
+        duration = self.feed.duration_s or math.inf
+        target = min(max(0.0, self._frame.timestamp + delta_s), duration)
+        self.feed.seek(target)
+        self._ended, self._seeked, self._origin = False, True, None
+        if not self.playing:
+            self._step_once = True  # show the new picture
+        self._say("source", f"seek to {target:.1f} s")
+
+    def _set_speed(self, speed: float) -> None:
+        if self.link.fixed_speed is not None:
+            return
+        self.speed, self._origin = speed, None
+        self._republish()
+
+    def _vehicle_op(self, name: str, fn: Callable[[], None]) -> None:
+        """Run a vehicle call; a live link's calls block, so they go to a side thread."""
+        if self._busy is not None:
+            self._say("vehicle", f"wait: {self._busy[0]} in progress", "warning")
+            return
+        if not self.link.live:
+            try:
+                fn()
+            except GcsError as exc:
+                self._say("vehicle", f"{name} failed: {exc}", "error")
+                self._after_takeoff = []
+            else:
+                self._vehicle_done(name)
+            return
+        self._busy = (name, self._ops.submit(fn))
+        self._say("vehicle", f"{name}...")
+        self._republish()
+
+    def _finish_vehicle_op(self) -> None:
+        if self._busy is None or not self._busy[1].done():
+            return
+        name, fut = self._busy
+        self._busy = None
+        exc = fut.exception()
+        if exc is not None:
+            self._say("vehicle", f"{name} failed: {exc}", "error")
+            self._after_takeoff = []
+        else:
+            self._vehicle_done(name)
+        self._republish()
+
+    def _vehicle_done(self, name: str) -> None:
+        if name == "connect":
+            self._connected_once = True
+            self._say("vehicle", f"connected to {self.link.name}")
+        elif name == "take-off":
+            self._pending += self._after_takeoff
+            self._after_takeoff = []
+            self._say("vehicle", "airborne")
+
+    def _connect(self) -> None:
+        self.link.connect()
+
+    def _take_off(self) -> None:
+        self._landing_override = False
+        self.link.take_off(self.engine.config.altitude)
+
+    def _land(self) -> None:
+        snap = self._latest.snapshot if self._latest else None
+        if snap is not None and snap.mission is MissionState.ACTIVE:
+            self._pending.append(HoldMission())
+        self._landing_override = True
+        try:
+            self.link.land()
+        except GcsError as exc:
+            self._say("vehicle", f"land failed: {exc}", "error")
+            return
+        self._say("vehicle", "landing where it is")
