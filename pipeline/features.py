@@ -29,7 +29,9 @@ def channel_count(colour: bool) -> int:
 
 
 def extract_features(patches: np.ndarray, cell: int, colour: bool = True) -> np.ndarray:
-    """(N, H, W, 3) BGR uint8 patches -> (N, H/cell, W/cell, C) float32 features.
+    """(N, H, W, 3) BGR uint8 patches -> (N, C, H/cell, W/cell) float32 features.
+
+    Channels first, so that each channel's 2-D FFT runs over contiguous memory.
 
     H and W must be multiples of `cell`. Channels: 31 FHOG, the cell's mean gray minus 0.5, and
     (with `colour`) Lab a and b of the cell's mean colour, centred and scaled to about +-0.5.
@@ -40,20 +42,21 @@ def extract_features(patches: np.ndarray, cell: int, colour: bool = True) -> np.
     hc, wc = h // cell, w // cell
     stacked = patches.reshape(n * h, w, 3)  # one tall image: one cv2 call for the whole batch
     gray = cv2.cvtColor(stacked, cv2.COLOR_BGR2GRAY)
-    out = np.empty((n, hc, wc, channel_count(colour)), np.float32)
-    out[..., :HOG_CHANNELS] = fhog(gray.reshape(n, h, w), cell)
+    out = np.empty((n, channel_count(colour), hc, wc), np.float32)
+    out[:, :HOG_CHANNELS] = fhog(gray.reshape(n, h, w), cell)
     # Cells tile each patch exactly, so area-averaging the stack averages every cell of every patch.
     mean_gray = cv2.resize(gray, (wc, n * hc), interpolation=cv2.INTER_AREA)
-    out[..., HOG_CHANNELS] = mean_gray.reshape(n, hc, wc) * (1.0 / 255.0) - 0.5
+    out[:, HOG_CHANNELS] = mean_gray.reshape(n, hc, wc) * (1.0 / 255.0) - 0.5
     if colour:  # Lab of the cell's mean colour: 1/cell^2 of the cost of averaging Lab pixels
         mean_bgr = cv2.resize(stacked, (wc, n * hc), interpolation=cv2.INTER_AREA)
         lab = cv2.cvtColor(mean_bgr, cv2.COLOR_BGR2LAB).astype(np.float32)
-        out[..., HOG_CHANNELS + 1 :] = (lab[..., 1:].reshape(n, hc, wc, 2) - 128.0) / 64.0
+        ab = lab[..., 1:].reshape(n, hc, wc, 2).transpose(0, 3, 1, 2)
+        out[:, HOG_CHANNELS + 1 :] = (ab - 128.0) / 64.0
     return out
 
 
 def fhog(gray: np.ndarray, cell: int) -> np.ndarray:
-    """(N, H, W) uint8 gray -> (N, H/cell, W/cell, 31) Felzenszwalb HOG."""
+    """(N, H, W) uint8 gray -> (N, 31, H/cell, W/cell) Felzenszwalb HOG."""
     if gray.ndim != 3 or gray.dtype != np.uint8:
         raise ValueError(f"fhog needs an (N, H, W) uint8 batch, got {gray.dtype} {gray.shape}")
     magnitude, angle = _gradients(np.ascontiguousarray(gray))
@@ -144,7 +147,7 @@ def _normalise(hist: np.ndarray) -> np.ndarray:
                     v = hist[k, i, j, b] + hist[k, i, j, b + half]
                     e += v * v
                 energy[k, i, j] = e
-    out = np.empty((n, hc, wc, HOG_CHANNELS), np.float32)
+    out = np.empty((n, HOG_CHANNELS, hc, wc), np.float32)
     clip = np.float32(_CLIP)
     for k in range(n):
         for i in range(hc):
@@ -168,20 +171,20 @@ def _normalise(hist: np.ndarray) -> np.ndarray:
                     h_b = hist[k, i, j, b]
                     v0, v1 = min(h_b * n0, clip), min(h_b * n1, clip)
                     v2, v3 = min(h_b * n2, clip), min(h_b * n3, clip)
-                    out[k, i, j, b] = 0.5 * (v0 + v1 + v2 + v3)
+                    out[k, b, i, j] = 0.5 * (v0 + v1 + v2 + v3)
                     t0, t1, t2, t3 = t0 + v0, t1 + v1, t2 + v2, t3 + v3
                 for b in range(half):
                     h_b = hist[k, i, j, b] + hist[k, i, j, b + half]
-                    out[k, i, j, _ORIENTS + b] = 0.5 * (
+                    out[k, _ORIENTS + b, i, j] = 0.5 * (
                         min(h_b * n0, clip)
                         + min(h_b * n1, clip)
                         + min(h_b * n2, clip)
                         + min(h_b * n3, clip)
                     )
-                out[k, i, j, 27] = _TEXTURE_GAIN * t0  # texture: summed over orientations
-                out[k, i, j, 28] = _TEXTURE_GAIN * t1
-                out[k, i, j, 29] = _TEXTURE_GAIN * t2
-                out[k, i, j, 30] = _TEXTURE_GAIN * t3
+                out[k, 27, i, j] = _TEXTURE_GAIN * t0  # texture: summed over orientations
+                out[k, 28, i, j] = _TEXTURE_GAIN * t1
+                out[k, 29, i, j] = _TEXTURE_GAIN * t2
+                out[k, 30, i, j] = _TEXTURE_GAIN * t3
     return out
 
 

@@ -42,7 +42,7 @@ class KCFParams:
     motion_gain: float = 0.5  # weight of the newest displacement in the velocity estimate
     n_scales: int = 17  # samples of the 1-D scale filter
     scale_step: float = 1.02  # size ratio between neighbouring scale samples
-    scale_cells: int = 8  # side of a scale sample, in cells
+    scale_cells: int = 6  # side of a scale sample, in cells (DSST keeps it near 512 px)
     scale_learning_rate: float = 0.025
     scale_lam: float = 1e-2
     scale_sigma_factor: float = 0.25
@@ -55,6 +55,7 @@ class KCFParams:
     peak_ref_rate: float = 0.1  # how fast the usual peak follows the current one
     redetect_grid: int = 3  # a lost target is searched in a grid of g x g windows
     coast_frames: int = 10  # ... centred where its velocity would have taken it, up to this
+    reuse_shift_cells: float = 1.0  # training reuses the detection patch below this move
     psr_exclusion: int = 2  # cells either side of the peak left out of the sidelobe
 
     def __post_init__(self) -> None:
@@ -75,6 +76,7 @@ class KCFParams:
             "min_scale": 0 < self.min_scale <= 1 <= self.max_scale,
             "redetect_grid": self.redetect_grid >= 1 and self.redetect_grid % 2 == 1,
             "coast_frames": self.coast_frames >= 0,
+            "reuse_shift_cells": self.reuse_shift_cells >= 0,
             "psr_exclusion": 0 <= self.psr_exclusion < self.template_cells // 4,
         }
         bad = [name for name, ok in checks.items() if not ok]
@@ -117,13 +119,13 @@ def check_box(box: Box | Sequence[float], image: np.ndarray) -> Box:
 def gaussian_correlation(
     xf: np.ndarray, zf: np.ndarray, x_energy: np.ndarray, z_energy: np.ndarray, sigma: float
 ) -> np.ndarray:
-    """k_f^{xz} for batches: xf, zf are (..., T, T//2+1, C) rfft2 spectra, energies |x|^2 (...).
+    """k_f^{xz} for batches: xf, zf are (..., C, T, T//2+1) rfft2 spectra, energies |x|^2 (...).
 
     KCF eq. 31: k^{xz} = exp(-max(0, |x|^2 + |z|^2 - 2 F^-1(sum_c conj(x_f) z_f)) / (sigma^2 N)),
     N = T * T * C, so sigma is independent of the template size.
     """
-    t, c = xf.shape[-3], xf.shape[-1]
-    cross = fft.irfft2(np.sum(np.conj(xf) * zf, axis=-1), s=(t, t), axes=(-2, -1))
+    c, t = xf.shape[-3], xf.shape[-2]
+    cross = fft.irfft2(np.sum(np.conj(xf) * zf, axis=-3), s=(t, t), axes=(-2, -1))
     dist = np.maximum(x_energy[..., None, None] + z_energy[..., None, None] - 2 * cross, 0)
     k = np.exp(dist * (-1.0 / (sigma * sigma * t * t * c))).astype(np.float32)
     return fft.rfft2(k, axes=(-2, -1))
@@ -202,15 +204,15 @@ class TargetFilter:
 
 def _spectrum_energy(xf: np.ndarray) -> float:
     """|x|^2 from an rfft2 spectrum (Parseval; the half spectrum counts twice but for its edges)."""
-    t = xf.shape[0]
-    power = np.abs(xf) ** 2
-    total = 2 * power.sum() - power[:, 0].sum() - power[:, -1].sum()  # T even: Nyquist column
+    t = xf.shape[-2]
+    power = xf.real**2 + xf.imag**2
+    total = 2 * power.sum() - power[..., 0].sum() - power[..., -1].sum()  # T even: Nyquist column
     return float(total / (t * t))
 
 
 def _hann2d(t: int) -> np.ndarray:
     h = np.hanning(t + 2)[1:-1]
-    return np.outer(h, h).astype(np.float32)[:, :, None]
+    return np.outer(h, h).astype(np.float32)
 
 
 class _Workspace:
@@ -238,8 +240,8 @@ def _translation_spectra(
     patches = np.concatenate([sample_patches(image, c, [s], (px, px)) for c, s in windows])
     feats = extract_features(patches, params.cell_size, params.colour)
     feats *= _workspace(params).cos_window
-    energy = np.einsum("nijc,nijc->n", feats, feats)
-    return fft.rfft2(feats, axes=(1, 2)), energy
+    energy = np.einsum("ncij,ncij->n", feats, feats)
+    return fft.rfft2(feats, axes=(2, 3)), energy
 
 
 def _scale_samples(
@@ -266,7 +268,7 @@ def start_filter(image: np.ndarray, params: KCFParams, box: Box) -> TargetFilter
     image = Pyramid(image)
     xf, energy = _translation_spectra(image, params, [(f.center, f.window)])
     f.learn(xf[0], float(energy[0]), 1.0)
-    f.scale_filter.learn(_scale_samples(image, params, [f])[0], 1.0)
+    f.scale_filter.learn(f.scale_filter.spectrum(_scale_samples(image, params, [f])[0]), 1.0)
     return f
 
 
@@ -286,19 +288,60 @@ def track_frame(image: np.ndarray, filters: Sequence[TargetFilter]) -> None:
             windows.append((c, f.window))
     pyramid = Pyramid(image, _reach(windows))
     found = _detect(pyramid, params, filters, owners, windows)
-    learners = _apart(found)
+    learners = [d for d in found if d.filter in _apart([d.filter for d in found])]
     if not learners:
         return
     # The scale samples, taken at the new centre, also teach the scale filter: at a few per cent
     # of change per frame, sampling again at the new size would cost a lot and change little.
-    for f, samples in zip(learners, _scale_samples(pyramid, params, learners), strict=True):
-        change = f.scale_filter.estimate(samples)
-        f.scale = min(max(f.scale * change, params.min_scale), params.max_scale)
-        f.scale_filter.learn(samples, params.scale_learning_rate)
-    windows = [(f.center, f.window) for f in learners]
-    xf_new, e_new = _translation_spectra(pyramid, params, windows)
+    moved = [d.filter for d in learners]
+    for d, samples in zip(learners, _scale_samples(pyramid, params, moved), strict=True):
+        f = d.filter
+        spectrum = f.scale_filter.spectrum(samples)
+        d.scale_change = f.scale_filter.estimate(spectrum)
+        f.scale = min(max(f.scale * d.scale_change, params.min_scale), params.max_scale)
+        f.scale_filter.learn(spectrum, params.scale_learning_rate)
+    _learn_translation(pyramid, params, learners)
+
+
+@dataclass
+class _Detection:
+    """A filter found this frame: its best window's spectrum and where in it the target was."""
+
+    filter: TargetFilter
+    zf: np.ndarray
+    z_energy: float
+    shift: tuple[float, float]  # (dy, dx) in cells from the window centre
+    scale_change: float = 1.0
+
+
+def _learn_translation(pyramid: Pyramid, params: KCFParams, learners: list[_Detection]) -> None:
+    """Train on the patch centred on each target's new position and size.
+
+    A small move needs no new patch: the detection patch shifted circularly by the displacement
+    is that patch, bar the few wrapped-around cells the cosine window mutes; in the Fourier
+    domain the shift is a phase ramp, x_f = z_f * exp(2 pi i (k_y dy + k_x dx) / T).
+    """
+    t = params.template_cells
+    reuse = [
+        max(abs(d.shift[0]), abs(d.shift[1])) <= params.reuse_shift_cells
+        and abs(d.scale_change - 1.0) < 0.01
+        for d in learners
+    ]
+    fresh = [d.filter for d, r in zip(learners, reuse, strict=True) if not r]
+    if fresh:
+        xf_new, e_new = _translation_spectra(pyramid, params, [(f.center, f.window) for f in fresh])
+        fresh_spectra = iter(zip(xf_new, e_new, strict=True))
+    ky = np.fft.fftfreq(t)[:, None]
+    kx = np.fft.rfftfreq(t)[None, :]
     r = params.peak_ref_rate
-    for f, spec, energy in zip(learners, xf_new, e_new, strict=True):
+    for d, reused in zip(learners, reuse, strict=True):
+        f = d.filter
+        if reused:
+            dy, dx = d.shift
+            ramp = np.exp(2j * np.pi * (ky * dy + kx * dx)).astype(np.complex64)
+            spec, energy = d.zf * ramp, d.z_energy
+        else:
+            spec, energy = next(fresh_spectra)
         f.learn(spec, float(energy), params.learning_rate)
         # The usual peak follows only frames the model learns from: a frozen model (targets
         # crossing) keeps its reference, so a fading response there does mark the target lost.
@@ -311,7 +354,7 @@ def _detect(
     filters: Sequence[TargetFilter],
     owners: list[int],
     windows: list[tuple[tuple[float, float], tuple[float, float]]],
-) -> list[TargetFilter]:
+) -> list[_Detection]:
     """Correlate every search window with its filter's model (one batch); move the filters
     whose best response is confident, mark the others lost. Returns the ones found."""
     t = params.template_cells
@@ -322,7 +365,7 @@ def _detect(
     kzf = gaussian_correlation(xf, zf, x_energy, z_energy, params.kernel_sigma)
     responses = fft.irfft2(kzf * alphaf, s=(t, t), axes=(1, 2))  # KCF eq. 22
     peaks = responses.max(axis=(1, 2))
-    found: list[TargetFilter] = []
+    found: list[_Detection] = []
     for i, f in enumerate(filters):
         best = max((j for j, o in enumerate(owners) if o == i), key=lambda j: peaks[j])
         peak, psr, (dy, dx) = _analyse(responses[best], params.psr_exclusion)
@@ -343,7 +386,7 @@ def _detect(
             )
         f.center = new_center
         f.lost, f.frames_lost = False, 0
-        found.append(f)
+        found.append(_Detection(f, zf[best], float(z_energy[best]), (dy, dx)))
     return found
 
 

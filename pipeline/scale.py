@@ -9,7 +9,6 @@ filter at several scales, and it resolves scale changes of a few per cent per fr
 from __future__ import annotations
 
 import numpy as np
-import scipy.fft as fft
 
 
 class ScaleFilter:
@@ -21,7 +20,13 @@ class ScaleFilter:
         self.factors = step**self.exponents  # relative size of each sample
         self.step = step
         self.lam = lam
-        self.window = np.hanning(n_scales + 2)[1:-1].astype(np.float32)[:, None]
+        # The real DFT over the S scales, Hann window folded in, as a (S//2+1, S) matrix: one
+        # BLAS product transforms all D feature columns at once, much faster than D tiny FFTs.
+        window = np.hanning(n_scales + 2)[1:-1]
+        k = np.arange(n_scales // 2 + 1)[:, None]
+        dft = np.exp(-2j * np.pi * k * np.arange(n_scales)[None, :] / n_scales) * window
+        self._dft_re = np.ascontiguousarray(dft.real, np.float32)
+        self._dft_im = np.ascontiguousarray(dft.imag, np.float32)
         # Gaussian label over the scale axis, peak at the current size (DSST's sigma rule).
         sigma = sigma_factor * np.sqrt(n_scales)
         label = np.exp(-0.5 * (self.exponents / sigma) ** 2)
@@ -29,30 +34,34 @@ class ScaleFilter:
         self.num: np.ndarray | None = None
         self.den: np.ndarray | None = None
 
-    def learn(self, samples: np.ndarray, rate: float) -> None:
+    def spectrum(self, samples: np.ndarray) -> np.ndarray:
+        """Windowed rfft of (S, D) samples along the scale axis: (S//2+1, D) complex."""
+        return (self._dft_re @ samples) + 1j * (self._dft_im @ samples)
+
+    def learn(self, spectrum: np.ndarray, rate: float) -> None:
         """Blend in the filter of these samples (DSST eq. 5); `rate` 1 replaces the model.
 
         A = conj(G) F per feature dimension, B = sum_d |F_d|^2.
         """
-        f = fft.rfft(samples * self.window, axis=0)
-        num = np.conj(self.label_f) * f
-        den = np.einsum("sd,sd->s", f.real, f.real) + np.einsum("sd,sd->s", f.imag, f.imag)
+        num = np.conj(self.label_f) * spectrum
+        den = np.einsum("sd,sd->s", spectrum.real, spectrum.real) + np.einsum(
+            "sd,sd->s", spectrum.imag, spectrum.imag
+        )
         if self.num is None or self.den is None or rate >= 1.0:
             self.num, self.den = num, den
         else:
             self.num = (1 - rate) * self.num + rate * num
             self.den = (1 - rate) * self.den + rate * den
 
-    def estimate(self, samples: np.ndarray) -> float:
+    def estimate(self, spectrum: np.ndarray) -> float:
         """Best relative size change: argmax of y = F^-1(sum_d conj(A_d) Z_d / (B + lam)) (eq. 6).
 
         Sub-sample refined by a parabola through the peak and its neighbours.
         """
         if self.num is None or self.den is None:
             raise RuntimeError("the scale filter has not learnt a model yet")
-        z = fft.rfft(samples * self.window, axis=0)
-        resp_f = np.einsum("sd,sd->s", np.conj(self.num), z) / (self.den + self.lam)
-        response = np.fft.fftshift(fft.irfft(resp_f, n=len(self.factors)))  # centre = no change
+        resp_f = np.einsum("sd,sd->s", np.conj(self.num), spectrum) / (self.den + self.lam)
+        response = np.fft.fftshift(np.fft.irfft(resp_f, n=len(self.factors)))  # centre: no change
         i = int(np.argmax(response))
         offset = 0.0
         if 0 < i < len(response) - 1:

@@ -24,13 +24,13 @@ def _texture(h: int, w: int, seed: int = 0) -> np.ndarray:
 def test_feature_layout_and_ranges() -> None:
     patches = np.stack([_texture(32, 48, s) for s in range(3)])
     feats = extract_features(patches, cell=4, colour=True)
-    assert feats.shape == (3, 8, 12, channel_count(True)) == (3, 8, 12, HOG_CHANNELS + 3)
+    assert feats.shape == (3, channel_count(True), 8, 12) == (3, HOG_CHANNELS + 3, 8, 12)
     assert feats.dtype == np.float32
-    hog = feats[..., :HOG_CHANNELS]
+    hog = feats[:, :HOG_CHANNELS]
     assert hog.min() >= 0.0
-    assert hog[..., :27].max() <= 4 * 0.2 * 0.5 + 1e-6  # four clipped block norms, halved
-    assert np.all(np.abs(feats[..., HOG_CHANNELS:]) <= 2.0)
-    assert extract_features(patches, cell=4, colour=False).shape[-1] == HOG_CHANNELS + 1
+    assert hog[:, :27].max() <= 4 * 0.2 * 0.5 + 1e-6  # four clipped block norms, halved
+    assert np.all(np.abs(feats[:, HOG_CHANNELS:]) <= 2.0)
+    assert extract_features(patches, cell=4, colour=False).shape[1] == HOG_CHANNELS + 1
     with pytest.raises(ValueError, match="multiple"):
         extract_features(patches[:, :30], cell=4)
 
@@ -43,8 +43,8 @@ def test_flat_image_has_no_gradient_features() -> None:
 def test_orientation_bins_follow_the_edge_direction() -> None:
     ramp_x = np.tile(np.arange(32, dtype=np.uint8) * 6, (32, 1))  # intensity grows to the right
     ramp_y = ramp_x.T.copy()
-    fx = fhog(ramp_x[None], 4)[0, 3, 3, :18]
-    fy = fhog(ramp_y[None], 4)[0, 3, 3, :18]
+    fx = fhog(ramp_x[None], 4)[0, :18, 3, 3]
+    fy = fhog(ramp_y[None], 4)[0, :18, 3, 3]
     assert int(np.argmax(fx)) in (0, 17)  # gradient angle 0
     assert int(np.argmax(fy)) in (4, 5)  # gradient angle 90 degrees: bins of 20 degrees
 
@@ -55,7 +55,7 @@ def test_features_shift_with_the_image_by_whole_cells() -> None:
     a = fhog(gray[None, 0:48, 0:48].copy(), 4)[0]
     b = fhog(gray[None, 8:56, 4:52].copy(), 4)[0]  # two cells down, one cell right
     # Cells two or more away from either patch border see the same pixels and block norms.
-    np.testing.assert_allclose(a[4:10, 3:10], b[2:8, 2:9], atol=1e-5)
+    np.testing.assert_allclose(a[:, 4:10, 3:10], b[:, 2:8, 2:9], atol=1e-5)
 
 
 def test_sample_patch_is_subpixel_exact_and_replicates_edges() -> None:

@@ -30,19 +30,19 @@ def _centre_error(a: Box, b: Box) -> float:
 def test_fourier_kernel_correlation_equals_direct_sum_over_cyclic_shifts() -> None:
     rng = np.random.default_rng(0)
     t, c, sigma = 8, 3, 0.7
-    x, z = rng.random((t, t, c), np.float32), rng.random((t, t, c), np.float32)
+    x, z = rng.random((c, t, t), np.float32), rng.random((c, t, t), np.float32)
     kf = gaussian_correlation(
-        np.fft.rfft2(x, axes=(0, 1)),
-        np.fft.rfft2(z, axes=(0, 1)),
+        np.fft.rfft2(x),
+        np.fft.rfft2(z),
         np.float32((x * x).sum()),
         np.float32((z * z).sum()),
         sigma,
     )
-    k = np.fft.irfft2(kf, s=(t, t), axes=(0, 1))
+    k = np.fft.irfft2(kf, s=(t, t))
     direct = np.empty((t, t))
     for i in range(t):
         for j in range(t):
-            shifted = np.roll(z, (-i, -j), axis=(0, 1))  # z[n + (i, j)]
+            shifted = np.roll(z, (-i, -j), axis=(1, 2))  # z[n + (i, j)]
             direct[i, j] = math.exp(-((x - shifted) ** 2).sum() / (sigma**2 * x.size))
     np.testing.assert_allclose(k, direct, rtol=1e-4, atol=1e-5)
 
@@ -56,8 +56,11 @@ def test_scale_filter_finds_the_size_change_of_shifted_samples(shift: int) -> No
     base = np.cumsum(rng.normal(size=(n + 10, 64)), axis=0).astype(np.float32)
     model, grown = base[5 : 5 + n], base[5 - shift : 5 - shift + n]
     sf = ScaleFilter(n, step, sigma_factor=0.25, lam=1e-2)
-    sf.learn(model, 1.0)
-    assert sf.estimate(grown) == pytest.approx(step**shift, rel=0.01)
+    sf.learn(sf.spectrum(model), 1.0)
+    assert sf.estimate(sf.spectrum(grown)) == pytest.approx(step**shift, rel=0.01)
+    np.testing.assert_allclose(
+        sf.spectrum(model), np.fft.rfft(model * np.hanning(n + 2)[1:-1, None], axis=0), rtol=1e-4
+    )
 
 
 def test_textured_target_in_constant_motion_is_tracked_within_2px() -> None:
