@@ -134,15 +134,19 @@ class McapFrameSource:
         self.report = SourceReport()
         if self.has_georef and self._mpp is not None:
             self.report.note("the recording's georeference is used; metres per pixel is ignored")
-        with open_recording(self.path) as f:
-            summary, note = read_summary(f)
-            if note:
-                self.report.note(f"{note}: reading it front to back")
-            if summary is not None and summary.chunk_indexes:
-                messages = self._indexed(f, summary)
-            else:
-                messages = self._streamed(f)
-            yield from self._frames(messages)
+        try:
+            with open_recording(self.path) as f:
+                summary, note = read_summary(f)
+                if note:
+                    self.report.note(f"{note}: reading it front to back")
+                if summary is not None and summary.chunk_indexes:
+                    yield from self._frames(self._indexed(f, summary))
+                else:
+                    yield from self._frames(self._streamed(f))
+        finally:  # also when the consumer stops early: the counts so far get their notes
+            self._summarise()
+
+    def _summarise(self) -> None:
         for chunk in self.report.corrupt_chunks:
             self.report.note(chunk.describe(self.origin_ns))
         if self.report.undecodable:

@@ -93,6 +93,7 @@ def _speed(path: Path, drone_speed: float) -> dict:
     decoded = sum(1 for _ in source)
     decode_s = time.perf_counter() - t0
     config = EngineConfig(drone_speed=drone_speed)
+    run_replay(McapFrameSource(path), config, max_frames=10)  # JIT-compiled kernels load here
     t0 = time.perf_counter()
     outcome = run_replay(McapFrameSource(path), config)
     elapsed = time.perf_counter() - t0
