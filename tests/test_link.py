@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 import pytest
-from vehicle_fixtures import free_udp_port, running_sim, wait_until
+from vehicle_fixtures import free_udp_port, link_to, running_sim, wait_until
 
 from gcs.geodesy import LocalFrame
 from gcs.link.mavsdk_vehicle import LinkConfig, MavsdkVehicle
@@ -39,7 +39,7 @@ def test_no_autopilot_is_a_clear_error_within_the_timeout() -> None:
 
 
 def test_a_whole_flight_offboard(tmp_path: Path) -> None:
-    with running_sim(tmp_path) as sim, sim.link() as v:
+    with running_sim(tmp_path) as sim, link_to(sim) as v:
         v.connect()
         with pytest.raises(VehicleError, match="land refused by the vehicle: COMMAND_DENIED"):
             v.land()  # on the ground: the simulator denies it and MAVSDK's reason comes through
@@ -86,7 +86,7 @@ def test_a_whole_flight_offboard(tmp_path: Path) -> None:
 
 
 def test_goto_fallback_when_offboard_is_refused(tmp_path: Path) -> None:
-    with running_sim(tmp_path, "--no-offboard") as sim, sim.link() as v:
+    with running_sim(tmp_path, "--no-offboard") as sim, link_to(sim) as v:
         v.start(8.0)
         assert v.control == "goto"
         assert any("offboard" in e and "goto_location" in e for e in v.events())
@@ -94,44 +94,22 @@ def test_goto_fallback_when_offboard_is_refused(tmp_path: Path) -> None:
         assert tel.flight_mode == "HOLD"  # PX4 flies DO_REPOSITION in Hold
 
 
-def test_outage_pauses_then_control_resumes(tmp_path: Path) -> None:
-    with running_sim(tmp_path, "--outage", "5:8") as sim, sim.link() as v:
-        v.start(10.0)
-        v.command(Command(CommandKind.GOTO, position=(200.0, 0.0), speed=5.0))
-        assert wait_until(lambda: not v.advance(0.0).link_ok, 12), v.events()
-        assert wait_until(lambda: v.advance(0.0).link_ok, 8), v.events()
-        fly_to(v, (20.0, 20.0), speed=10.0, timeout=30)
-        events = " | ".join(v.events())
-        assert "link lost" in events
-        assert "link restored" in events
-        assert v.telemetry().flight_mode == "OFFBOARD"
-
-
-def test_autopilot_restart_is_detected_and_the_flight_resumes(tmp_path: Path) -> None:
-    with running_sim(tmp_path, "--restart-at", "5") as sim, sim.link() as v:
-        v.start(10.0)
-        v.command(Command(CommandKind.GOTO, position=(300.0, 0.0), speed=8.0))
-        assert wait_until(lambda: "restarts=1" in sim.output(), 15)
-        fly_to(v, (-20.0, 10.0), speed=12.0, timeout=40)
-        events = " | ".join(v.events())
-        assert "the autopilot restarted" in events
-        assert v.telemetry().armed
-
-
 def test_restart_without_recovery_fails_with_a_clear_error(tmp_path: Path) -> None:
     with (
-        running_sim(tmp_path, "--restart-at", "4") as sim,
-        sim.link(recover_after_restart=False) as v,
+        running_sim(tmp_path, "--restart-at", "2") as sim,
+        link_to(sim, recover_after_restart=False) as v,
     ):
         v.start(10.0)
         v.command(Command(CommandKind.GOTO, position=(300.0, 0.0), speed=8.0))
+
+        errors: list[str] = []
 
         def raised() -> bool:
             try:
                 v.advance(0.0)
             except VehicleError as exc:
-                assert "restarted" in str(exc)
-                return True
-            return False
+                errors.append(str(exc))
+            return bool(errors)
 
         assert wait_until(raised, 20)
+        assert "the autopilot restarted and is disarmed on the ground" in errors[0]

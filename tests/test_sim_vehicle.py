@@ -177,13 +177,14 @@ def test_relay_drops_the_planned_share_of_datagrams_reproducibly() -> None:
 
 def test_relay_adds_latency_and_goes_silent_in_an_outage() -> None:
     relay, sim, gcs = _relay(FaultPlan(latency_s=0.15, outage=(0.6, 5.0)))
+    relay.fault_origin = time.monotonic()  # the first arming starts the fault clock
     try:
         sent = time.monotonic()
         sim.sendto(b"hello", _inner(relay))
         data, _ = gcs.recvfrom(100)
         assert data == b"hello"
         assert time.monotonic() - sent >= 0.15
-        while relay.elapsed() < 0.7:
+        while time.monotonic() - relay.fault_origin < 0.7:
             time.sleep(0.02)
         sim.sendto(b"lost", _inner(relay))
         with pytest.raises(TimeoutError):

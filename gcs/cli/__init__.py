@@ -22,6 +22,7 @@ SUBCOMMANDS = (
     "gcs.cli.record_sequence",
     "gcs.cli.replay",
     "gcs.cli.sim_vehicle",
+    "gcs.cli.fly",
     "gcs.cli.console",
     "gcs.cli.demo",
 )

@@ -11,6 +11,7 @@ BENCHES = (
     "gcs.bench.planning",
     "gcs.bench.tracking",
     "gcs.bench.replay",
+    "gcs.bench.vehicle",
 )
 
 

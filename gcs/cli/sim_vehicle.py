@@ -29,7 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--status", action="store_true", help="print a one-line status every second")
     p.add_argument("--no-offboard", action="store_true", help="refuse offboard (goto only)")
     p.add_argument("--rate", type=float, default=25.0, help="telemetry rate in Hz (1..100)")
-    f = p.add_argument_group("fault injection (times in wall-clock seconds since start)")
+    f = p.add_argument_group("fault injection (times in wall-clock seconds since the first arming)")
     f.add_argument(
         "--packet-loss", type=float, default=0.0, metavar="PCT", help="drop PCT%% of datagrams"
     )

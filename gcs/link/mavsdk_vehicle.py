@@ -95,7 +95,7 @@ class MavsdkVehicle:
         self._linked = False  # the link has been up once (later ups are restorations)
         self._error: VehicleError | None = None
         self._events: list[str] = []
-        self._sent: list[float] = []  # monotonic times of streamed setpoints (last 10 s)
+        self._sent: list[float] = []  # monotonic times of streamed setpoints (last 30 s)
         self._last_goto: tuple[float, tuple[float, float, float]] | None = None
         self._recovering = False
         self._recovery: asyncio.Future | None = None
@@ -227,10 +227,10 @@ class MavsdkVehicle:
             out, self._events = self._events, []
         return out
 
-    def setpoint_intervals(self) -> list[float]:
-        """Gaps (s) between the setpoints streamed in the last 10 s."""
+    def setpoint_intervals(self, since: float = -math.inf) -> list[float]:
+        """Gaps (s) between setpoints streamed after monotonic time `since` (last 30 s kept)."""
         with self._lock:
-            ts = list(self._sent)
+            ts = [t for t in self._sent if t >= since]
         return [b - a for a, b in itertools.pairwise(ts)]
 
     def telemetry(self, t: float = 0.0) -> Telemetry:
@@ -408,6 +408,7 @@ class MavsdkVehicle:
     async def _control_loop(self) -> None:
         period = 1.0 / self.config.setpoint_hz
         assert self._wake is not None
+        due = time.monotonic()
         while True:
             self._watch_link()
             try:
@@ -418,8 +419,10 @@ class MavsdkVehicle:
             except MavsdkError as exc:
                 self._fail(f"setpoint refused by the vehicle: {_reason(exc)}")
             self._wake.clear()
+            # A fixed rate (not period after each send), catching up at most one tick.
+            due = max(due + period, time.monotonic())
             with contextlib.suppress(TimeoutError):
-                await asyncio.wait_for(self._wake.wait(), period)
+                await asyncio.wait_for(self._wake.wait(), due - time.monotonic())
 
     def _current_setpoint(self) -> Setpoint:
         with self._lock:
@@ -453,8 +456,8 @@ class MavsdkVehicle:
         now = time.monotonic()
         with self._lock:
             self._sent.append(now)
-            if now - self._sent[0] > 10.0:
-                self._sent = [t for t in self._sent if now - t <= 10.0]
+            if now - self._sent[0] > 30.0:
+                self._sent = [t for t in self._sent if now - t <= 30.0]
 
     async def _send_goto(self) -> None:
         """Fallback without offboard: the setpoint's target point as a DO_REPOSITION."""

@@ -118,6 +118,8 @@ class Autopilot:
     def takeoff(self) -> str | None:
         if not self.armed:
             return "not armed"
+        if self.mode is Mode.TAKEOFF:  # a retransmitted command: the ack was lost
+            return None
         if self._last.in_air:
             return "already flying"
         self._alt_target = self.takeoff_alt

@@ -1,7 +1,8 @@
 """Fault injection for the simulated vehicle: what the network and the vehicle do wrong, and when.
 
-Times are wall-clock seconds since the simulator started (the network runs in real time even when
-the vehicle's clock is sped up), so a 3 s outage is 3 s of silence for the ground station.
+Times are wall-clock seconds since the vehicle was first armed (the network runs in real time even
+when the vehicle's clock is sped up), so `--outage 5:8` is 3 s of silence for the ground station
+starting 5 s into the flight, however long the ground station took to connect.
 """
 
 from __future__ import annotations

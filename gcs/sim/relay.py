@@ -54,12 +54,17 @@ class RelayStats:
 
 
 class FaultyRelay:
-    """Forward datagrams both ways in a thread; `silent_until` mutes it (a rebooting autopilot)."""
+    """Forward datagrams both ways in a thread.
 
-    def __init__(self, outer: UdpEndpoint, faults: FaultPlan, clock: float | None = None) -> None:
+    `fault_origin` (monotonic s) is when the fault plan's clock starts (the first arming); until
+    it is set only packet loss and latency apply. `silent_until` (monotonic s) mutes the relay,
+    as a rebooting autopilot is silent.
+    """
+
+    def __init__(self, outer: UdpEndpoint, faults: FaultPlan) -> None:
         self.faults = faults
         self.stats = RelayStats()
-        self._t0 = time.monotonic() if clock is None else clock
+        self.fault_origin: float | None = None
         self._rng = random.Random(faults.seed)
         self._inner = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._inner.bind(("127.0.0.1", 0))
@@ -82,9 +87,6 @@ class FaultyRelay:
     def inner_url(self) -> str:
         """Where the simulator's MAVSDK should send (a udpout URL)."""
         return f"udpout://127.0.0.1:{self._inner.getsockname()[1]}"
-
-    def elapsed(self) -> float:
-        return time.monotonic() - self._t0
 
     def start(self) -> None:
         self._thread.start()
@@ -131,8 +133,10 @@ class FaultyRelay:
             self._send(out, data, dest)
 
     def _lost(self) -> bool:
-        t = self.elapsed()
-        if t < self.silent_until or self.faults.in_outage(t):
+        now = time.monotonic()
+        if now < self.silent_until:
+            return True
+        if self.fault_origin is not None and self.faults.in_outage(now - self.fault_origin):
             return True
         return self.faults.packet_loss > 0 and self._rng.random() < self.faults.packet_loss
 

@@ -183,9 +183,10 @@ class SimVehicle:
         self._reposition_speed: float | None = None
         self._relay: FaultyRelay | None = None
         self._t0 = time.monotonic()
+        self._armed_at: float | None = None  # the fault plan's clock starts at the first arming
         url = config.connect
         if url.startswith(("udp://", "udpin://", "udpout://")):
-            self._relay = FaultyRelay(UdpEndpoint.parse(url), config.faults, clock=self._t0)
+            self._relay = FaultyRelay(UdpEndpoint.parse(url), config.faults)
             self._relay.start()
             url = self._relay.inner_url
         elif config.faults.network_faults:
@@ -212,6 +213,12 @@ class SimVehicle:
     def elapsed(self) -> float:
         return time.monotonic() - self._t0
 
+    def fault_time(self) -> float:
+        """Wall-clock seconds since the first arming (-inf before it): the fault plan's clock."""
+        if self._armed_at is None:
+            return -math.inf
+        return time.monotonic() - self._armed_at
+
     def sim_time(self) -> float:
         return self.elapsed() * self.config.speedup
 
@@ -227,7 +234,7 @@ class SimVehicle:
         next_tick, next_status = time.monotonic(), time.monotonic() + 1.0
         restart_at = self.config.faults.restart_at
         while not stop.is_set() and (duration is None or self.elapsed() < duration):
-            if restart_at is not None and self.restarts == 0 and self.elapsed() >= restart_at:
+            if restart_at is not None and self.restarts == 0 and self.fault_time() >= restart_at:
                 self._reboot(stop)
             self.tick()
             now = time.monotonic()
@@ -241,6 +248,10 @@ class SimVehicle:
         with self._lock:
             state = self.autopilot.step(self.sim_time())
             messages, self.autopilot.messages = self.autopilot.messages, []
+        if state.armed and self._armed_at is None:
+            self._armed_at = time.monotonic()
+            if self._relay is not None:
+                self._relay.fault_origin = self._armed_at
         side = self._side
         if side is not None:
             self._publish(side, state, messages)
@@ -278,7 +289,7 @@ class SimVehicle:
             self._side.destroy()
             self._side = None
         if self._relay is not None:
-            self._relay.silent_until = self.elapsed() + down
+            self._relay.silent_until = time.monotonic() + down
         with self._lock:
             where = self.autopilot.state().position
             battery = self.autopilot.battery

@@ -1,0 +1,184 @@
+"""`uavgcs fly`: a scripted mission on a synthetic scene against a MAVLink vehicle, headless.
+
+The targets are marked on the first frame from its ground truth, the engine tracks, predicts and
+plans as in the console, and the vehicle at `--vehicle` (the simulator, PX4 SITL or a drone) flies
+it. Progress and vehicle messages print as they happen; a summary prints at the end and `--json`
+saves it. The exit code is 0 only when every target was visited, the vehicle got home and landed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from gcs.cli.synth import add_scene_options, scene_from_args
+from gcs.link.mavsdk_vehicle import LinkConfig, MavsdkVehicle
+from pipeline.engine import MissionEngine, Snapshot
+from pipeline.engine_config import EngineConfig
+from pipeline.errors import ConfigError, VehicleError
+from pipeline.mission import run_mission
+from pipeline.observe import TrackerObserver, TruthObserver
+from pipeline.types import Frame
+from pipeline.vehicle import KinematicVehicle, Vehicle
+from replay.scenario import load_scenario
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "fly",
+        help="fly a scripted mission on a synthetic scene against a MAVLink vehicle",
+        description="Run the mission engine headless on a synthetic scene and fly the tour with "
+        "the vehicle at --vehicle (PX4 SITL listens on udpin://0.0.0.0:14540).",
+    )
+    add_scene_options(p)
+    p.set_defaults(fps=10.0)
+    p.add_argument(
+        "--vehicle",
+        default="udpin://0.0.0.0:14540",
+        metavar="URL",
+        help="MAVSDK URL of the vehicle, or 'kinematic' for the in-process model "
+        "(default: %(default)s)",
+    )
+    p.add_argument(
+        "--time-scale",
+        type=float,
+        default=1.0,
+        help="scene seconds per wall-clock second; set it to the simulator's --speedup",
+    )
+    p.add_argument("--max-time", type=float, default=180.0, help="scene length, s (default 180)")
+    p.add_argument("--observer", choices=("tracker", "truth"), default="tracker")
+    p.add_argument("--config", type=Path, help="mission settings TOML ([mission] table)")
+    p.add_argument("--altitude", type=float, help="flight altitude above home, m")
+    p.add_argument("--connect-timeout", type=float, default=10.0, help="seconds to find it")
+    p.add_argument("--json", type=Path, help="write the summary to this file")
+    p.add_argument("--quiet", action="store_true", help="print only the summary")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if not 0.1 <= args.time_scale <= 20.0:
+        raise ConfigError(f"--time-scale must be 0.1..20, got {args.time_scale:g}")
+    if args.frames is None:
+        if not args.max_time > 0:
+            raise ConfigError(f"--max-time must be positive, got {args.max_time:g}")
+        args.frames = round(args.max_time * (args.fps or load_scenario(args.scenario).fps))
+    scene = scene_from_args(args)
+    config = EngineConfig.from_toml(args.config) if args.config else EngineConfig()
+    if args.altitude is not None:
+        config = config.replace(altitude=args.altitude)
+    observer = TruthObserver() if args.observer == "truth" else TrackerObserver()
+    engine = MissionEngine(config, observer=observer)
+    vehicle = _vehicle(args)
+    say = (lambda _text: None) if args.quiet else (lambda text: print(text, flush=True))
+    progress = _Progress(say, vehicle)
+    error: str | None = None
+    try:
+        if isinstance(vehicle, MavsdkVehicle):
+            vehicle.connect()  # no vehicle at all is a plain error (exit 2), not a mission
+    except VehicleError:
+        vehicle.close()
+        raise
+    try:
+        result = run_mission(
+            scene,
+            engine,
+            vehicle,
+            pace=None if isinstance(vehicle, KinematicVehicle) else args.time_scale,
+            on_step=progress.step,
+        )
+        summary = result.as_dict()
+    except VehicleError as exc:
+        error = str(exc)
+        say(f"vehicle error: {error}")
+        summary = _aborted(engine, vehicle, error)
+    finally:
+        progress.flush()
+        vehicle.close()
+    summary["scenario"] = scene.spec.name
+    summary["vehicle"] = args.vehicle
+    summary["vehicle_events"] = progress.vehicle_events
+    _print_summary(summary)
+    if args.json:
+        args.json.write_text(json.dumps(summary, indent=2, default=str) + "\n")
+    ok = summary["completed"] and summary["landed"] and error is None
+    return 0 if ok else 1
+
+
+def _vehicle(args: argparse.Namespace) -> Vehicle:
+    if args.vehicle == "kinematic":
+        return KinematicVehicle()
+    return MavsdkVehicle(LinkConfig(url=args.vehicle, connect_timeout_s=args.connect_timeout))
+
+
+class _Progress:
+    """Prints engine events, vehicle messages and a progress line every 5 s of scene time."""
+
+    def __init__(self, say, vehicle: Vehicle) -> None:
+        self._say = say
+        self._vehicle = vehicle
+        self._next = 0.0
+        self.vehicle_events: list[str] = []
+
+    def step(self, frame: Frame, snap: Snapshot) -> None:
+        self.flush()
+        for event in snap.events:
+            self._say(f"[{snap.time:6.1f}s] {event.message}")
+        if snap.time >= self._next:
+            self._next = snap.time + 5.0
+            tel = snap.telemetry
+            self._say(
+                f"[{snap.time:6.1f}s] {snap.mission.value:<9} visited {len(snap.visited)}/"
+                f"{len(snap.targets)} at ({tel.position[0]:6.1f}, {tel.position[1]:6.1f}) m "
+                f"alt {tel.altitude:4.1f} m {tel.flight_mode} "
+                f"{'link ok' if tel.link_ok else 'LINK LOST'}"
+            )
+
+    def flush(self) -> None:
+        events = getattr(self._vehicle, "events", None)
+        for text in events() if events else ():
+            self.vehicle_events.append(text)
+            self._say(f"  vehicle: {text}")
+
+
+def _aborted(engine: MissionEngine, vehicle: Vehicle, error: str) -> dict:
+    """The summary of a mission the vehicle broke off; the vehicle is told to land if it can."""
+    if isinstance(vehicle, MavsdkVehicle):
+        try:
+            vehicle.abort()
+        except VehicleError as exc:
+            error += f"; landing it failed too: {exc}"
+    s = engine.summary()
+    return {
+        "targets_total": s.targets_total,
+        "targets_visited": s.targets_visited,
+        "mission_time_s": s.mission_time_s,
+        "distance_m": getattr(vehicle, "distance_flown", None),
+        "replans": s.replans,
+        "returned_home": s.returned_home,
+        "landed": False,
+        "completed": False,
+        "ended_by": "vehicle error",
+        "error": error,
+        "visits": [{"target_id": i, "time_s": t} for i, t in s.visits],
+        "not_visited": {str(k): v for k, v in s.not_visited.items()},
+    }
+
+
+def _print_summary(s: dict) -> None:
+    t = s["mission_time_s"]
+    lines = [
+        f"mission {'COMPLETE' if s['completed'] and s['landed'] else 'NOT COMPLETE'}"
+        f" ({s['ended_by']})",
+        f"  targets visited  {s['targets_visited']}/{s['targets_total']}",
+        f"  mission time     {'-' if t is None else f'{t:.1f} s'}",
+        f"  distance flown   {s['distance_m'] or 0.0:.0f} m",
+        f"  re-plans         {s['replans']}",
+        f"  returned home    {'yes' if s['returned_home'] else 'no'}",
+        f"  landed           {'yes' if s['landed'] else 'no'}",
+    ]
+    lines += [f"  not visited {k}: {why}" for k, why in s["not_visited"].items()]
+    if s.get("error"):
+        lines.append(f"  error: {s['error']}")
+    print("\n".join(lines), file=sys.stdout, flush=True)

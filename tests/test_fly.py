@@ -1,0 +1,105 @@
+"""Whole missions: `uavgcs fly` on a synthetic scene against `uavgcs sim-vehicle` over MAVLink."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from vehicle_fixtures import free_udp_port, running_sim
+
+from gcs.cli import main
+
+pytestmark = pytest.mark.timeout(120)
+
+SPEEDUP = 6.0
+SUMMARY_KEYS = {
+    "targets_total",
+    "targets_visited",
+    "mission_time_s",
+    "distance_m",
+    "replans",
+    "returned_home",
+    "landed",
+}
+
+
+def fly(
+    tmp: Path, url: str, *extra: str, scenario: str = "paper-multi", targets: int = 6
+) -> tuple[int, dict]:
+    out = tmp / "summary.json"
+    argv = ["fly", "--scenario", scenario, "--targets", str(targets), "--observer", "truth"]
+    argv += ["--altitude", "10"]
+    argv += ["--vehicle", url, "--time-scale", str(SPEEDUP), "--json", str(out), *extra]
+    code = main(argv)
+    return code, json.loads(out.read_text())
+
+
+def assert_complete(code: int, s: dict, targets: int) -> None:
+    assert s.keys() >= SUMMARY_KEYS
+    assert code == 0, s
+    assert s["targets_total"] == targets
+    assert s["targets_visited"] == targets
+    assert s["returned_home"]
+    assert s["landed"]
+    assert s["mission_time_s"] > 10
+    assert s["distance_m"] > 100
+    assert not [e for e in s["vehicle_events"] if "refused" in e or "denied" in e.lower()]
+
+
+def test_a_complete_mission_through_mavsdk(tmp_path: Path, capsys) -> None:
+    with running_sim(
+        tmp_path, speedup=SPEEDUP, full_cli=True
+    ) as sim:  # `python -m gcs sim-vehicle`
+        code, s = fly(tmp_path, sim.gcs_url, targets=4)
+    assert_complete(code, s, targets=4)
+    out = capsys.readouterr().out
+    assert "mission COMPLETE" in out
+    assert "targets visited  4/4" in out
+    assert "flying offboard setpoints" in out
+
+
+def test_twenty_per_cent_packet_loss_still_completes(tmp_path: Path) -> None:
+    with running_sim(tmp_path, "--packet-loss", "20", speedup=SPEEDUP) as sim:
+        code, s = fly(tmp_path, sim.gcs_url, targets=4)
+        assert "lost=0 " not in sim.output().splitlines()[-1]  # the relay really dropped packets
+    assert_complete(code, s, targets=4)
+
+
+def test_a_three_second_outage_pauses_and_resumes(tmp_path: Path, capsys) -> None:
+    with running_sim(tmp_path, "--outage", "2:5", speedup=SPEEDUP) as sim:  # s after arming
+        code, s = fly(tmp_path, sim.gcs_url, targets=4)
+    out = capsys.readouterr().out
+    assert "vehicle link lost: mission paused" in out
+    assert "vehicle link back" in out
+    assert "link restored" in out
+    assert_complete(code, s, targets=4)
+
+
+def test_a_restart_mid_flight_is_detected_and_the_mission_resumes(tmp_path: Path, capsys) -> None:
+    with running_sim(tmp_path, "--restart-at", "2.5", speedup=SPEEDUP) as sim:
+        code, s = fly(tmp_path, sim.gcs_url, targets=4)
+        assert "restarts=1" in sim.output()
+    out = capsys.readouterr().out
+    assert "the autopilot restarted" in out
+    # resumed: the link took off again where the vehicle was, the engine re-planned from there
+    assert_complete(code, s, targets=4)
+
+
+def test_kinematic_mission_and_an_unfinished_one_fails(tmp_path: Path) -> None:
+    code, s = fly(tmp_path, "kinematic", scenario="crossing", targets=2)
+    assert code == 0
+    assert s["targets_visited"] == 2
+    code, s = fly(tmp_path, "kinematic", "--max-time", "5", scenario="crossing", targets=2)
+    assert code == 1
+    assert not s["completed"]
+    assert s["ended_by"] == "source ended"
+
+
+def test_no_vehicle_is_one_clear_line(tmp_path: Path, capsys) -> None:
+    url = f"udpin://127.0.0.1:{free_udp_port()}"
+    code = main(["fly", "--vehicle", url, "--connect-timeout", "1", "--json", str(tmp_path / "x")])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "no autopilot answered" in err
+    assert "Traceback" not in err
