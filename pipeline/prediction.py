@@ -72,7 +72,7 @@ class Prediction:
     velocity: np.ndarray  # (2,)
     covariance: np.ndarray  # (4, 4) over (east, north, v_east, v_north)
     time: float
-    stale: bool
+    stale: bool  # no accepted fix for longer than stale_after_s before `time`
 
     @property
     def position_std(self) -> float:
