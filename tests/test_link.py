@@ -69,12 +69,23 @@ def test_a_whole_flight_offboard(tmp_path: Path) -> None:
         time.sleep(0.5)
         assert math.dist(v.telemetry().position, stopped.position) < 0.5
         v.resume()
-        fly_to(v, (0.0, 0.0), speed=12.0, timeout=20)
+        fly_to(v, (10.0, 5.0), speed=12.0, timeout=20)
 
-        v.command(Command(CommandKind.LAND))
+        v.return_to_launch()  # the autopilot's RTL: home, land, disarm
+        assert v.control == "autopilot"
+        v.command(Command(CommandKind.GOTO, position=(50.0, 50.0)))  # ignored while RTL runs
         landed = v.wait_for(lambda t: not t.armed and not t.in_air, 20)
         assert landed is not None
         assert landed.altitude < 0.2
+        assert math.hypot(*landed.position) < 1.0
+        time.sleep(1.0)  # landed on purpose: not mistaken for a restart
+        assert not v.telemetry().armed
+
+        v.resume()  # after an RTL, resume takes off again and hands back to the engine
+        assert v.telemetry().in_air
+        assert v.control == "offboard"
+        v.command(Command(CommandKind.LAND))
+        assert v.wait_for(lambda t: not t.armed and not t.in_air, 20) is not None
 
         gaps = v.setpoint_intervals()
         assert len(gaps) > 50
@@ -92,6 +103,12 @@ def test_goto_fallback_when_offboard_is_refused(tmp_path: Path) -> None:
         assert any("offboard" in e and "goto_location" in e for e in v.events())
         tel = fly_to(v, (30.0, -20.0), speed=8.0, timeout=20)
         assert tel.flight_mode == "HOLD"  # PX4 flies DO_REPOSITION in Hold
+        v.abort()  # land where it is, and nothing more
+        with pytest.raises(VehicleError, match="aborted"):
+            v.resume()
+        down = v.wait_for(lambda t: not t.in_air, 15)
+        assert down is not None
+        assert math.dist(down.position, (30.0, -20.0)) < 1.0
 
 
 def test_restart_without_recovery_fails_with_a_clear_error(tmp_path: Path) -> None:

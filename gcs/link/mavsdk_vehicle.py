@@ -175,23 +175,23 @@ class MavsdkVehicle:
             self._hold_at = self._stopping_point()
         self._override = "hold"
         self._event("operator: hold")
-        if self._control == "autopilot" and self._flying:
-            self._run(self._enter_control(), self.config.ready_timeout_s)
+        if self._control == "autopilot" and self._raw.in_air:
+            self._take_back()
 
     def resume(self) -> None:
-        """Give control back to the engine (re-entering offboard if an action took it)."""
+        """Give control back to the engine: offboard again, or a new take-off if it landed."""
         self._check_not_aborted("resume")
         self._override = None
         self._event("operator: resume")
         if self._control == "autopilot":
-            self._flying = True
-            self._run(self._enter_control(), self.config.ready_timeout_s)
+            self._take_back()
 
     def return_to_launch(self) -> None:
-        """The autopilot's RTL: fly home and land there."""
+        """The autopilot's RTL: fly home and land there (`resume()` takes off again)."""
         self._check_not_aborted("return")
         self._override = "return"
         self._control = "autopilot"
+        self._flying = False  # landing at home is wanted, not a restart to recover from
         self._event("operator: return to launch")
         self._run(self._action("return to launch", lambda a: a.return_to_launch()), 10.0)
 
@@ -199,6 +199,7 @@ class MavsdkVehicle:
         self._check_not_aborted("land")
         self._override = "land"
         self._control = "autopilot"
+        self._flying = False
         self._event("operator: land")
         self._run(self._action("land", lambda a: a.land()), 10.0)
 
@@ -209,6 +210,14 @@ class MavsdkVehicle:
         self._flying = False
         self._event("operator: abort, landing in place")
         self._run(self._action("land", lambda a: a.land()), 10.0)
+
+    def _take_back(self) -> None:
+        """From an autopilot action back to link control: offboard if flying, else take off."""
+        if self._raw.in_air:
+            self._flying = True
+            self._run(self._enter_control(), self.config.ready_timeout_s)
+        else:
+            self._run(self._take_off(self._mission_alt), 3 * self.config.ready_timeout_s)
 
     # ---- state for callers -----------------------------------------------------------------
 
