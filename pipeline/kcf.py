@@ -14,6 +14,7 @@ single-target tracker with OpenCV's interface; `pipeline.tracking` builds the mu
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -210,26 +211,11 @@ def _spectrum_energy(xf: np.ndarray) -> float:
     return float(total / (t * t))
 
 
-def _hann2d(t: int) -> np.ndarray:
+@functools.cache
+def _cos_window(t: int) -> np.ndarray:
+    """The T x T Hann window that tapers every feature patch (KCF sec. 6.1)."""
     h = np.hanning(t + 2)[1:-1]
     return np.outer(h, h).astype(np.float32)
-
-
-class _Workspace:
-    """Arrays shared by every filter with the same parameters (cosine window)."""
-
-    def __init__(self, params: KCFParams) -> None:
-        self.cos_window = _hann2d(params.template_cells)
-
-
-_WORKSPACES: dict[KCFParams, _Workspace] = {}
-
-
-def _workspace(params: KCFParams) -> _Workspace:
-    ws = _WORKSPACES.get(params)
-    if ws is None:
-        ws = _WORKSPACES[params] = _Workspace(params)
-    return ws
 
 
 def _translation_spectra(
@@ -239,7 +225,7 @@ def _translation_spectra(
     px = params.template_px
     patches = np.concatenate([sample_patches(image, c, [s], (px, px)) for c, s in windows])
     feats = extract_features(patches, params.cell_size, params.colour)
-    feats *= _workspace(params).cos_window
+    feats *= _cos_window(params.template_cells)
     energy = np.einsum("ncij,ncij->n", feats, feats)
     return fft.rfft2(feats, axes=(2, 3)), energy
 
@@ -248,6 +234,8 @@ def _scale_samples(
     image: Pyramid, params: KCFParams, filters: Sequence[TargetFilter]
 ) -> list[np.ndarray]:
     """Per filter, its (S, D) stack of scale samples around the current centre and size."""
+    if not filters:
+        return []
     side = params.scale_cells * params.cell_size
     patches = [
         sample_patches(
@@ -288,7 +276,8 @@ def track_frame(image: np.ndarray, filters: Sequence[TargetFilter]) -> None:
             windows.append((c, f.window))
     pyramid = Pyramid(image, _reach(windows))
     found = _detect(pyramid, params, filters, owners, windows)
-    learners = [d for d in found if d.filter in _apart([d.filter for d in found])]
+    apart = _apart([d.filter for d in found])
+    learners = [d for d in found if d.filter in apart]
     if not learners:
         return
     # The scale samples, taken at the new centre, also teach the scale filter: at a few per cent
