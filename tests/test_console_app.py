@@ -21,6 +21,7 @@ from pipeline.engine import MissionEngine, MissionState, StartMission, TargetSta
 from pipeline.engine_config import EngineConfig
 from pipeline.observe import TruthObserver
 from pipeline.types import Telemetry
+from pipeline.vehicle import KinematicLimits
 from replay.scenario import load_scenario
 from replay.synthetic import SyntheticScene
 
@@ -42,14 +43,15 @@ def make_session(
     playing: bool = False,
     duration_s: float | None = 40.0,
     mark_truth: bool = False,
+    drone_speed: float = 15.0,
 ) -> MissionSession:
     """A scene, an engine (exact planner: deterministic) and a link, low altitude to be quick."""
-    config = EngineConfig(planner="exact", altitude=6.0)
+    config = EngineConfig(planner="exact", altitude=6.0, drone_speed=drone_speed)
+    if link is None:
+        link = KinematicLink(KinematicLimits(max_speed=drone_speed))
     engine = MissionEngine(config, observer=TruthObserver() if truth else None)
     feed = SceneFeed(scene(scenario, duration_s))
-    return MissionSession(
-        feed, engine, link or KinematicLink(), playing=playing, mark_truth=mark_truth
-    )
+    return MissionSession(feed, engine, link, playing=playing, mark_truth=mark_truth)
 
 
 async def wait_for(pilot, predicate, timeout: float, what: str) -> None:
@@ -114,7 +116,7 @@ def truth_boxes_shown(app: ConsoleApp):
 
 def test_pilot_flies_a_whole_mission_marked_by_keyboard_and_mouse() -> None:
     async def run() -> None:
-        session = make_session()
+        session = make_session(drone_speed=30.0)  # a quick drone: half the frames to fly
         app = ConsoleApp(session)
         async with app.run_test(size=SIZE) as pilot:
             await wait_for(pilot, lambda: app.view is not None, 20, "the first frame")

@@ -11,6 +11,7 @@ import asyncio
 import math
 import signal
 import threading
+import time
 from collections.abc import Sequence
 from typing import ClassVar
 
@@ -37,7 +38,8 @@ from pipeline.engine import (
     StartMission,
 )
 
-UI_HZ = 15.0
+UI_HZ = 15.0  # video, map and status line
+TEXT_HZ = 4.0  # the text panes: the table re-renders whole on any change, and text reads slowly
 NARROW = 100  # below this many columns the map pane folds away
 SHORT = 30  # below this many rows the event log folds away
 
@@ -84,6 +86,7 @@ class ConsoleApp(App[None]):
         self._notices = tuple(notices)
         self._thread: threading.Thread | None = None
         self._shown = -1
+        self._text_shown = -math.inf
         self.view: SessionView | None = None
 
     def compose(self) -> ComposeResult:
@@ -111,14 +114,12 @@ class ConsoleApp(App[None]):
             self.query_one(f"#{wid}").border_title = title
         self._fold(self.size.width, self.size.height)
         self._log = self.query_one(EventLog)
-        self._panes = [
-            self.query_one(pane)
-            for pane in (VideoPane, MapPane, TargetsTable, VehiclePane, PlanPane, StatusLine)
-        ]
+        self._panes = [self.query_one(pane) for pane in (VideoPane, MapPane, StatusLine)]
+        self._text_panes = [self.query_one(pane) for pane in (TargetsTable, VehiclePane, PlanPane)]
         for text in self._notices:
             self.notify(text, severity="warning", timeout=8)
         if self._autostart_s is not None:
-            self.set_timer(self._autostart_s, self._autostart)
+            self.set_timer(max(self._autostart_s, 0.05), self._autostart)
         self.set_interval(1.0 / UI_HZ, self.poll)
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGHUP, signal.SIGTERM):  # terminal closed, or asked to stop:
@@ -152,9 +153,15 @@ class ConsoleApp(App[None]):
         view = self.session.latest()
         if view is None or view.seq == self._shown:
             return
+        mission_changed = self.view is None or self.view.snapshot.mission != view.snapshot.mission
         self._shown, self.view = view.seq, view
         for pane in self._panes:
             pane.show(view)  # type: ignore[attr-defined]
+        now = time.monotonic()
+        if mission_changed or now - self._text_shown >= 1.0 / TEXT_HZ:
+            self._text_shown = now
+            for pane in self._text_panes:
+                pane.show(view)  # type: ignore[attr-defined]
 
     def _autostart(self) -> None:
         """Start once the first targets are on the screen (the first frame may take a while)."""

@@ -59,14 +59,15 @@ class TargetsTable(DataTable):
                 state,
                 _num(t.confidence, ".2f"),
                 _num(t.speed, ".1f"),
-                _num(eta, ".1f"),
+                _num(eta, ".0f"),
                 "-" if t.order_index is None else str(t.order_index + 1),
             )
-            if key in self.rows:
-                for name, value in zip(self.COLUMNS, cells, strict=True):
-                    self.update_cell(key, name, value)
-            else:
+            if key not in self.rows:
                 self.add_row(*cells, key=key)
+                continue
+            for name, value in zip(self.COLUMNS, cells, strict=True):
+                if self.get_cell(key, name) != value:  # each update re-renders the whole table
+                    self.update_cell(key, name, value)
         for key in [k for k in self.rows if k.value not in seen]:
             self.remove_row(key)
 
@@ -92,7 +93,7 @@ class VehiclePane(Static):
         grid.add_row("alt", f"{tel.altitude:5.1f} m   {tel.ground_speed:4.1f} m/s")
         battery = _num(100 * tel.battery, ".0f", " %")
         grid.add_row("batt", f"{battery}   home {math.hypot(*tel.position):5.0f} m")
-        self.update(grid)
+        self.update(grid, layout=False)  # fixed size: no relayout of the screen
 
 
 class PlanPane(Static):
@@ -117,7 +118,7 @@ class PlanPane(Static):
             gain = "" if replan.gain_s is None else f", {replan.gain_s:+.2f} s"
             last = f"{replan.reason}{gain}" + ("" if replan.switched else " (kept)")
         grid.add_row("replans", f"{snap.replans}  last: {last}")
-        self.update(grid)
+        self.update(grid, layout=False)  # fixed size: no relayout of the screen
 
 
 class StatusLine(Static):
@@ -137,7 +138,7 @@ class StatusLine(Static):
         text.append(view.source, "dim")
         if view.ended:
             text.append("  (video ended)", "yellow")
-        self.update(text)
+        self.update(text, layout=False)
 
 
 class EventLog(RichLog):

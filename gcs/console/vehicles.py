@@ -22,7 +22,7 @@ import mavsdk
 
 from pipeline.errors import VehicleError
 from pipeline.types import Command, CommandKind
-from pipeline.vehicle import KinematicVehicle, Vehicle
+from pipeline.vehicle import KinematicLimits, KinematicVehicle, Vehicle
 
 
 class VehicleLink(Protocol):
@@ -53,8 +53,8 @@ class KinematicLink:
     live = False
     fixed_speed = None
 
-    def __init__(self) -> None:
-        self.vehicle = KinematicVehicle()
+    def __init__(self, limits: KinematicLimits | None = None) -> None:
+        self.vehicle = KinematicVehicle(limits)
 
     def connect(self) -> None:
         """Nothing to connect to: the drone lives in this process."""
