@@ -353,11 +353,20 @@ def _detect(
     x_energy = np.array([f.x_energy for f in filters], np.float32)[owners]
     kzf = gaussian_correlation(xf, zf, x_energy, z_energy, params.kernel_sigma)
     responses = fft.irfft2(kzf * alphaf, s=(t, t), axes=(1, 2))  # KCF eq. 22
-    peaks = responses.max(axis=(1, 2))
+    peaks, psrs, dys, dxs = analyse_responses(responses, params.psr_exclusion)
+    best_of: dict[int, int] = {}  # filter -> its window with the highest peak
+    for j, o in enumerate(owners):
+        if o not in best_of or peaks[j] > peaks[best_of[o]]:
+            best_of[o] = j
     found: list[_Detection] = []
     for i, f in enumerate(filters):
-        best = max((j for j, o in enumerate(owners) if o == i), key=lambda j: peaks[j])
-        peak, psr, (dy, dx) = _analyse(responses[best], params.psr_exclusion)
+        best = best_of[i]
+        peak, psr, dy, dx = (
+            float(peaks[best]),
+            float(psrs[best]),
+            float(dys[best]),
+            float(dxs[best]),
+        )
         (wcx, wcy), (ww, wh) = windows[best]
         new_center = (wcx + dx * ww / t, wcy + dy * wh / t)
         f.peak, f.psr = peak, psr
@@ -424,32 +433,43 @@ def _accept(f: TargetFilter, peak: float, psr: float) -> bool:
     return psr >= p.lost_psr and ratio >= p.lost_peak_ratio
 
 
-def _analyse(response: np.ndarray, exclusion: int) -> tuple[float, float, tuple[float, float]]:
-    """Peak value, peak-to-sidelobe ratio and sub-cell (dy, dx) shift of a cyclic response."""
-    t = response.shape[0]
-    iy, ix = np.unravel_index(int(np.argmax(response)), response.shape)
-    peak = float(response[iy, ix])
-    # PSR = (peak - mean) / std of the response outside a small window around the peak.
-    mask = np.ones_like(response, dtype=bool)
-    rows = np.arange(iy - exclusion, iy + exclusion + 1) % t
-    cols = np.arange(ix - exclusion, ix + exclusion + 1) % t
-    mask[np.ix_(rows, cols)] = False
-    side = response[mask]
-    psr = float((peak - side.mean()) / (side.std() + 1e-12))
-    dy = _subcell(response[(iy - 1) % t, ix], peak, response[(iy + 1) % t, ix]) + iy
-    dx = _subcell(response[iy, (ix - 1) % t], peak, response[iy, (ix + 1) % t]) + ix
+def analyse_responses(
+    responses: np.ndarray, exclusion: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Per (M, T, T) cyclic response: peak, peak-to-sidelobe ratio, sub-cell dy and dx shifts.
+
+    PSR = (peak - mean) / std of the response outside a (2e+1)^2 window around the peak; the
+    sidelobe moments come from the totals minus that window, for all responses at once.
+    """
+    m, t, _ = responses.shape
+    flat = responses.reshape(m, -1)
+    idx = np.argmax(flat, axis=1)
+    iy, ix = idx // t, idx % t
+    rows = np.arange(m)
+    peak = flat[rows, idx]
+    span = np.arange(-exclusion, exclusion + 1)
+    win_y = (iy[:, None, None] + span[None, :, None]) % t
+    win_x = (ix[:, None, None] + span[None, None, :]) % t
+    window = responses[rows[:, None, None], win_y, win_x].reshape(m, -1)
+    n_side = t * t - window.shape[1]
+    total = flat.sum(axis=1) - window.sum(axis=1)
+    total_sq = (flat * flat).sum(axis=1) - (window * window).sum(axis=1)
+    mean = total / n_side
+    std = np.sqrt(np.maximum(total_sq / n_side - mean * mean, 0.0))
+    psr = (peak - mean) / (std + 1e-12)
+    up, down = responses[rows, (iy - 1) % t, ix], responses[rows, (iy + 1) % t, ix]
+    left, right = responses[rows, iy, (ix - 1) % t], responses[rows, iy, (ix + 1) % t]
+    dy = iy + _subcell(up, peak, down)
+    dx = ix + _subcell(left, peak, right)
     # Cyclic shifts past half the grid are negative displacements.
-    dy = dy - t if dy > t / 2 else dy
-    dx = dx - t if dx > t / 2 else dx
-    return peak, psr, (float(dy), float(dx))
+    return peak, psr, np.where(dy > t / 2, dy - t, dy), np.where(dx > t / 2, dx - t, dx)
 
 
-def _subcell(left: float, mid: float, right: float) -> float:
-    """Vertex offset of the parabola through three neighbouring samples, in -0.5..0.5."""
-    curvature = left - 2 * mid + right
-    if curvature >= 0:
-        return 0.0
-    return float(np.clip(0.5 * (left - right) / curvature, -0.5, 0.5))
+def _subcell(before: np.ndarray, mid: np.ndarray, after: np.ndarray) -> np.ndarray:
+    """Vertex offsets of the parabolas through neighbouring samples, in -0.5..0.5 (0 if flat)."""
+    curvature = before - 2 * mid + after
+    safe = np.where(curvature < 0, curvature, -1.0)
+    return np.where(curvature < 0, np.clip(0.5 * (before - after) / safe, -0.5, 0.5), 0.0)
 
 
 class KCFTracker:

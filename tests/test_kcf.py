@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pipeline.errors import ConfigError
-from pipeline.kcf import KCFParams, KCFTracker, gaussian_correlation
+from pipeline.kcf import KCFParams, KCFTracker, analyse_responses, gaussian_correlation
 from pipeline.scale import ScaleFilter
 from pipeline.types import Box
 from replay.scenario import ScenarioSpec, TargetGroup
@@ -194,3 +194,21 @@ def test_update_before_init_and_bad_parameters_are_config_errors() -> None:
         KCFParams(padding=-1.0)
     with pytest.raises(ConfigError, match="n_scales"):
         KCFParams(n_scales=4)
+
+
+def test_response_analysis_finds_the_subcell_peak_and_its_sidelobe_ratio() -> None:
+    t = 16
+    rng = np.random.default_rng(5)
+    yy, xx = np.meshgrid(np.fft.fftfreq(t, 1 / t), np.fft.fftfreq(t, 1 / t), indexing="ij")
+    # A paraboloid peak at (-2.3, 3.4) cells, cyclic, over weak noise.
+    peak_shape = 1.0 - 0.05 * ((yy + 2.3) ** 2 + (xx - 3.4) ** 2)
+    response = np.maximum(peak_shape, 0.0) + 0.01 * rng.random((t, t))
+    peaks, psrs, dys, dxs = analyse_responses(response[None], exclusion=2)
+    assert dys[0] == pytest.approx(-2.3, abs=0.1)
+    assert dxs[0] == pytest.approx(3.4, abs=0.1)
+    iy, ix = np.unravel_index(np.argmax(response), response.shape)
+    mask = np.ones_like(response, bool)
+    mask[np.ix_(np.arange(iy - 2, iy + 3) % t, np.arange(ix - 2, ix + 3) % t)] = False
+    side = response[mask]
+    assert peaks[0] == pytest.approx(response.max())
+    assert psrs[0] == pytest.approx((response.max() - side.mean()) / side.std(), rel=1e-6)
