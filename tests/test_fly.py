@@ -48,9 +48,7 @@ def assert_complete(code: int, s: dict, targets: int) -> None:
 
 
 def test_a_complete_mission_through_mavsdk(tmp_path: Path, capsys) -> None:
-    with running_sim(
-        tmp_path, speedup=SPEEDUP, full_cli=True
-    ) as sim:  # `python -m gcs sim-vehicle`
+    with running_sim(tmp_path, speedup=SPEEDUP) as sim:
         code, s = fly(tmp_path, sim.gcs_url, targets=4)
     assert_complete(code, s, targets=4)
     out = capsys.readouterr().out

@@ -196,6 +196,23 @@ def test_relay_adds_latency_and_goes_silent_in_an_outage() -> None:
         gcs.close()
 
 
+def test_cli_runs_an_autopilot_that_sends_mavlink(capsys: pytest.CaptureFixture[str]) -> None:
+    gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    gcs.bind(("127.0.0.1", 0))
+    gcs.settimeout(3.0)
+    url = f"udpout://127.0.0.1:{gcs.getsockname()[1]}"
+    try:
+        assert main(["sim-vehicle", "--connect", url, "--duration", "1.6", "--status"]) == 0
+        data, _ = gcs.recvfrom(2048)
+    finally:
+        gcs.close()
+    assert data[0] == 0xFD  # a MAVLink 2 frame
+    out = capsys.readouterr().out
+    assert f"autopilot on {url}" in out
+    assert "READY" in out  # the one-line status
+    assert "disarmed" in out
+
+
 def test_cli_rejects_bad_settings_with_one_line(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["sim-vehicle", "--speedup", "100", "--duration", "0.1"]) == 2
     err = capsys.readouterr().err

@@ -17,11 +17,9 @@ __all__ = ["free_udp_port", "link_to", "running_sim", "wait_until"]
 
 
 @contextlib.contextmanager
-def running_sim(
-    tmp: Path, *args: str, speedup: float = 4.0, full_cli: bool = False
-) -> Iterator[SimProcess]:
+def running_sim(tmp: Path, *args: str, speedup: float = 4.0) -> Iterator[SimProcess]:
     """The simulator with `args` (fault flags...) at `speedup`, stopped whatever happens."""
-    with sim_process(tmp / "sim.log", args, speedup, full_cli) as sim:
+    with sim_process(tmp / "sim.log", args, speedup) as sim:
         yield sim
 
 

@@ -45,19 +45,17 @@ class SimProcess:
 
 
 @contextlib.contextmanager
-def sim_process(
-    log: Path, args: Sequence[str] = (), speedup: float = 1.0, full_cli: bool = False
-) -> Iterator[SimProcess]:
+def sim_process(log: Path, args: Sequence[str] = (), speedup: float = 1.0) -> Iterator[SimProcess]:
     """Start the simulator sending to a free port (plus `args`); SIGTERM/SIGKILL it on exit.
 
-    `full_cli` runs it as `python -m gcs sim-vehicle`; the default `python -m gcs.sim` is the
-    same command without importing the rest of the CLI, seconds quicker to start.
+    It runs as `python -m gcs.sim`, the `uavgcs sim-vehicle` command without importing the rest
+    of the CLI (the tracker, filterpy, the console), which starts seconds quicker.
     """
     port = free_udp_port()
-    entry = ["-m", "gcs", "sim-vehicle"] if full_cli else ["-m", "gcs.sim"]
     cmd = [
         sys.executable,
-        *entry,
+        "-m",
+        "gcs.sim",
         "--connect",
         f"udpout://127.0.0.1:{port}",
         "--speedup",

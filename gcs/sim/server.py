@@ -48,28 +48,25 @@ from mavsdk.plugins.telemetry_server import (
 )
 
 from gcs.geodesy import LocalFrame
-from gcs.link.setpoints import Setpoint
 from gcs.sim.autopilot import Autopilot, AutopilotConfig, Mode, State
 from gcs.sim.faults import FaultPlan
+from gcs.sim.mavlink_messages import (
+    MAV_CMD_DO_CHANGE_SPEED,
+    MAV_CMD_DO_REPOSITION,
+    MAV_CMD_NAV_LAND,
+    MAV_CMD_NAV_RETURN_TO_LAUNCH,
+    MAV_CMD_NAV_TAKEOFF,
+    BadMessageError,
+    command_ack,
+    decode_reposition,
+    decode_setpoint,
+    number,
+    sys_status,
+)
 from gcs.sim.relay import FaultyRelay, UdpEndpoint
 from pipeline.errors import ConfigError
 from pipeline.types import HomePoint
 
-# MAVLink constants used here (common.xml).
-MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
-MAV_CMD_NAV_LAND = 21
-MAV_CMD_NAV_TAKEOFF = 22
-MAV_CMD_DO_CHANGE_SPEED = 178
-MAV_CMD_DO_REPOSITION = 192
-MAV_RESULT_ACCEPTED = 0
-MAV_RESULT_DENIED = 2
-MAV_FRAME_LOCAL_NED = 1
-MAV_FRAME_GLOBAL_INT = 5
-MAV_FRAME_GLOBAL_RELATIVE_ALT_INT = 6
-_IGNORE_POSITION = 0b000000111  # POSITION_TARGET_TYPEMASK x, y, z ignore bits
-_IGNORE_VELOCITY = 0b000111000  # vx, vy, vz ignore bits
-# SYS_STATUS sensor bits: gyro, accel, mag, baro, GPS, and the PX4 pre-arm check flag.
-_SENSORS_OK = 0x01 | 0x02 | 0x04 | 0x08 | 0x20 | 0x10000000
 _G = 9.80665
 
 _MODE_TO_MAVSDK = {
@@ -369,22 +366,7 @@ class SimVehicle:
             else LandedState.ON_GROUND
         )
         side.telemetry.publish_extended_sys_state(VtolState.MC, landed)
-        status = {
-            "onboard_control_sensors_present": _SENSORS_OK,
-            "onboard_control_sensors_enabled": _SENSORS_OK,
-            "onboard_control_sensors_health": _SENSORS_OK,
-            "load": 200,
-            "voltage_battery": int(volts * 1000),
-            "current_battery": -1,
-            "battery_remaining": int(100 * s.battery),
-            "drop_rate_comm": 0,
-            "errors_comm": 0,
-            "errors_count1": 0,
-            "errors_count2": 0,
-            "errors_count3": 0,
-            "errors_count4": 0,
-        }
-        side.direct.send_message(MavlinkMessage("SYS_STATUS", 0, 0, 0, 0, json.dumps(status)))
+        self._send("SYS_STATUS", None, sys_status(s.battery, volts))
 
     # ---- MAVLink in (MAVSDK callback threads) -----------------------------------------------
 
@@ -402,7 +384,7 @@ class SimVehicle:
         f = json.loads(msg.fields_json)
         if int(f["command"]) != MAV_CMD_NAV_TAKEOFF:
             return
-        alt = _num(f.get("param7"))
+        alt = number(f.get("param7"))
         home_amsl = self.config.home.alt_m
         with self._lock:
             if alt is not None:
@@ -429,78 +411,48 @@ class SimVehicle:
         f = json.loads(msg.fields_json)
         cmd = int(f["command"])
         with self._lock:
-            if cmd == MAV_CMD_DO_REPOSITION:
-                why = self._reposition(msg.message_name, f)
-            elif cmd == MAV_CMD_NAV_LAND:
-                why = self.autopilot.land()
-            elif cmd == MAV_CMD_NAV_RETURN_TO_LAUNCH:
-                why = self.autopilot.return_to_launch()
-            else:  # DO_CHANGE_SPEED: param2 is the speed in m/s, -1 leaves it
-                speed = _num(f.get("param2"))
-                self._reposition_speed = speed if speed and speed > 0 else None
-                why = None
-        self._ack(msg, cmd, why)
+            try:
+                why = self._run_command(cmd, msg.message_name, f)
+            except BadMessageError as exc:
+                why = str(exc)
+        self._send("COMMAND_ACK", msg, command_ack(cmd, msg.system_id, msg.component_id, bool(why)))
         if why:
             self._refused(f"command {cmd}", why)
 
-    def _reposition(self, message_name: str, f: dict) -> str | None:
-        x, y, z = _num(f.get("x")), _num(f.get("y")), _num(f.get("z"))
-        if message_name == "COMMAND_LONG":
-            x, y, z = _num(f.get("param5")), _num(f.get("param6")), _num(f.get("param7"))
-        else:
-            x, y = (x or 0) / 1e7, (y or 0) / 1e7
-        if x is None or y is None or not (abs(x) <= 90 and abs(y) <= 180):
-            return "no valid latitude/longitude"
-        e, n, _ = self.frame.to_local(x, y, self.config.home.alt_m)
-        alt = None if z is None else z - self.config.home.alt_m
-        speed = _num(f.get("param1"))
-        speed = speed if speed and speed > 0 else self._reposition_speed
-        return self.autopilot.reposition((e, n), alt, speed)
+    def _run_command(self, cmd: int, message_name: str, f: dict) -> str | None:
+        if cmd == MAV_CMD_DO_REPOSITION:
+            where, alt, speed = decode_reposition(message_name, f, self.frame)
+            return self.autopilot.reposition(where, alt, speed or self._reposition_speed)
+        if cmd == MAV_CMD_NAV_LAND:
+            return self.autopilot.land()
+        if cmd == MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            return self.autopilot.return_to_launch()
+        speed = number(f.get("param2"))  # DO_CHANGE_SPEED: param2 in m/s, -1 leaves it
+        self._reposition_speed = speed if speed and speed > 0 else None
+        return None
 
     def on_setpoint(self, msg: MavlinkMessage, _user=None) -> None:
-        f = json.loads(msg.fields_json)
-        mask = int(f.get("type_mask", 0))
-        pos = vel = None
-        frame = int(f.get("coordinate_frame", MAV_FRAME_LOCAL_NED))
-        if mask & _IGNORE_POSITION != _IGNORE_POSITION:
-            if msg.message_name == "SET_POSITION_TARGET_GLOBAL_INT":
-                lat, lon, alt = f["lat_int"] / 1e7, f["lon_int"] / 1e7, float(f["alt"])
-                amsl = alt + self.config.home.alt_m if frame != MAV_FRAME_GLOBAL_INT else alt
-                e, n, _ = self.frame.to_local(lat, lon, amsl)
-                pos = (e, n, amsl - self.config.home.alt_m)
-            else:
-                pos = (float(f["y"]), float(f["x"]), -float(f["z"]))
-        if mask & _IGNORE_VELOCITY != _IGNORE_VELOCITY:
-            vel = (float(f["vy"]), float(f["vx"]), -float(f["vz"]))
+        try:
+            sp = decode_setpoint(msg.message_name, json.loads(msg.fields_json), self.frame)
+        except BadMessageError as exc:
+            self._refused("setpoint", str(exc))
+            return
         with self._lock:
             self._setpoint_times.append(self.elapsed())
             if len(self._setpoint_times) > 200:
                 del self._setpoint_times[:100]
-            self.autopilot.offboard_setpoint(Setpoint(pos, vel))
+            self.autopilot.offboard_setpoint(sp)
 
-    def _ack(self, msg: MavlinkMessage, command: int, why: str | None) -> None:
-        ack = {
-            "command": command,
-            "result": MAV_RESULT_DENIED if why else MAV_RESULT_ACCEPTED,
-            "progress": 0,
-            "result_param2": 0,
-            "target_system": msg.system_id,
-            "target_component": msg.component_id,
-        }
-        if self._side is not None:
-            out = MavlinkMessage("COMMAND_ACK", 0, 0, msg.system_id, msg.component_id)
-            out.fields_json = json.dumps(ack)
-            with contextlib.suppress(Exception):
-                self._side.direct.send_message(out)
+    def _send(self, name: str, to: MavlinkMessage | None, fields_json: str) -> None:
+        """Send through MavlinkDirectServer (to the sender of `to`, or broadcast)."""
+        side = self._side
+        if side is None:
+            return
+        out = MavlinkMessage(name, 0, 0, to.system_id if to else 0, to.component_id if to else 0)
+        out.fields_json = fields_json
+        with contextlib.suppress(Exception):  # the link may be going down
+            side.direct.send_message(out)
 
     def _refused(self, what: str, why: str) -> None:
         with self._lock:
             self.autopilot.messages.append(f"{what} refused: {why}")
-
-
-def _num(value: object) -> float | None:
-    """A MAVLink JSON number; NaN arrives as null."""
-    if value is None:
-        return None
-    v = float(value)  # type: ignore[arg-type]
-    return v if math.isfinite(v) else None
