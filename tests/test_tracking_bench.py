@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
-from gcs.bench.tracking import OURS, score
+from gcs.bench.tracking import OURS, Stopwatch, score
 from gcs.cli import main
 from pipeline.types import Box
 
@@ -17,13 +17,16 @@ from pipeline.types import Box
 def test_scores_follow_the_otb_definitions() -> None:
     truth = [Box(0, 0, 10, 10), None, Box(100, 100, 10, 10), Box(50, 50, 20, 20)]
     boxes = [Box(0, 0, 10, 10), Box(9, 9, 9, 9), Box(130, 100, 10, 10), Box(55, 50, 20, 20)]
-    s = score(boxes, truth, seconds=2.0)
+    watch = Stopwatch()
+    watch.wall, watch.cpu = 2.0, 1.0
+    s = score(boxes, truth, watch)
     assert s.frames == 3  # the frame without truth is not scored
     assert s.precision == pytest.approx(2 / 3)  # errors 0, 30, 5 px
     # IoUs 1, 0, 0.6: over thresholds 0, 0.05, ..., 1 (IoU > t), 21 points.
     expected = np.mean([int(t < 1) + int(t < 0.6) for t in np.linspace(0, 1, 21)]) / 3
     assert s.success_auc == pytest.approx(expected)
     assert s.updates_per_s == pytest.approx(2.0)
+    assert s.cpu_ms_per_update == pytest.approx(250.0)
 
 
 def _sequence(root: Path, n: int = 12) -> None:

@@ -11,6 +11,7 @@ opencv-contrib-python-headless, a benchmark peer that is never a runtime depende
 from __future__ import annotations
 
 import argparse
+import os
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass
@@ -42,8 +43,25 @@ class Tracker(Protocol):
 class Score:
     precision: float  # share of frames with centre error <= 20 px
     success_auc: float  # area under the success curve (21 IoU thresholds)
-    updates_per_s: float
+    updates_per_s: float  # wall clock
+    cpu_ms_per_update: float  # process CPU time: less sensitive to other load on the machine
     frames: int  # frames scored
+
+
+class Stopwatch:
+    """Wall-clock and process CPU seconds spent inside `with watch:` blocks only."""
+
+    def __init__(self) -> None:
+        self.wall = 0.0
+        self.cpu = 0.0
+
+    def __enter__(self) -> Stopwatch:
+        self._wall0, self._cpu0 = time.perf_counter(), time.process_time()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.wall += time.perf_counter() - self._wall0
+        self.cpu += time.process_time() - self._cpu0
 
 
 class _OpenCVTracker:
@@ -87,7 +105,7 @@ def opencv_peers() -> tuple[dict[str, Callable[[], Tracker]], str | None]:
     return makers, note
 
 
-def score(boxes: Sequence[Box], truth: Sequence[Box | None], seconds: float) -> Score:
+def score(boxes: Sequence[Box], truth: Sequence[Box | None], watch: Stopwatch) -> Score:
     """OTB precision@20 and success AUC of `boxes` against `truth` (None: frame not scored)."""
     errors, ious = [], []
     for box, gt in zip(boxes, truth, strict=True):
@@ -96,14 +114,18 @@ def score(boxes: Sequence[Box], truth: Sequence[Box | None], seconds: float) -> 
         (cx, cy), (gx, gy) = box.center, gt.center
         errors.append(float(np.hypot(cx - gx, cy - gy)))
         ious.append(box.iou(gt))
+    n = max(len(boxes), 1)
+    rate = len(boxes) / watch.wall if watch.wall > 0 else float("inf")
+    cpu_ms = 1e3 * watch.cpu / n
     if not errors:
-        return Score(float("nan"), float("nan"), len(boxes) / seconds if seconds else 0.0, 0)
+        return Score(float("nan"), float("nan"), rate, cpu_ms, 0)
     err, iou = np.array(errors), np.array(ious)
     success = [(iou > t).mean() for t in IOU_THRESHOLDS]
     return Score(
         precision=float((err <= PRECISION_PX).mean()),
         success_auc=float(np.mean(success)),
-        updates_per_s=len(boxes) / seconds if seconds > 0 else float("inf"),
+        updates_per_s=rate,
+        cpu_ms_per_update=cpu_ms,
         frames=len(errors),
     )
 
@@ -122,15 +144,14 @@ def run_lockstep(
     for tracker in trackers.values():
         tracker.init(first, init_box.as_tuple())
     boxes: dict[str, list[Box]] = {name: [] for name in trackers}
-    seconds = dict.fromkeys(trackers, 0.0)
+    watches = {name: Stopwatch() for name in trackers}
     for image in frame_iter:
         for name, tracker in trackers.items():
-            t0 = time.perf_counter()
-            _, box = tracker.update(image)
-            seconds[name] += time.perf_counter() - t0
+            with watches[name]:
+                _, box = tracker.update(image)
             boxes[name].append(Box(*(float(v) for v in box)))
     n = len(next(iter(boxes.values())))
-    return {name: score(boxes[name], truth[1 : n + 1], seconds[name]) for name in trackers}
+    return {name: score(boxes[name], truth[1 : n + 1], watches[name]) for name in trackers}
 
 
 def synthetic_sequences(
@@ -172,29 +193,25 @@ def multi_target_row(
 
     multi = MultiTargetTracker()
     ids = [multi.add(first.image, box) for box in starts]
-    elapsed, hits, scored = 0.0, 0, 0
+    watch, hits, scored = Stopwatch(), 0, 0
     for f in rendered[1:]:
-        t0 = time.perf_counter()
-        tracks = {t.track_id: t for t in multi.update(f.image)}
-        elapsed += time.perf_counter() - t0
+        with watch:
+            tracks = {t.track_id: t for t in multi.update(f.image)}
         h, s = _hits([tracks[i].box for i in ids], f.truth)
         hits, scored = hits + h, scored + s
-    results[f"{OURS} (MultiTargetTracker)"] = _multi_figures(
-        elapsed, len(rendered) - 1, hits, scored
-    )
+    results[f"{OURS} (MultiTargetTracker)"] = _multi_figures(watch, len(rendered) - 1, hits, scored)
 
     if "OpenCV KCF" in peers:
         cv_trackers = [peers["OpenCV KCF"]() for _ in starts]
         for tr, box in zip(cv_trackers, starts, strict=True):
             tr.init(first.image, box.as_tuple())
-        elapsed, hits, scored = 0.0, 0, 0
+        watch, hits, scored = Stopwatch(), 0, 0
         for f in rendered[1:]:
-            t0 = time.perf_counter()
-            out = [tr.update(f.image)[1] for tr in cv_trackers]
-            elapsed += time.perf_counter() - t0
+            with watch:
+                out = [tr.update(f.image)[1] for tr in cv_trackers]
             h, s = _hits([Box(*b) for b in out], f.truth)
             hits, scored = hits + h, scored + s
-        results[f"OpenCV KCF x{targets}"] = _multi_figures(elapsed, len(rendered) - 1, hits, scored)
+        results[f"OpenCV KCF x{targets}"] = _multi_figures(watch, len(rendered) - 1, hits, scored)
     return results
 
 
@@ -209,8 +226,12 @@ def _hits(boxes: Sequence[Box], truth: Sequence | None) -> tuple[int, int]:
     return hits, scored
 
 
-def _multi_figures(elapsed: float, frames: int, hits: int, scored: int) -> dict[str, float]:
-    return {"ms_per_frame": 1e3 * elapsed / frames, "precision": hits / scored if scored else 0.0}
+def _multi_figures(watch: Stopwatch, frames: int, hits: int, scored: int) -> dict[str, float]:
+    return {
+        "ms_per_frame": 1e3 * watch.wall / frames,
+        "cpu_ms_per_frame": 1e3 * watch.cpu / frames,
+        "precision": hits / scored if scored else 0.0,
+    }
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -263,7 +284,8 @@ def run(args: argparse.Namespace) -> int:
     rows: list[list[object]] = []
     for seq_name, scores in rows_by_seq.items():
         for n, sc in scores.items():
-            rows.append([seq_name, n, sc.frames, sc.precision, sc.success_auc, sc.updates_per_s])
+            figs = (sc.frames, sc.precision, sc.success_auc, sc.updates_per_s, sc.cpu_ms_per_update)
+            rows.append([seq_name, n, *figs])
     real = [s for s in rows_by_seq if "#" not in s]
     for n in makers if real else ():
         rows.append(
@@ -274,12 +296,13 @@ def run(args: argparse.Namespace) -> int:
                 float(np.mean([rows_by_seq[s][n].precision for s in real])),
                 float(np.mean([rows_by_seq[s][n].success_auc for s in real])),
                 float(np.mean([rows_by_seq[s][n].updates_per_s for s in real])),
+                float(np.mean([rows_by_seq[s][n].cpu_ms_per_update for s in real])),
             ]
         )
     print_table(
         "Single-target tracking: init on frame 1 from ground truth; P@20 px, success AUC "
         "(21 IoU thresholds), update() calls per second",
-        ["sequence", "tracker", "frames", "P@20", "AUC", "updates/s"],
+        ["sequence", "tracker", "frames", "P@20", "AUC", "updates/s", "CPU ms/update"],
         rows,
     )
     figures["sequences"] = {
@@ -289,10 +312,13 @@ def run(args: argparse.Namespace) -> int:
     multi = multi_target_row(peers, args.targets, args.multi_frames, args.seed)
     print_table(
         f"Multi-target: {args.targets} targets, 640x480 synthetic, {args.multi_frames} frames",
-        ["tracker", "ms/frame", "P@20"],
-        [[n, v["ms_per_frame"], v["precision"]] for n, v in multi.items()],
+        ["tracker", "ms/frame", "CPU ms/frame", "P@20"],
+        [[n, v["ms_per_frame"], v["cpu_ms_per_frame"], v["precision"]] for n, v in multi.items()],
     )
     figures["multi_target"] = multi
+    load = os.getloadavg()[0]
+    print(f"load average {load:.2f} on {os.cpu_count()} cores during the run (1 min)")
+    figures["load_average"] = load
     if note:
         figures["note"] = note
     write_json(args.json, figures)
