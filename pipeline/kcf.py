@@ -188,13 +188,10 @@ class TargetFilter:
         cx, cy = min(max(cx, 0.0), w), min(max(cy, 0.0), h)
         return [(cx + ox * ww, cy + oy * wh) for oy in offsets for ox in offsets]
 
-    def learn(self, xf: np.ndarray, x_energy: float, rate: float) -> None:
-        """KCF eq. 17 on the new patch, blended into the model with `rate` (1: first frame)."""
-        p = self.params
-        kf = gaussian_correlation(
-            xf, xf, np.float32(x_energy), np.float32(x_energy), p.kernel_sigma
-        )
-        alphaf = self.label_f / (kf + p.lam)
+    def learn(self, xf: np.ndarray, x_energy: float, kf: np.ndarray, rate: float) -> None:
+        """KCF eq. 17 on the new patch (kf = its kernel autocorrelation), blended into the model
+        with `rate` (1: first frame)."""
+        alphaf = self.label_f / (kf + self.params.lam)
         if self.xf is None or self.alphaf is None or rate >= 1.0:
             self.xf, self.alphaf, self.x_energy = xf, alphaf, x_energy
         else:
@@ -255,7 +252,8 @@ def start_filter(image: np.ndarray, params: KCFParams, box: Box) -> TargetFilter
     f = TargetFilter(params, box)
     image = Pyramid(image)
     xf, energy = _translation_spectra(image, params, [(f.center, f.window)])
-    f.learn(xf[0], float(energy[0]), 1.0)
+    kf = gaussian_correlation(xf, xf, energy, energy, params.kernel_sigma)
+    f.learn(xf[0], float(energy[0]), kf[0], 1.0)
     f.scale_filter.learn(f.scale_filter.spectrum(_scale_samples(image, params, [f])[0]), 1.0)
     return f
 
@@ -322,16 +320,24 @@ def _learn_translation(pyramid: Pyramid, params: KCFParams, learners: list[_Dete
         fresh_spectra = iter(zip(xf_new, e_new, strict=True))
     ky = np.fft.fftfreq(t)[:, None]
     kx = np.fft.rfftfreq(t)[None, :]
-    r = params.peak_ref_rate
+    specs, energies = [], []
     for d, reused in zip(learners, reuse, strict=True):
-        f = d.filter
         if reused:
             dy, dx = d.shift
             ramp = np.exp(2j * np.pi * (ky * dy + kx * dx)).astype(np.complex64)
-            spec, energy = d.zf * ramp, d.z_energy
+            specs.append(d.zf * ramp)
+            energies.append(d.z_energy)
         else:
             spec, energy = next(fresh_spectra)
-        f.learn(spec, float(energy), params.learning_rate)
+            specs.append(spec)
+            energies.append(float(energy))
+    xf = np.stack(specs)
+    energy = np.array(energies, np.float32)
+    kf = gaussian_correlation(xf, xf, energy, energy, params.kernel_sigma)  # all at once
+    r = params.peak_ref_rate
+    for d, spec, e, k in zip(learners, xf, energies, kf, strict=True):
+        f = d.filter
+        f.learn(spec, e, k, params.learning_rate)
         # The usual peak follows only frames the model learns from: a frozen model (targets
         # crossing) keeps its reference, so a fading response there does mark the target lost.
         f.peak_ref = f.peak if f.peak_ref is None else (1 - r) * f.peak_ref + r * f.peak
