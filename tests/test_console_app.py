@@ -209,12 +209,16 @@ class _DroppingLink(KinematicLink):
         return "LOST" if self.down else "in-process"
 
 
-def test_take_off_without_a_link_is_refused() -> None:
+def test_take_off_and_start_without_a_link_are_refused() -> None:
     session = make_session(link=_SilentLink())
     session.tick()
     assert session.refusal("take_off") == "no vehicle link: connect first (c)"
     assert session.refusal("start") == "mark a target first: drag a box on the video, or press m"
     assert session.refusal("speed") == "the replay runs at x1 with a live vehicle"
+    marked = make_session(link=_SilentLink(), mark_truth=True)
+    marked.tick()
+    assert marked.latest().snapshot.targets
+    assert marked.refusal("start") == "no vehicle link: connect first (c)"
 
 
 def test_seeking_moves_the_video_but_never_the_clock_backwards() -> None:

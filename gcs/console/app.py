@@ -164,8 +164,10 @@ class ConsoleApp(App[None]):
                 pane.show(view)  # type: ignore[attr-defined]
 
     def _autostart(self) -> None:
-        """Start once the first targets are on the screen (the first frame may take a while)."""
-        if self.view is None or not self.view.snapshot.targets:
+        """Start once the targets are on the screen and the vehicle is connected."""
+        reason = self.session.refusal("start")
+        waiting = reason is not None and reason.startswith("wait")  # connecting, say
+        if self.view is None or not self.view.snapshot.targets or waiting:
             self.set_timer(0.25, self._autostart)
         elif self.view.snapshot.mission is MissionState.IDLE:
             self.notify("starting the mission")

@@ -180,12 +180,17 @@ class MissionSession:
         in_air = bool(tel and tel.in_air)
         linked = view is not None and view.link in ("connected", "in-process")
         busy = view.busy if view else None
+        if busy and what in ("take_off", "land", "connect", "start"):
+            return f"wait: {busy} in progress"
+        no_link = "no vehicle link: connect first (c)"
         checks: dict[str, str | None] = {
             "start": (
                 "mark a target first: drag a box on the video, or press m"
                 if not snap or active_targets(snap) == 0
                 else f"the mission is already {mission.value}"
                 if mission is not MissionState.IDLE
+                else no_link
+                if not linked and not in_air
                 else None
             ),
             "hold": None if mission is MissionState.ACTIVE else "the mission is not flying",
@@ -196,13 +201,7 @@ class MissionSession:
                 else "the drone is not flying"
             ),
             "replan": None if snap and active_targets(snap) else "no targets to plan for",
-            "take_off": (
-                "no vehicle link: connect first (c)"
-                if not linked
-                else "already flying"
-                if in_air
-                else None
-            ),
+            "take_off": (no_link if not linked else "already flying" if in_air else None),
             "land": None if in_air else "the drone is on the ground",
             "connect": (
                 "the in-process drone needs no connection"
@@ -218,10 +217,7 @@ class MissionSession:
             ),
             "delete": None if snap and snap.targets else "no target to delete",
         }
-        reason = checks.get(what)
-        if reason is None and busy and what in ("take_off", "land", "connect", "start"):
-            reason = f"wait: {busy} in progress"
-        return reason
+        return checks.get(what)
 
     # -- the loop (the worker thread) ------------------------------------------------------------
 
