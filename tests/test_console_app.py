@@ -7,6 +7,7 @@ import functools
 import math
 import time
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -19,6 +20,7 @@ from gcs.console.vehicles import KinematicLink, VehicleLink, open_link
 from gcs.console.video import VideoPane
 from pipeline.engine import MissionEngine, MissionState, StartMission, TargetState
 from pipeline.engine_config import EngineConfig
+from pipeline.errors import ConfigError
 from pipeline.observe import TruthObserver
 from pipeline.types import Telemetry
 from pipeline.vehicle import KinematicLimits
@@ -385,3 +387,39 @@ def test_video_cells_map_back_to_image_pixels() -> None:
             assert np.isfinite(video.image_point(10**4, 10**4)).all()
 
     asyncio.run(run())
+
+
+def test_land_brings_the_drone_down_and_holds_the_mission() -> None:
+    session = make_session(playing=True, truth=True, mark_truth=True)
+    session.tick()
+    session.act(StartMission())  # takes off first
+    for _ in range(30):
+        session.tick()
+    assert session.latest().snapshot.mission is MissionState.ACTIVE
+    assert session.latest().snapshot.telemetry.in_air
+    session.land()
+    for _ in range(150):
+        session.tick()
+    snap = session.latest().snapshot
+    assert snap.mission is MissionState.HELD
+    assert not snap.telemetry.in_air
+    assert session.refusal("land") == "the drone is on the ground"
+    assert "landing where it is" in [line.text for line in session.drain()]
+
+
+def test_an_mcap_recording_plays_and_seeks() -> None:
+    from gcs.console.feed import open_feed
+
+    recording = Path(__file__).resolve().parents[1] / "data" / "sample.mcap"
+    if not recording.exists():
+        pytest.skip("data/sample.mcap is not in this checkout")
+    feed = open_feed(str(recording))
+    first = feed.next_frame()
+    assert first is not None
+    assert first.image.ndim == 3
+    feed.seek(1.0)
+    later = feed.next_frame()
+    assert later is not None
+    assert later.timestamp == pytest.approx(1.0, abs=0.1)
+    with pytest.raises(ConfigError, match=r"--topic applies to an \.mcap source only"):
+        open_feed("synthetic:crossing", topic="/camera")

@@ -83,6 +83,8 @@ class McapFeed:
 
 def open_feed(spec: str, topic: str | None = None, duration_s: float | None = None) -> FrameFeed:
     """`synthetic:SCENARIO[:SEED]` or a path to an .mcap file, as the --source option says."""
+    if topic is not None and not spec.endswith(".mcap"):
+        raise ConfigError("--topic applies to an .mcap source only")
     if spec.startswith("synthetic:"):
         parts = spec.split(":")
         if len(parts) not in (2, 3) or not parts[1]:
@@ -92,8 +94,6 @@ def open_feed(spec: str, topic: str | None = None, duration_s: float | None = No
         except ValueError:
             raise ConfigError(f"--source {spec!r}: the seed must be an integer") from None
         return SceneFeed.open(parts[1], seed, duration_s)
-    if topic is not None and not spec.endswith(".mcap"):
-        raise ConfigError("--topic applies to an .mcap source only")
     if spec.endswith(".mcap"):
         return McapFeed(spec, topic)
     raise ConfigError(f"--source {spec!r}: expected synthetic:SCENARIO[:SEED] or FILE.mcap")

@@ -345,6 +345,8 @@ class MissionSession:
         if self._busy is not None or not self._connected_once:
             return  # the vehicle is taking off or connecting: it is not ours to command yet
         if self._landing_override:
+            if self.link.live:
+                return  # the autopilot lands on its own and ignores the engine meanwhile
             command = Command(CommandKind.LAND)
         elif snap.mission is MissionState.COMPLETE:
             return  # landed: the last command (land) stands
@@ -438,8 +440,7 @@ class MissionSession:
             try:
                 fn()
             except GcsError as exc:
-                self._say("vehicle", f"{name} failed: {exc}", "error")
-                self._after_takeoff = []
+                self._vehicle_failed(name, exc)
             else:
                 self._vehicle_done(name)
             return
@@ -454,11 +455,16 @@ class MissionSession:
         self._busy = None
         exc = fut.exception()
         if exc is not None:
-            self._say("vehicle", f"{name} failed: {exc}", "error")
-            self._after_takeoff = []
+            self._vehicle_failed(name, exc)
         else:
             self._vehicle_done(name)
         self._republish()
+
+    def _vehicle_failed(self, name: str, exc: BaseException) -> None:
+        self._say("vehicle", f"{name} failed: {exc}", "error")
+        self._after_takeoff = []
+        if name == "land":
+            self._landing_override = False
 
     def _vehicle_done(self, name: str) -> None:
         if name == "connect":
@@ -468,6 +474,8 @@ class MissionSession:
             self._pending += self._after_takeoff
             self._after_takeoff = []
             self._say("vehicle", "airborne")
+        elif name == "land":
+            self._say("vehicle", "landing where it is")
 
     def _connect(self) -> None:
         self.link.connect()
@@ -481,9 +489,4 @@ class MissionSession:
         if snap is not None and snap.mission is MissionState.ACTIVE:
             self._pending.append(HoldMission())
         self._landing_override = True
-        try:
-            self.link.land()
-        except GcsError as exc:
-            self._say("vehicle", f"land failed: {exc}", "error")
-            return
-        self._say("vehicle", "landing where it is")
+        self._vehicle_op("land", self.link.land)

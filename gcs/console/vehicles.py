@@ -88,6 +88,7 @@ class MavsdkLink:
         self.name = "sim" if sim else url
         self.vehicle = MavsdkVehicle(LinkConfig(url=url))
         self._connected = False
+        self._landed = False
         self._failure: str | None = None
         self._core_log: list[str] = []
         self._log_lock = threading.Lock()
@@ -114,9 +115,13 @@ class MavsdkLink:
 
     def take_off(self, altitude: float) -> None:
         self.vehicle.start(altitude)
+        if self._landed:  # the operator's land holds until control is given back
+            self.vehicle.resume()
+            self._landed = False
 
     def land(self) -> None:
         self.vehicle.land()
+        self._landed = True
 
     def status(self) -> str:
         if not self._connected:
