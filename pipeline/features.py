@@ -21,6 +21,7 @@ HOG_CHANNELS = 31
 _ORIENTS = 18  # contrast-sensitive orientation bins over 360 degrees
 _CLIP = 0.2  # Felzenszwalb's truncation of normalised histogram values
 _TEXTURE_GAIN = 0.2357  # 1 / sqrt(18): keeps the 4 texture channels on the scale of the others
+_ALIGN = 32  # pyramid regions start on multiples of this
 
 
 def channel_count(colour: bool) -> int:
@@ -199,6 +200,9 @@ class Pyramid:
     def __init__(self, image: np.ndarray, roi: tuple[int, int, int, int] | None = None) -> None:
         h, w = image.shape[:2]
         x0, y0, x1, y1 = roi or (0, 0, w, h)
+        # Origins on a 32-pixel grid: the reduced pixels of levels up to 32x fall on the same grid
+        # as for the whole frame, wherever the region lies, so sampling does not jitter with it.
+        x0, y0 = x0 // _ALIGN * _ALIGN, y0 // _ALIGN * _ALIGN
         x0, y0 = min(max(x0, 0), w - 2), min(max(y0, 0), h - 2)
         x1, y1 = max(min(x1, w), x0 + 2), max(min(y1, h), y0 + 2)
         self.image = image

@@ -416,12 +416,17 @@ def _apart(found: list[TargetFilter]) -> list[TargetFilter]:
 
 
 def _reach(windows: Sequence[tuple[tuple[float, float], tuple[float, float]]]) -> tuple[int, ...]:
-    """The frame region any patch of this frame can touch: the search windows grown by a window
-    on each side (the training window moves by less than half a window from its search window)."""
-    x0 = min(c[0] - 1.5 * s[0] for c, s in windows)
-    y0 = min(c[1] - 1.5 * s[1] for c, s in windows)
-    x1 = max(c[0] + 1.5 * s[0] for c, s in windows)
-    y1 = max(c[1] + 1.5 * s[1] for c, s in windows)
+    """The frame region any patch of this frame can touch, for the pyramid to reduce.
+
+    A training window is centred within half a window of its search window's centre and is at
+    most step^(S/2) (1.17 by default) times larger, so 1.2 windows either side of the search
+    centres, plus a few pixels for the interpolation, cover every patch.
+    """
+    margin = 16.0
+    x0 = min(c[0] - 1.2 * s[0] for c, s in windows) - margin
+    y0 = min(c[1] - 1.2 * s[1] for c, s in windows) - margin
+    x1 = max(c[0] + 1.2 * s[0] for c, s in windows) + margin
+    y1 = max(c[1] + 1.2 * s[1] for c, s in windows) + margin
     return (math.floor(x0), math.floor(y0), math.ceil(x1), math.ceil(y1))
 
 

@@ -80,5 +80,5 @@ def test_a_pyramid_cut_to_a_region_samples_like_the_whole_frame() -> None:
     image = _texture(240, 320, 5)
     center, size = (150.3, 100.7), (120.0, 90.0)  # shrunk 5x: read from the 4x-reduced level
     whole = sample_patch(Pyramid(image), center, size, (24, 24))
-    part = sample_patch(Pyramid(image, (60, 32, 260, 200)), center, size, (24, 24))
+    part = sample_patch(Pyramid(image, (61, 37, 260, 200)), center, size, (24, 24))
     assert np.abs(whole.astype(int) - part.astype(int)).max() <= 1
