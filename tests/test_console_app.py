@@ -423,3 +423,32 @@ def test_an_mcap_recording_plays_and_seeks() -> None:
     assert later.timestamp == pytest.approx(1.0, abs=0.1)
     with pytest.raises(ConfigError, match=r"--topic applies to an \.mcap source only"):
         open_feed("synthetic:crossing", topic="/camera")
+
+
+class _LiveLink(KinematicLink):
+    """The in-process drone dressed as a live link: wall-clock paced, connected at once."""
+
+    live = True
+    fixed_speed = 1.0
+
+    def status(self) -> str:
+        return "connected"
+
+
+def test_a_live_vehicle_loop_that_falls_behind_skips_video_to_keep_up() -> None:
+    session = make_session(link=_LiveLink(), playing=True, truth=True)
+    session._connected_once = True
+    for _ in range(5):
+        session.tick()
+    before = session.latest()
+    session._origin = (time.monotonic() - 3.0, before.snapshot.time)  # 3 s behind the clock
+    session.tick()
+    after = session.latest()
+    assert after.video_s == pytest.approx(before.video_s + 3.0, abs=0.1)
+    assert after.snapshot.time == pytest.approx(before.snapshot.time + 3.0, abs=0.1)
+    assert any("skipping video" in line.text for line in session.drain())
+    replay = make_session(playing=True, truth=True)  # the in-process drone waits for the loop
+    replay.tick()
+    replay._origin = (time.monotonic() - 3.0, replay.latest().snapshot.time)
+    replay.tick()
+    assert replay.latest().video_s == pytest.approx(1 / 30)

@@ -44,6 +44,7 @@ from pipeline.types import Command, CommandKind, Frame
 SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
 TRAIL_POINTS = 400
 TRAIL_SPACING_S = 0.2
+CATCH_UP_S = 0.5  # a live vehicle's loop this far behind the wall clock skips video to catch up
 FLYING_STATES = (MissionState.ACTIVE, MissionState.HELD, MissionState.RETURNING)
 
 
@@ -119,6 +120,7 @@ class MissionSession:
         self._ops = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vehicle-op")
         self._busy: tuple[str, Future] | None = None
         self._connected_once = not link.live
+        self._skipped_s = 0.0  # video skipped to keep pace with a live vehicle
 
     # -- requests from the UI (any thread) -------------------------------------------------------
 
@@ -251,6 +253,8 @@ class MissionSession:
         self._finish_vehicle_op()
         if not (self.playing or self._step_once) or self._stop.is_set():
             return False
+        if not self._step_once:
+            self._catch_up()
         self._step_once = False
         frame = self._next_frame()
         if frame is None:
@@ -275,6 +279,20 @@ class MissionSession:
         if due > now and not self._step_once:
             self._wake.wait(due - now)
             self._wake.clear()
+
+    def _catch_up(self) -> None:
+        """A live vehicle flies on the wall clock whatever the loop does: when tracking cannot keep
+        up, skip video (and mission time with it) rather than fall ever further behind."""
+        if not self.link.live or self._origin is None or self._last_t is None or self._ended:
+            return
+        wall0, mission0 = self._origin
+        behind = (time.monotonic() - wall0) * self.speed - (self._last_t - mission0)
+        if behind < CATCH_UP_S or self._frame is None:
+            return
+        self.feed.seek(self._frame.timestamp + behind)  # not a seek: the clock jumps with it
+        if not self._skipped_s:
+            self._say("source", "the loop is slower than real time: skipping video", "warning")
+        self._skipped_s += behind
 
     def _frame_interval(self) -> float:
         fps = getattr(self.feed, "fps", None)
