@@ -452,3 +452,25 @@ def test_a_live_vehicle_loop_that_falls_behind_skips_video_to_keep_up() -> None:
     replay._origin = (time.monotonic() - 3.0, replay.latest().snapshot.time)
     replay.tick()
     assert replay.latest().video_s == pytest.approx(1 / 30)
+
+
+def test_the_command_palette_offers_every_action_and_runs_it() -> None:
+    from gcs.console.actions import ACTIONS
+
+    async def run() -> None:
+        app = ConsoleApp(make_session())
+        notes = Notes()
+        app.notify = notes  # type: ignore[method-assign]
+        async with app.run_test(size=SIZE) as pilot:
+            await wait_for(pilot, lambda: app.view is not None, 20, "the first frame")
+            await pilot.press("ctrl+p")
+            await pilot.press(*"start mission")
+            await pilot.pause(0.3)
+            await pilot.press("enter")
+            await wait_for(pilot, lambda: any("mark a target" in n for n in notes), 5, "notice")
+        titles = {a.title for a in ACTIONS}
+        assert {"Start mission", "Mark a target", "Return home", "Re-plan now", "Land"} <= titles
+        assert len({a.action for a in ACTIONS}) == len(ACTIONS)  # one entry per action
+        assert all(callable(getattr(app, f"action_{a.action.split('(')[0]}")) for a in ACTIONS)
+
+    asyncio.run(run())
