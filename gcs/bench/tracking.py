@@ -4,8 +4,9 @@ Each tracker starts on frame 1 from the ground-truth box and tracks the rest. Sc
 frames after the first that have ground truth: precision = share of frames with a centre error
 of at most 20 px; success AUC = mean over 21 IoU thresholds 0, 0.05, ..., 1 of the share of frames
 whose IoU exceeds the threshold (OTB's curve). Updates per second count `update()` calls only:
-every frame is decoded (or rendered) before any tracker sees it. OpenCV's trackers come from
-opencv-contrib-python-headless, a benchmark peer that is never a runtime dependency.
+each tracker runs alone over a sequence, every frame decoded (or rendered) before the update that
+gets it. OpenCV's trackers come from opencv-contrib-python-headless, a benchmark peer that is
+never a runtime dependency.
 """
 
 from __future__ import annotations
@@ -130,28 +131,31 @@ def score(boxes: Sequence[Box], truth: Sequence[Box | None], watch: Stopwatch) -
     )
 
 
-def run_lockstep(
+def run_each(
     makers: dict[str, Callable[[], Tracker]],
-    frames: Iterable[np.ndarray],
+    frames: Callable[[], Iterable[np.ndarray]],
     truth: Sequence[Box | None],
 ) -> dict[str, Score]:
-    """Every tracker on the same decoded frame in turn; only `update()` is timed."""
-    frame_iter = iter(frames)
-    first, init_box = next(frame_iter), truth[0]
-    if init_box is None:
+    """Each tracker alone over the frames (`frames()` yields them afresh); only `update()` is
+    timed, and no other tracker's threads or caches run in between."""
+    if truth[0] is None:
         raise SourceError("the first frame has no ground-truth box to start from")
-    trackers = {name: make() for name, make in makers.items()}
-    for tracker in trackers.values():
-        tracker.init(first, init_box.as_tuple())
-    boxes: dict[str, list[Box]] = {name: [] for name in trackers}
-    watches = {name: Stopwatch() for name in trackers}
-    for image in frame_iter:
-        for name, tracker in trackers.items():
-            with watches[name]:
-                _, box = tracker.update(image)
-            boxes[name].append(Box(*(float(v) for v in box)))
-    n = len(next(iter(boxes.values())))
-    return {name: score(boxes[name], truth[1 : n + 1], watches[name]) for name in trackers}
+    return {name: track_sequence(make(), frames(), truth) for name, make in makers.items()}
+
+
+def track_sequence(
+    tracker: Tracker, frames: Iterable[np.ndarray], truth: Sequence[Box | None]
+) -> Score:
+    """Init on the first frame from its truth, update on every other frame, score."""
+    frame_iter = iter(frames)
+    tracker.init(next(frame_iter), truth[0].as_tuple())  # type: ignore[union-attr]
+    boxes: list[Box] = []
+    watch = Stopwatch()
+    for image in frame_iter:  # decoded before the clock starts
+        with watch:
+            _, box = tracker.update(image)
+        boxes.append(Box(*(float(v) for v in box)))
+    return score(boxes, truth[1 : len(boxes) + 1], watch)
 
 
 def synthetic_sequences(
@@ -271,7 +275,7 @@ def run(args: argparse.Namespace) -> int:
             if not seq.truth:
                 print(f"note: {seq.name} has no ground truth, skipped")
                 continue
-            rows_by_seq[seq.name] = run_lockstep(makers, seq.images(), seq.truth)
+            rows_by_seq[seq.name] = run_each(makers, seq.images, seq.truth)
     elif args.sequences:
         raise SourceError(f"sequence folder {folder} does not exist")
     else:
@@ -279,7 +283,7 @@ def run(args: argparse.Namespace) -> int:
     for name, images, truth in synthetic_sequences(
         args.scenarios or ["paper-single", "crossing"], args.frames, args.seed
     ):
-        rows_by_seq[name] = run_lockstep(makers, images, truth)
+        rows_by_seq[name] = run_each(makers, lambda images=images: iter(images), truth)
 
     rows: list[list[object]] = []
     for seq_name, scores in rows_by_seq.items():
