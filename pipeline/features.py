@@ -44,7 +44,7 @@ def extract_features(patches: np.ndarray, cell: int, colour: bool = True) -> np.
     stacked = patches.reshape(n * h, w, 3)  # one tall image: one cv2 call for the whole batch
     gray = cv2.cvtColor(stacked, cv2.COLOR_BGR2GRAY)
     out = np.empty((n, channel_count(colour), hc, wc), np.float32)
-    out[:, :HOG_CHANNELS] = fhog(gray.reshape(n, h, w), cell)
+    fhog(gray.reshape(n, h, w), cell, out)  # FHOG into channels 0..30
     # Cells tile each patch exactly, so area-averaging the stack averages every cell of every patch.
     mean_gray = cv2.resize(gray, (wc, n * hc), interpolation=cv2.INTER_AREA)
     out[:, HOG_CHANNELS] = mean_gray.reshape(n, hc, wc) * (1.0 / 255.0) - 0.5
@@ -56,12 +56,19 @@ def extract_features(patches: np.ndarray, cell: int, colour: bool = True) -> np.
     return out
 
 
-def fhog(gray: np.ndarray, cell: int) -> np.ndarray:
-    """(N, H, W) uint8 gray -> (N, 31, H/cell, W/cell) Felzenszwalb HOG."""
+def fhog(gray: np.ndarray, cell: int, out: np.ndarray | None = None) -> np.ndarray:
+    """(N, H, W) uint8 gray -> (N, 31, H/cell, W/cell) Felzenszwalb HOG.
+
+    With `out` (N, >= 31, H/cell, W/cell) the channels are written into its first 31.
+    """
     if gray.ndim != 3 or gray.dtype != np.uint8:
         raise ValueError(f"fhog needs an (N, H, W) uint8 batch, got {gray.dtype} {gray.shape}")
+    n, h, w = gray.shape
+    if out is None:
+        out = np.empty((n, HOG_CHANNELS, h // cell, w // cell), np.float32)
     magnitude, angle = _gradients(np.ascontiguousarray(gray))
-    return _normalise(_orientation_histograms(magnitude, angle, cell))
+    _normalise(_orientation_histograms(magnitude, angle, cell), out)
+    return out
 
 
 def _gradients(gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -135,8 +142,9 @@ def _vote(cell_hist: np.ndarray, o0: int, o1: int, wo: float, m: float) -> None:
 
 
 @numba.njit(cache=True, fastmath=True)
-def _normalise(hist: np.ndarray) -> np.ndarray:
-    """Block-normalise, clip and reduce 18-bin histograms to the 31 FHOG channels."""
+def _normalise(hist: np.ndarray, out: np.ndarray) -> None:
+    """Block-normalise, clip and reduce 18-bin histograms to the 31 FHOG channels of `out`
+    (N, >= 31, Hc, Wc), written in place so that callers need no copy."""
     n, hc, wc, _ = hist.shape
     half = _ORIENTS // 2
     energy = np.zeros((n, hc, wc), np.float32)  # squared norm of the contrast-insensitive histogram
@@ -148,7 +156,6 @@ def _normalise(hist: np.ndarray) -> np.ndarray:
                     v = hist[k, i, j, b] + hist[k, i, j, b + half]
                     e += v * v
                 energy[k, i, j] = e
-    out = np.empty((n, HOG_CHANNELS, hc, wc), np.float32)
     clip = np.float32(_CLIP)
     for k in range(n):
         for i in range(hc):
@@ -186,7 +193,6 @@ def _normalise(hist: np.ndarray) -> np.ndarray:
                 out[k, 28, i, j] = _TEXTURE_GAIN * t1
                 out[k, 29, i, j] = _TEXTURE_GAIN * t2
                 out[k, 30, i, j] = _TEXTURE_GAIN * t3
-    return out
 
 
 class Pyramid:

@@ -31,7 +31,7 @@ class ScaleFilter:
         sigma = sigma_factor * np.sqrt(n_scales)
         label = np.exp(-0.5 * (self.exponents / sigma) ** 2)
         self.label_f = np.fft.rfft(np.fft.ifftshift(label)).astype(np.complex64)[:, None]
-        self.num: np.ndarray | None = None
+        self.num_conj: np.ndarray | None = None
         self.den: np.ndarray | None = None
 
     def spectrum(self, samples: np.ndarray) -> np.ndarray:
@@ -41,16 +41,18 @@ class ScaleFilter:
     def learn(self, spectrum: np.ndarray, rate: float) -> None:
         """Blend in the filter of these samples (DSST eq. 5); `rate` 1 replaces the model.
 
-        A = conj(G) F per feature dimension, B = sum_d |F_d|^2.
+        A = conj(G) F per feature dimension, B = sum_d |F_d|^2; A is kept conjugated, as eq. 6
+        uses it, and blended in place.
         """
-        num = np.conj(self.label_f) * spectrum
+        num_conj = self.label_f * np.conj(spectrum)
         den = np.einsum("sd,sd->s", spectrum.real, spectrum.real) + np.einsum(
             "sd,sd->s", spectrum.imag, spectrum.imag
         )
-        if self.num is None or self.den is None or rate >= 1.0:
-            self.num, self.den = num, den
+        if self.num_conj is None or self.den is None or rate >= 1.0:
+            self.num_conj, self.den = num_conj, den
         else:
-            self.num = (1 - rate) * self.num + rate * num
+            self.num_conj *= 1 - rate
+            self.num_conj += rate * num_conj
             self.den = (1 - rate) * self.den + rate * den
 
     def estimate(self, spectrum: np.ndarray) -> float:
@@ -58,9 +60,9 @@ class ScaleFilter:
 
         Sub-sample refined by a parabola through the peak and its neighbours.
         """
-        if self.num is None or self.den is None:
+        if self.num_conj is None or self.den is None:
             raise RuntimeError("the scale filter has not learnt a model yet")
-        resp_f = np.einsum("sd,sd->s", np.conj(self.num), spectrum) / (self.den + self.lam)
+        resp_f = np.einsum("sd,sd->s", self.num_conj, spectrum) / (self.den + self.lam)
         response = np.fft.fftshift(np.fft.irfft(resp_f, n=len(self.factors)))  # centre: no change
         i = int(np.argmax(response))
         offset = 0.0
