@@ -254,17 +254,19 @@ def sample_patch(
 def sample_patches(
     image: np.ndarray | Pyramid,
     center: tuple[float, float],
-    sizes: Sequence[tuple[float, float]],
+    sizes: Sequence[tuple[float, float]] | np.ndarray,
     out: tuple[int, int],
 ) -> np.ndarray:
-    """(len(sizes), out_h, out_w, 3): concentric regions, each resampled like `sample_patch`."""
+    """(len(sizes), out_h, out_w, 3): concentric regions of (w, h) `sizes`, each resampled like
+    `sample_patch`."""
     pyramid = image if isinstance(image, Pyramid) else Pyramid(image)
     ow, oh = out
-    shrink = min(ow / max(s[0] for s in sizes), oh / max(s[1] for s in sizes))
+    wh = np.asarray(sizes, np.float64)
+    shrink = min(ow / wh[:, 0].max(), oh / wh[:, 1].max())
     source, g, (ox, oy) = pyramid.level(shrink)
     cx, cy = (center[0] - ox) * g, (center[1] - oy) * g
     patches = np.empty((len(sizes), oh, ow, 3), np.uint8)
-    for i, (sw, sh) in enumerate(sizes):
+    for i, (sw, sh) in enumerate(wh):
         sx, sy = sw * g / ow, sh * g / oh
         # Output pixel u maps to source index x = sx * u + cx + sx * (0.5 - ow / 2) - 0.5.
         M = np.array(

@@ -235,12 +235,7 @@ def _scale_samples(
         return []
     side = params.scale_cells * params.cell_size
     patches = [
-        sample_patches(
-            image,
-            f.center,
-            [(f.size[0] * k, f.size[1] * k) for k in f.scale_filter.factors],
-            (side, side),
-        )
+        sample_patches(image, f.center, np.outer(f.scale_filter.factors, f.size), (side, side))
         for f in filters
     ]
     feats = extract_features(np.concatenate(patches), params.cell_size, params.colour)
