@@ -19,9 +19,10 @@ import numpy as np
 
 from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError
-from pipeline.intercept import intercept_time
+from pipeline.heldkarp import MAX_NODES
+from pipeline.intercept import greedy_intercept_order, intercept_time
 from pipeline.observe import Observation, Observer, TrackerObserver, match_truth
-from pipeline.planner import MovingTargetPlanner, Plan
+from pipeline.planner import MovingTargetPlanner, Plan, Target
 from pipeline.prediction import Prediction, PredictorConfig, TargetPredictor
 from pipeline.tracking import TrackState
 from pipeline.types import Box, Command, CommandKind, Frame, Telemetry
@@ -182,7 +183,9 @@ class _Target:
     confidence: float
     state: TargetState
     truth_id: int | None
+    marked_at: float
     visited_at: float | None = None
+    outran: bool = False  # the planner found it faster than the drone at some point
     last_seen: float = 0.0
 
 
@@ -198,8 +201,10 @@ class MissionEngine:
         self.config = config or EngineConfig()
         self.observer = observer or TrackerObserver()
         self.predictor_config = predictor or PredictorConfig()
-        self.planner = MovingTargetPlanner(seed=self.config.seed)
+        exact_max = MAX_NODES if self.config.planner == "exact" else 9
+        self.planner = MovingTargetPlanner(seed=self.config.seed, exact_max=exact_max)
         self.state = MissionState.IDLE
+        self.auto_start = self.config.auto_start  # headless runs switch it on
         self.events: list[Event] = []
         self.replans: list[Replan] = []
         self._targets: dict[int, _Target] = {}
@@ -222,11 +227,13 @@ class MissionEngine:
     ) -> tuple[Command, Snapshot]:
         """Advance the mission to `frame`; return the vehicle command and the state snapshot."""
         self._t, self._frame, self._step_events = frame.timestamp, frame.index, []
+        self._footprint = footprint(frame)
+        self._predictions: dict[int, Prediction] = {}
         for obs in self.observer.update(frame):
             self._observe(obs, frame)
         for action in actions:
             self._apply(action, frame)
-        if self.config.auto_start and self.state is MissionState.IDLE and self._plannable():
+        if self._auto_start_due():
             self._apply(StartMission(), frame)
         self._age_lost_targets()
         if not self._link(telemetry):
@@ -238,6 +245,19 @@ class MissionEngine:
         self._plan_if_needed(drone)
         command = self._command(drone, telemetry)
         return command, self._snapshot(command, telemetry)
+
+    def _prediction(self, target_id: int) -> Prediction:
+        """Each target's prediction for this step's time, computed once per step."""
+        if target_id not in self._predictions:
+            predictor = self._targets[target_id].predictor
+            self._predictions[target_id] = predictor.predict(self._t)
+        return self._predictions[target_id]
+
+    def _auto_start_due(self) -> bool:
+        if not (self.auto_start and self.state is MissionState.IDLE and self._plannable()):
+            return False
+        first_marked = min(t.marked_at for t in self._targets.values())
+        return self._t - first_marked >= self.config.auto_start_after
 
     def _observe(self, obs: Observation, frame: Frame) -> None:
         target = self._targets.get(obs.target_id)
@@ -320,6 +340,7 @@ class MissionEngine:
             confidence=1.0,
             state=TargetState.TRACKING,
             truth_id=truth.target_id if truth else None,
+            marked_at=frame.timestamp,
             last_seen=frame.timestamp,
         )
         self._event("target-added", f"target {target_id} marked", target_id)
@@ -350,7 +371,7 @@ class MissionEngine:
         truth = {t.target_id: t for t in frame.truth or ()}
         radius = self.config.capture_radius
         for target_id, target in self._active().items():
-            estimate = target.predictor.predict(self._t).position
+            estimate = self._prediction(target_id).position
             d_est = float(np.hypot(*(estimate - drone)))
             real = truth.get(target.truth_id) if target.truth_id is not None else None
             # With ground truth, only a real capture counts; otherwise the estimate decides.
@@ -386,10 +407,10 @@ class MissionEngine:
             bool(self._active()) and self._plan is None
         )
 
-    def _planning_inputs(self) -> list[tuple[int, np.ndarray, np.ndarray]]:
+    def _planning_inputs(self) -> list[Target]:
         out = []
-        for target_id, target in self._active().items():
-            pred = target.predictor.predict(self._t)
+        for target_id in self._active():
+            pred = self._prediction(target_id)
             vel = pred.velocity if self.config.use_prediction else np.zeros(2)
             out.append((target_id, pred.position, vel))
         return out
@@ -404,7 +425,7 @@ class MissionEngine:
         cfg, speed = self.config, self.config.drone_speed
         current = None
         if self._plan is not None:
-            current = self.planner.evaluate(self._plan.order, drone, self._t, speed, targets)
+            current = self.planner.evaluate(drone, self._t, speed, targets, self._plan.order)
         reason = self._reasons[0] if self._reasons else None
         if reason is None and current is not None:
             if self._t - self._planned_at >= cfg.replan_period:
@@ -431,6 +452,8 @@ class MissionEngine:
             else 0.0
         )
         switched = not comparable or (gain is not None and gain > threshold)
+        if switched and comparable and self._committed(current, new):
+            switched = False
         self._plan = new if switched else current
         self._planned_at = self._t
         record = Replan(
@@ -447,7 +470,7 @@ class MissionEngine:
         for target_id in new.unreachable:
             target = self._targets[target_id]
             if target.state is not TargetState.UNREACHABLE:
-                target.state = TargetState.UNREACHABLE
+                target.state, target.outran = TargetState.UNREACHABLE, True
                 self._event(
                     "target-unreachable", f"target {target_id} is faster than the drone", target_id
                 )
@@ -465,17 +488,23 @@ class MissionEngine:
                 gain_s=gain,
             )
 
-    def _solve(
-        self, drone: np.ndarray, targets: Sequence[tuple[int, np.ndarray, np.ndarray]]
-    ) -> Plan:
+    def _committed(self, current: Plan, new: Plan) -> bool:
+        """True when the drone is about to catch the current next target and the new plan would
+        turn it away: predictions wobble most at short range, where turning costs the most."""
+        if not current.order or not new.order or current.order[0] == new.order[0]:
+            return False
+        return current.intercept_times[0] - self._t < self.config.commit_s
+
+    def _solve(self, drone: np.ndarray, targets: Sequence[Target]) -> Plan:
         cfg = self.config
+        if cfg.planner == "greedy":  # a baseline: always the soonest-caught target next
+            pos = np.array([t[1] for t in targets])
+            vel = np.array([t[2] for t in targets])
+            order = greedy_intercept_order(drone, cfg.drone_speed, pos, vel)
+            ids = [targets[k][0] for k in order]
+            return self.planner.evaluate(drone, self._t, cfg.drone_speed, targets, ids)
         return self.planner.plan(
-            drone,
-            self._t,
-            cfg.drone_speed,
-            targets,
-            time_limit=cfg.planner_time_limit,
-            method=cfg.planner,
+            drone, self._t, cfg.drone_speed, targets, time_limit=cfg.planner_time_limit
         )
 
     # -- commanding -----------------------------------------------------------------------------
@@ -498,12 +527,14 @@ class MissionEngine:
             return Command(CommandKind.LAND)
         if self.state is not MissionState.ACTIVE or not self._plan or not self._plan.order:
             return Command(CommandKind.HOLD)
-        target = self._targets[self._plan.order[0]]
-        pred: Prediction = target.predictor.predict(self._t)
+        pred: Prediction = self._prediction(self._plan.order[0])
         aim = pred.position
         if cfg.use_prediction:
             dt = intercept_time(drone, cfg.drone_speed, pred.position, pred.velocity)
             if dt is not None:
+                # Never aim past the ground the camera sees: a target tracked inside it either
+                # turns before the edge or leaves, and either way the edge is the last fix.
+                dt = min(dt, _exit_time(pred.position, pred.velocity, self._footprint))
                 aim = pred.position + pred.velocity * dt
         delta = aim - drone
         distance = float(np.hypot(*delta))
@@ -543,7 +574,7 @@ class MissionEngine:
         order = {tid: k for k, tid in enumerate(plan.order)} if plan else {}
         statuses = []
         for target_id, target in self._targets.items():
-            pred = target.predictor.predict(self._t)
+            pred = self._prediction(target_id)
             k = order.get(target_id)
             point = tuple(float(v) for v in plan.intercept_points[k]) if k is not None else None
             statuses.append(
@@ -590,7 +621,12 @@ class MissionEngine:
             TargetState.TRACKING: self._abort_reason or "mission did not finish",
         }
         not_visited = {
-            tid: reasons[t.state] for tid, t in self._targets.items() if t.visited_at is None
+            tid: ("unreachable: faster than the drone, then " if t.outran else "")
+            + reasons[t.state]
+            if t.state is not TargetState.UNREACHABLE
+            else reasons[t.state]
+            for tid, t in self._targets.items()
+            if t.visited_at is None
         }
         return MissionSummary(
             targets_total=len(self._targets),
@@ -601,6 +637,28 @@ class MissionEngine:
             returned_home=self._home_at is not None,
             replans=len(self.replans),
         )
+
+
+def footprint(frame: Frame) -> np.ndarray:
+    """The ground the frame shows: its four corners mapped to metres (4 x 2)."""
+    h, w = frame.image.shape[:2]
+    return frame.georef.to_ground(np.array([[0.0, 0.0], [w, 0.0], [w, h], [0.0, h]]))
+
+
+def _exit_time(p: np.ndarray, v: np.ndarray, polygon: np.ndarray) -> float:
+    """When the ray p + v t, from p inside the convex polygon, leaves it (inf if it never does).
+
+    Per edge a -> b the ray meets the edge's line where cross(b - a, p + v t - a) = 0; from inside,
+    the first such crossing at t > 0 is the exit.
+    """
+    exits = []
+    for a, b in zip(polygon, np.roll(polygon, -1, axis=0), strict=True):
+        e = b - a
+        side = e[0] * (p[1] - a[1]) - e[1] * (p[0] - a[0])
+        rate = e[0] * v[1] - e[1] * v[0]
+        if rate != 0.0 and (t := -side / rate) > 0.0:
+            exits.append(t)
+    return min(exits) if exits else math.inf
 
 
 def _drift(old: Plan, new: Plan) -> float:

@@ -28,9 +28,11 @@ class EngineConfig:
     replan_drift: float = 5.0  # re-plan when a planned intercept point moved this far, m
     hysteresis_ratio: float = 0.02  # switch order only if the new plan is this much quicker ...
     hysteresis_s: float = 0.2  # ... and by at least this many seconds
+    commit_s: float = 3.0  # within this many seconds of the next intercept, keep that target next
     lost_confidence: float = 0.0  # tracks below this confidence feed no measurement
     seed: int = 0  # seeds the ant colony
-    auto_start: bool = False  # start the mission as soon as there is a target (headless runs)
+    auto_start: bool = False  # start the mission by itself once targets are marked (headless runs)
+    auto_start_after: float = 1.0  # ... and observed this long, so their filters have a velocity
     land_at_home: bool = True  # land when home is reached after the last target
 
     def __post_init__(self) -> None:

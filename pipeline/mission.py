@@ -19,7 +19,6 @@ from pipeline.engine import (
     MissionState,
     MissionSummary,
     Snapshot,
-    StartMission,
 )
 from pipeline.types import Box, Command, CommandKind, Frame, Telemetry
 from pipeline.vehicle import Vehicle
@@ -92,6 +91,7 @@ def run_mission(
 ) -> MissionResult:
     """Fly one mission. `targets` are marked on the first frame (default: its ground truth)."""
     pacer = Pacer(pace)
+    engine.auto_start = True  # no operator here: start once the marked targets are observed
     vehicle.start(engine.config.altitude)
     pending: list[Action] = []
     path: list[tuple[float, float, float]] = []
@@ -102,7 +102,7 @@ def run_mission(
     for frame in frames:
         if count == 0:
             boxes = truth_boxes(frame) if targets is None else targets
-            pending += [AddTarget(b) for b in boxes] + [StartMission()]
+            pending += [AddTarget(b) for b in boxes]
         pacer.wait(frame.timestamp)
         telemetry = vehicle.advance(frame.timestamp)
         if path:
@@ -112,7 +112,7 @@ def run_mission(
         pending = []
         vehicle.command(command)
         count += 1
-        if snap.order != last_order:
+        if snap.mission is MissionState.ACTIVE and snap.order != last_order:  # while flying
             order_changes.append((frame.index, snap.order))
             last_order = snap.order
         if on_step is not None:

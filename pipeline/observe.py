@@ -59,7 +59,7 @@ class TruthObserver:
 
     def __init__(self) -> None:
         self._bound: dict[int, int] = {}  # target id -> truth id
-        self._next = 0
+        self._next = 1  # ids start at 1, as the tracker's do
 
     def add(self, frame: Frame, box: Box) -> int:
         if not frame.truth:

@@ -24,6 +24,8 @@ from replay.scenario import LOOKS, MOTIONS, ScenarioSpec, TargetGroup
 _STOP_GO_ACCEL = 3.0  # m/s^2 braking and pick-up of stop-and-go targets
 _NOISE_BANK = 8  # pre-drawn noise images, picked per frame by the seed
 _EDGE = 4.0  # px kept between a bouncing target's box and the frame edge
+_LOOK_AHEAD_S = 1.0  # a target that would leave the frame this soon turns back in ...
+_STEER_RATE = math.radians(90.0)  # ... at this turn rate, as a vehicle would
 
 
 @dataclass(frozen=True)
@@ -201,15 +203,34 @@ class SyntheticScene:
             v = np.where((kind == sg)[:, None], v_sg, v)
             p = p + v * dt
             if spec.keep_in_frame and i + 1 < n:
+                v = self._steer_inwards(i + 1, p, v, half * scale[i + 1][:, None], dt)
                 p, v = self._bounce(i + 1, p, v, half * scale[i + 1][:, None])
             # A stopped target keeps the heading it will resume along (bounces included).
             hdg = np.where(np.hypot(v[:, 0], v[:, 1]) > 0, np.arctan2(v[:, 0], v[:, 1]), hdg)
         return pos, vel, scale
 
+    def _steer_inwards(
+        self, i: int, p: np.ndarray, v: np.ndarray, half: np.ndarray, dt: float
+    ) -> np.ndarray:
+        """Turn targets about to leave frame i towards its centre at a bounded rate."""
+        spec = self.spec
+        ahead = self._ground_to_frame_px(i, p + v * _LOOK_AHEAD_S)
+        size = np.array([spec.width, spec.height])
+        leaving = np.any((ahead < half + _EDGE) | (ahead > size - half - _EDGE), axis=1)
+        centre = self._frame_px_to_ground(i, size / 2.0)
+        to_centre = centre - p
+        # Signed angle from the velocity to the centre; turn by at most the steering rate.
+        cross = v[:, 0] * to_centre[:, 1] - v[:, 1] * to_centre[:, 0]
+        dot = (v * to_centre).sum(axis=1)
+        angle = np.arctan2(cross, dot)
+        turn = np.where(leaving, np.clip(angle, -_STEER_RATE * dt, _STEER_RATE * dt), 0.0)
+        c, s = np.cos(turn), np.sin(turn)
+        return np.stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]], axis=1)
+
     def _bounce(
         self, i: int, p: np.ndarray, v: np.ndarray, half: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Reflect targets off the edges of frame i so they stay in view."""
+        """Reflect targets off the edges of frame i: the last resort when steering was too slow."""
         px = self._ground_to_frame_px(i, p)
         lo = half + _EDGE
         hi = np.array([self.spec.width, self.spec.height]) - half - _EDGE

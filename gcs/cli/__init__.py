@@ -23,12 +23,18 @@ SUBCOMMANDS = (
     "gcs.cli.replay",
     "gcs.cli.sim_vehicle",
     "gcs.cli.fly",
+    "gcs.cli.experiment",
     "gcs.cli.console",
     "gcs.cli.demo",
 )
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
+    """The parser; when `argv` names a subcommand, only that one's module is imported.
+
+    Each subcommand pulls in its own stack (numba kernels, MAVSDK, Textual), so running one need
+    not pay for all; `--help` and unknown commands still get the full list.
+    """
     parser = argparse.ArgumentParser(
         prog="uavgcs",
         description="Ground station for multi-target tracking, prediction and tour planning.",
@@ -38,13 +44,23 @@ def build_parser() -> argparse.ArgumentParser:
         "--debug", action="store_true", help="show full tracebacks for unexpected errors"
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", title="commands")
-    for name in SUBCOMMANDS:
+    wanted = _named_module(argv)
+    for name in (wanted,) if wanted else SUBCOMMANDS:
         importlib.import_module(name).register(sub)
     return parser
 
 
+def _named_module(argv: Sequence[str] | None) -> str | None:
+    args = list(sys.argv[1:] if argv is None else argv)
+    first = next((a for a in args if not a.startswith("-")), None)
+    if first is None or "-h" in args[: args.index(first)] or "--help" in args[: args.index(first)]:
+        return None
+    module = f"gcs.cli.{first.replace('-', '_')}"
+    return module if module in SUBCOMMANDS else None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    parser = build_parser(argv)
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()

@@ -1,0 +1,206 @@
+"""The mission engine end to end with the kinematic drone: visits, home, events, edge cases."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gcs.experiments import fly
+from pipeline.engine import (
+    AddTarget,
+    MissionEngine,
+    MissionState,
+    RemoveTarget,
+    StartMission,
+)
+from pipeline.engine_config import EngineConfig
+from pipeline.errors import ConfigError
+from pipeline.mission import run_mission, truth_boxes
+from pipeline.observe import TruthObserver
+from pipeline.types import Box, Telemetry
+from pipeline.vehicle import KinematicVehicle
+from replay.scenario import ScenarioSpec, TargetGroup, load_scenario
+from replay.synthetic import SyntheticScene
+
+CONFIG = EngineConfig(auto_start=True)
+
+
+def test_full_mission_on_paper_multi_with_the_tracker_is_deterministic():
+    spec = load_scenario("paper-multi")
+    first = fly(SyntheticScene(spec, seed=0), CONFIG)
+    s = first.summary
+    assert s.targets_total == 6
+    assert s.targets_visited == 6, s.not_visited
+    assert len({t for t, _ in s.visits}) == 6  # every target once
+    assert s.returned_home
+    assert first.landed
+    assert s.completed
+    assert s.mission_time_s is not None
+    assert 5.0 < s.mission_time_s < 60.0
+    assert s.replans >= 7  # first plan plus one per visit at least
+    again = fly(SyntheticScene(spec, seed=0), CONFIG)
+    # The tracker's boxes can differ in the 8th digit between processes (float32 FFT paths), which
+    # may move a re-plan by a frame; the mission itself (who, when, how far) is the same.
+    assert again.summary.visits == s.visits
+    assert again.summary.mission_time_s == s.mission_time_s
+    assert again.distance_m == pytest.approx(first.distance_m, abs=0.01)
+
+
+def test_same_seed_same_mission_exactly_on_ground_truth():
+    spec = load_scenario("paper-multi")
+    runs = [fly(SyntheticScene(spec, seed=5), CONFIG, truth=True) for _ in range(2)]
+    assert runs[0].summary == runs[1].summary
+    assert runs[0].path == runs[1].path
+    other = fly(SyntheticScene(spec, seed=6), CONFIG, truth=True)
+    assert other.path != runs[0].path
+
+
+def test_events_are_logged_in_order():
+    engine = MissionEngine(CONFIG, observer=TruthObserver())
+    scene = SyntheticScene(load_scenario("paper-multi"), seed=1)
+    run_mission(scene, engine, KinematicVehicle())
+    kinds = [e.kind for e in engine.events]
+    assert kinds[:6] == ["target-added"] * 6
+    assert kinds.count("target-visited") == 6
+    assert kinds.index("mission-started") < kinds.index("target-visited")
+    assert kinds[-2:] == ["returning", "home-reached"]
+    assert all(r.reason for r in engine.replans)
+
+
+def _custom(*groups: TargetGroup, **fields) -> SyntheticScene:
+    spec = ScenarioSpec(name="edge", duration_s=40.0, targets=groups, **fields)
+    return SyntheticScene(spec, seed=3)
+
+
+def test_stopping_and_reversing_targets_are_still_visited():
+    scene = _custom(
+        TargetGroup(motion="stop-and-go", speed_m_s=(7.0, 7.0), go_s=(1.0, 1.0),
+                    stop_s=(2.0, 2.0), start_px=(150, 120), heading_deg=90.0),
+        TargetGroup(motion="coordinated-turn", speed_m_s=(6.0, 6.0),
+                    turn_rate_deg_s=(60.0, 60.0), start_px=(500, 150), heading_deg=270.0),
+    )  # fmt: skip
+    result = fly(scene, CONFIG, truth=True)
+    assert result.summary.completed, result.summary.not_visited
+
+
+def test_faster_and_leaving_targets_end_the_mission_with_reasons():
+    scene = _custom(
+        TargetGroup(speed_m_s=(4.0, 4.0), start_px=(320, 200), heading_deg=90.0),
+        # Fleeing north faster than the drone: no intercept exists.
+        TargetGroup(speed_m_s=(20.0, 20.0), start_px=(200, 420), heading_deg=0.0),
+        # Leaves the frame through the west edge within a second.
+        TargetGroup(speed_m_s=(12.0, 12.0), start_px=(40, 100), heading_deg=270.0),
+        keep_in_frame=False,
+    )
+    result = fly(scene, CONFIG, truth=True)
+    s = result.summary
+    assert result.ended_by == "complete"
+    assert s.returned_home
+    assert s.targets_visited == 1
+    assert s.visits[0][0] == 1
+    assert set(s.not_visited) == {2, 3}
+    reasons = " ".join(s.not_visited.values())
+    assert "faster than the drone" in s.not_visited[2]
+    assert "left the frame" in reasons or "lost" in reasons
+
+
+def test_operator_adds_and_removes_targets_mid_mission():
+    scene = SyntheticScene(load_scenario("paper-multi"), seed=2)
+    frames = iter(scene)
+    engine = MissionEngine(EngineConfig(), observer=TruthObserver())
+    vehicle = KinematicVehicle()
+    vehicle.start(30.0)
+    first = next(frames)
+    boxes = truth_boxes(first)
+    telemetry = vehicle.advance(first.timestamp)
+    actions = [AddTarget(b) for b in boxes[:3]] + [StartMission()]
+    _, snap = engine.step(first, telemetry, actions)
+    assert set(snap.order) == {1, 2, 3}
+    for _ in range(10):
+        frame = next(frames)
+        _, snap = engine.step(frame, vehicle.advance(frame.timestamp))
+    frame = next(frames)
+    added_box = next(t.box for t in frame.truth if t.target_id == 4)
+    _, snap = engine.step(frame, vehicle.advance(frame.timestamp),
+                          [AddTarget(added_box), RemoveTarget(snap.order[-1])])  # fmt: skip
+    assert 4 in snap.order  # the new target is planned at once ...
+    assert len(snap.order) == 3  # ... and the removed one is gone
+    assert snap.last_replan.reason.startswith("target 4 added")
+
+
+def test_link_loss_pauses_and_resumes():
+    scene = SyntheticScene(load_scenario("paper-multi"), seed=0)
+    engine = MissionEngine(EngineConfig(), observer=TruthObserver())
+    frames = iter(scene)
+    frame = next(frames)
+    good = Telemetry(time=0.0, position=(0.0, 0.0), in_air=True, armed=True)
+    actions = [AddTarget(b) for b in truth_boxes(frame)] + [StartMission()]
+    command, snap = engine.step(frame, good, actions)
+    assert snap.mission is MissionState.ACTIVE
+    lost = dataclasses.replace(good, link_ok=False)
+    command, snap = engine.step(next(frames), lost)
+    assert snap.mission is MissionState.PAUSED
+    assert command.kind.value == "hold"
+    assert any(e.kind == "link-lost" for e in snap.events)
+    command, snap = engine.step(next(frames), good)
+    assert snap.mission is MissionState.ACTIVE
+    assert snap.last_replan.reason == "link restored"
+    assert command.kind.value in ("goto", "velocity")
+
+
+def test_zero_targets_holds_and_start_is_refused_with_a_notice():
+    scene = SyntheticScene(load_scenario("paper-multi").with_target_count(0), seed=0)
+    engine = MissionEngine(EngineConfig())
+    frame = scene.frame(0)
+    command, snap = engine.step(frame, Telemetry(0.0, (0.0, 0.0)), [StartMission()])
+    assert command.kind.value == "hold"
+    assert snap.mission is MissionState.IDLE
+    assert snap.events[-1].kind == "notice"
+
+
+def test_one_target_mission():
+    spec = load_scenario("paper-single")
+    result = fly(SyntheticScene(spec, seed=0), dataclasses.replace(CONFIG, drone_speed=15.0))
+    assert result.summary.completed
+    assert result.summary.targets_total == 1
+
+
+def test_order_does_not_flap():
+    spec = load_scenario("swarm-20").with_target_count(8).replace(duration_s=90.0)
+    scene = SyntheticScene(spec, seed=4)
+    engine = MissionEngine(CONFIG, observer=TruthObserver())
+    result = run_mission(scene, engine, KinematicVehicle())
+    assert result.summary.completed
+    switches = [r for r in engine.replans if r.switched and r.old_order and r.gain_s is not None]
+    assert all(r.gain_s > 0 for r in switches)  # a switch always buys time
+    assert len(result.order_changes) < len(engine.replans)
+
+
+def test_invalid_box_and_config_are_clear_errors(tmp_path: Path):
+    engine = MissionEngine(EngineConfig())
+    frame = SyntheticScene(load_scenario("crossing"), seed=0).frame(0)
+    with pytest.raises(ConfigError, match="positive size"):
+        engine.add_target(frame, Box(10, 10, 0, 5))
+    with pytest.raises(ConfigError, match="drone_speed"):
+        EngineConfig(drone_speed=0)
+    with pytest.raises(ConfigError, match="unknown mission settings"):
+        EngineConfig().replace(warp_drive=True)
+    toml = tmp_path / "mission.toml"
+    toml.write_text("[mission]\ndrone_speed = 12.0\ncapture_radius = 2.5\n")
+    cfg = EngineConfig.from_toml(toml)
+    assert (cfg.drone_speed, cfg.capture_radius) == (12.0, 2.5)
+    toml.write_text("[mission\n")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        EngineConfig.from_toml(toml)
+
+
+def test_prediction_visits_sooner_than_current_position():
+    spec = load_scenario("paper-single")
+    predictive = fly(SyntheticScene(spec, seed=0), CONFIG, truth=True)
+    current = fly(SyntheticScene(spec, seed=0), CONFIG.replace(use_prediction=False), truth=True)
+    t_pred, t_cur = predictive.summary.visits[0][1], current.summary.visits[0][1]
+    assert t_pred < t_cur
+    assert np.isfinite(t_pred)
