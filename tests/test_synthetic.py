@@ -62,8 +62,20 @@ def test_same_seed_same_bytes_different_seed_differs():
 
 def test_synth_cli_writes_byte_identical_files(tmp_path: Path):
     def run(out: Path, seed: int) -> dict[str, str]:
-        cmd = [sys.executable, "-m", "gcs", "synth", "--scenario", "crossing", "--seed", str(seed),
-               "--frames", "8", "--out", str(out)]  # fmt: skip
+        cmd = [
+            sys.executable,
+            "-m",
+            "gcs",
+            "synth",
+            "--scenario",
+            "crossing",
+            "--seed",
+            str(seed),
+            "--frames",
+            "8",
+            "--out",
+            str(out),
+        ]
         done = subprocess.run(cmd, capture_output=True, text=True, check=True)
         assert "8 frames" in done.stdout
         return {
@@ -80,8 +92,9 @@ def test_synth_cli_writes_byte_identical_files(tmp_path: Path):
 
 @pytest.mark.parametrize("speed", [3.0, 7.5, 12.0])
 def test_constant_velocity_moves_at_configured_speed(speed: float):
-    group = TargetGroup(motion="constant-velocity", speed_m_s=(speed, speed), start_px=(200, 240),
-                        heading_deg=90.0)  # fmt: skip
+    group = TargetGroup(
+        motion="constant-velocity", speed_m_s=(speed, speed), start_px=(200, 240), heading_deg=90.0
+    )
     scene = SyntheticScene(_spec(group=group, duration_s=1.0), seed=0)
     first, last = scene.frame(0).truth[0], scene.frame(len(scene) - 1).truth[0]
     elapsed = scene.times[-1]
@@ -101,8 +114,13 @@ def test_paper_speeds_are_one_and_two_pixels_per_frame():
 
 
 def test_coordinated_turn_keeps_speed_and_turns_at_rate():
-    group = TargetGroup(motion="coordinated-turn", speed_m_s=(6.0, 6.0),
-                        turn_rate_deg_s=(20.0, 20.0), start_px=(320, 240), heading_deg=0.0)  # fmt: skip
+    group = TargetGroup(
+        motion="coordinated-turn",
+        speed_m_s=(6.0, 6.0),
+        turn_rate_deg_s=(20.0, 20.0),
+        start_px=(320, 240),
+        heading_deg=0.0,
+    )
     scene = SyntheticScene(_spec(group=group, duration_s=3.0), seed=0)
     v0 = np.array(scene.frame(0).truth[0].velocity_m)
     v1 = np.array(scene.frame(30).truth[0].velocity_m)  # one second later
@@ -112,8 +130,14 @@ def test_coordinated_turn_keeps_speed_and_turns_at_rate():
 
 
 def test_stop_and_go_stops_and_resumes():
-    group = TargetGroup(motion="stop-and-go", speed_m_s=(6.0, 6.0), go_s=(1.0, 1.0),
-                        stop_s=(1.5, 1.5), start_px=(320, 240), heading_deg=90.0)  # fmt: skip
+    group = TargetGroup(
+        motion="stop-and-go",
+        speed_m_s=(6.0, 6.0),
+        go_s=(1.0, 1.0),
+        stop_s=(1.5, 1.5),
+        start_px=(320, 240),
+        heading_deg=90.0,
+    )
     scene = SyntheticScene(_spec(group=group, duration_s=6.0), seed=0)
     speeds = [math.hypot(*scene.frame(i).truth[0].velocity_m) for i in range(len(scene))]
     assert max(speeds) == pytest.approx(6.0, abs=1e-6)
@@ -152,8 +176,10 @@ def test_rendered_target_is_where_truth_says():
     diff = np.abs(with_target.image.astype(int) - empty.image.astype(int)).sum(axis=2) > 10
     ys, xs = np.nonzero(diff)
     box = with_target.truth[0].box
-    assert xs.min() >= box.x - 2 and xs.max() <= box.x + box.w + 2
-    assert ys.min() >= box.y - 2 and ys.max() <= box.y + box.h + 2
+    assert xs.min() >= box.x - 2
+    assert xs.max() <= box.x + box.w + 2
+    assert ys.min() >= box.y - 2
+    assert ys.max() <= box.y + box.h + 2
     assert (xs.mean(), ys.mean()) == pytest.approx(box.center, abs=1.5)
 
 
@@ -210,8 +236,9 @@ def test_unknown_scenario_and_bad_cli_values_are_one_line_errors(tmp_path: Path)
     for extra in (["--scenario", "nope"], ["--fps", "0"], ["--targets", "51"], ["--width", "-4"]):
         done = subprocess.run(
             [sys.executable, "-m", "gcs", "synth", "--out", str(tmp_path / "x"), *extra],
-            capture_output=True, text=True,
-        )  # fmt: skip
+            capture_output=True,
+            text=True,
+        )
         assert done.returncode == 2
         assert "Traceback" not in done.stderr
         assert done.stderr.startswith("uavgcs synth: error:")
