@@ -106,8 +106,9 @@ def opencv_peers() -> tuple[dict[str, Callable[[], Tracker]], str | None]:
     return makers, note
 
 
-def score(boxes: Sequence[Box], truth: Sequence[Box | None], watch: Stopwatch) -> Score:
-    """OTB precision@20 and success AUC of `boxes` against `truth` (None: frame not scored)."""
+def accuracy(boxes: Sequence[Box], truth: Sequence[Box | None]) -> tuple[float, float, int]:
+    """OTB precision@20 and success AUC of `boxes` against `truth` (None: frame not scored),
+    and the number of frames scored."""
     errors, ious = [], []
     for box, gt in zip(boxes, truth, strict=True):
         if gt is None:
@@ -115,20 +116,19 @@ def score(boxes: Sequence[Box], truth: Sequence[Box | None], watch: Stopwatch) -
         (cx, cy), (gx, gy) = box.center, gt.center
         errors.append(float(np.hypot(cx - gx, cy - gy)))
         ious.append(box.iou(gt))
-    n = max(len(boxes), 1)
-    rate = len(boxes) / watch.wall if watch.wall > 0 else float("inf")
-    cpu_ms = 1e3 * watch.cpu / n
     if not errors:
-        return Score(float("nan"), float("nan"), rate, cpu_ms, 0)
+        return float("nan"), float("nan"), 0
     err, iou = np.array(errors), np.array(ious)
     success = [(iou > t).mean() for t in IOU_THRESHOLDS]
-    return Score(
-        precision=float((err <= PRECISION_PX).mean()),
-        success_auc=float(np.mean(success)),
-        updates_per_s=rate,
-        cpu_ms_per_update=cpu_ms,
-        frames=len(errors),
-    )
+    return float((err <= PRECISION_PX).mean()), float(np.mean(success)), len(errors)
+
+
+def score(boxes: Sequence[Box], truth: Sequence[Box | None], watch: Stopwatch) -> Score:
+    """Accuracy plus the update rate measured by `watch`."""
+    precision, auc, frames = accuracy(boxes, truth)
+    n = max(len(boxes), 1)
+    rate = len(boxes) / watch.wall if watch.wall > 0 else float("inf")
+    return Score(precision, auc, rate, 1e3 * watch.cpu / n, frames)
 
 
 def run_each(

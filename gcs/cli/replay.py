@@ -33,7 +33,7 @@ from rich.progress import (
 from rich.text import Text
 
 from gcs.bench.report import write_json
-from gcs.bench.tracking import score
+from gcs.bench.tracking import accuracy
 from gcs.cli.record_sequence import add_georef_options, home_from_args
 from pipeline.engine import MissionEngine, Snapshot, TargetState
 from pipeline.engine_config import EngineConfig
@@ -247,8 +247,7 @@ def run_replay(
             recorder.close()
     outcome = ReplayOutcome(source, result, first[0] if first else None, tracks, scorer.errors)
     if scorer.boxes:
-        scores = score(scorer.boxes, scorer.truth, seconds=1.0)
-        outcome.precision20, outcome.success_auc = scores.precision, scores.success_auc
+        outcome.precision20, outcome.success_auc, _ = accuracy(scorer.boxes, scorer.truth)
     return outcome
 
 
