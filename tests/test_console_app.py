@@ -157,7 +157,7 @@ def test_impossible_actions_are_answered_with_a_notice() -> None:
         app.notify = notes  # type: ignore[method-assign]
         async with app.run_test(size=SIZE) as pilot:
             await wait_for(pilot, lambda: app.view is not None, 20, "the first frame")
-            await pilot.press("s", "h", "r", "l", "d", "c", "p")
+            await pilot.press("s", "h", "r", "l", "c", "p")
             await pilot.pause(0.2)
             assert mission(app) is MissionState.IDLE
             text = "\n".join(notes)
@@ -166,7 +166,6 @@ def test_impossible_actions_are_answered_with_a_notice() -> None:
                 "the mission is not flying",
                 "the mission is not held",
                 "the drone is on the ground",
-                "no target to delete",
                 "the in-process drone needs no connection",
                 "no targets to plan for",
             ):
@@ -472,5 +471,30 @@ def test_the_command_palette_offers_every_action_and_runs_it() -> None:
         assert {"Start mission", "Mark a target", "Return home", "Re-plan now", "Land"} <= titles
         assert len({a.action for a in ACTIONS}) == len(ACTIONS)  # one entry per action
         assert all(callable(getattr(app, f"action_{a.action.split('(')[0]}")) for a in ACTIONS)
+
+    asyncio.run(run())
+
+
+def test_delete_removes_the_target_under_the_table_cursor() -> None:
+    async def run() -> None:
+        app = ConsoleApp(make_session(mark_truth=True, truth=True))
+        notes = Notes()
+        app.notify = notes  # type: ignore[method-assign]
+        async with app.run_test(size=SIZE) as pilot:
+            await wait_for(pilot, lambda: app.view and app.view.snapshot.targets, 20, "targets")
+            ids = sorted(t.target_id for t in app.view.snapshot.targets)
+            await pilot.press("d")
+            await wait_for(
+                pilot, lambda: len(app.view.snapshot.targets) == len(ids) - 1, 5, "the delete"
+            )
+            assert sorted(t.target_id for t in app.view.snapshot.targets) == ids[1:]
+            for left in range(len(ids) - 2, -1, -1):
+                await pilot.press("d")
+                await wait_for(
+                    pilot, lambda n=left: len(app.view.snapshot.targets) == n, 5, "a delete"
+                )
+            await pilot.press("d")
+            await pilot.pause(0.1)
+            assert "no target to delete" in notes
 
     asyncio.run(run())

@@ -153,12 +153,17 @@ class ConsoleApp(App[None]):
         view = self.session.latest()
         if view is None or view.seq == self._shown:
             return
-        mission_changed = self.view is None or self.view.snapshot.mission != view.snapshot.mission
+        old = self.view.snapshot if self.view else None
+        changed = (  # show at once what the operator just did
+            old is None
+            or old.mission != view.snapshot.mission
+            or len(old.targets) != len(view.snapshot.targets)
+        )
         self._shown, self.view = view.seq, view
         for pane in self._panes:
             pane.show(view)  # type: ignore[attr-defined]
         now = time.monotonic()
-        if mission_changed or now - self._text_shown >= 1.0 / TEXT_HZ:
+        if changed or now - self._text_shown >= 1.0 / TEXT_HZ:
             self._text_shown = now
             for pane in self._text_panes:
                 pane.show(view)  # type: ignore[attr-defined]

@@ -40,11 +40,12 @@ class TargetsTable(DataTable):
 
     DEFAULT_CSS = "TargetsTable { border: round $primary; height: 1fr; overflow-x: hidden; }"
     COLUMNS = ("id", "state", "conf", "m/s", "eta s", "#")
+    WIDTHS = (3, 11, 4, 5, 5, 3)  # fixed: columns never jump, rows never render at stale widths
 
     def on_mount(self) -> None:
         self.cursor_type = "row"
-        for name in self.COLUMNS:
-            self.add_column(name, key=name)
+        for name, width in zip(self.COLUMNS, self.WIDTHS, strict=True):
+            self.add_column(name, key=name, width=width)
 
     def show(self, view: SessionView) -> None:
         snap = view.snapshot
@@ -84,6 +85,8 @@ class VehiclePane(Static):
     def show(self, view: SessionView) -> None:
         tel = view.snapshot.telemetry
         link = view.link if view.busy is None else f"{view.link} ({view.busy}...)"
+        if view.link_name != view.link:
+            link = f"{link} · {view.link_name}"  # which vehicle: sim, or the URL
         link_style = "bold white on red" if not tel.link_ok or view.link == "LOST" else ""
         grid = Table.grid(padding=(0, 1))
         grid.add_column(style="dim")
