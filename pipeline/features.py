@@ -72,11 +72,14 @@ def fhog(gray: np.ndarray, cell: int, out: np.ndarray | None = None) -> np.ndarr
 
 
 def _gradients(gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Gradient magnitude and angle in [0, 2 pi] (cv2's vectorised polar conversion)."""
+    """Gradient magnitude and angle in [0, 2 pi] (cv2's vectorised phase)."""
     dx, dy = _differences(gray)
     width = gray.shape[2]
     dx, dy = dx.reshape(-1, width), dy.reshape(-1, width)
-    return cv2.magnitude(dx, dy).reshape(gray.shape), cv2.phase(dx, dy).reshape(gray.shape)
+    # numpy's magnitude, not cv2's: cv2 takes a different SIMD path by buffer alignment, so its
+    # last bit (and then the tracker's boxes, and the mission) varied from process to process.
+    magnitude = np.sqrt(dx * dx + dy * dy)
+    return magnitude.reshape(gray.shape), cv2.phase(dx, dy).reshape(gray.shape)
 
 
 @numba.njit(cache=True)

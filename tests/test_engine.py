@@ -42,11 +42,8 @@ def test_full_mission_on_paper_multi_with_the_tracker_is_deterministic():
     assert 5.0 < s.mission_time_s < 60.0
     assert s.replans >= 7  # first plan plus one per visit at least
     again = fly(SyntheticScene(spec, seed=0), CONFIG)
-    # The tracker's boxes can differ in the 8th digit between processes (float32 FFT paths), which
-    # may move a re-plan by a frame; the mission itself (who, when, how far) is the same.
-    assert again.summary.visits == s.visits
-    assert again.summary.mission_time_s == s.mission_time_s
-    assert again.distance_m == pytest.approx(first.distance_m, abs=0.01)
+    assert again.summary == s
+    assert again.path == first.path
 
 
 def test_same_seed_same_mission_exactly_on_ground_truth():
@@ -204,3 +201,8 @@ def test_prediction_visits_sooner_than_current_position():
     t_pred, t_cur = predictive.summary.visits[0][1], current.summary.visits[0][1]
     assert t_pred < t_cur
     assert np.isfinite(t_pred)
+
+
+def test_shipped_mission_toml_is_the_defaults():
+    shipped = Path(__file__).resolve().parents[1] / "data" / "mission.toml"
+    assert EngineConfig.from_toml(shipped) == EngineConfig()
