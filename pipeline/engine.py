@@ -430,7 +430,10 @@ class MissionEngine:
         if reason is None and current is not None:
             if self._t - self._planned_at >= cfg.replan_period:
                 reason = "periodic"
-            elif _drift(self._plan, current) > cfg.replan_drift:
+            elif (
+                self._t - self._planned_at >= cfg.replan_min_interval
+                and _drift(self._plan, current) > cfg.replan_drift
+            ):
                 reason = "prediction drift"
         if reason is None and self._plan is None:
             reason = "first plan"

@@ -25,7 +25,8 @@ class EngineConfig:
     planner: str = "aco"  # "aco" (improved ant colony), "exact" (Held-Karp) or "greedy"
     planner_time_limit: float = 0.05  # wall-clock budget of one re-plan, s
     replan_period: float = 1.0  # re-plan at least this often while flying, s
-    replan_drift: float = 5.0  # re-plan when a planned intercept point moved this far, m
+    replan_drift: float = 5.0  # re-plan when a planned intercept point moved this far, m ...
+    replan_min_interval: float = 0.25  # ... but no more often than this, s
     hysteresis_ratio: float = 0.02  # switch order only if the new plan is this much quicker ...
     hysteresis_s: float = 0.2  # ... and by at least this many seconds
     commit_s: float = 3.0  # within this many seconds of the next intercept, keep that target next

@@ -12,6 +12,7 @@ BENCHES = (
     "gcs.bench.tracking",
     "gcs.bench.replay",
     "gcs.bench.vehicle",
+    "gcs.bench.pipeline",
     "gcs.console.bench",
 )
 

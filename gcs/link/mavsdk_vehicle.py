@@ -201,7 +201,7 @@ class MavsdkVehicle:
         self._control = "autopilot"
         self._flying = False
         self._event("operator: land")
-        self._run(self._action("land", lambda a: a.land()), 10.0)
+        self._land_or_landed()
 
     def abort(self) -> None:
         """End the mission now: land where the vehicle is; nothing but this link's close after."""
@@ -209,7 +209,22 @@ class MavsdkVehicle:
         self._control = "autopilot"
         self._flying = False
         self._event("operator: abort, landing in place")
-        self._run(self._action("land", lambda a: a.land()), 10.0)
+        self._land_or_landed()
+
+    def _land_or_landed(self) -> None:
+        """Command LAND; once flying, a refusal from a vehicle already landing or down is success.
+
+        On a lossy link the first LAND can be obeyed but its ack lost: MAVSDK resends it and the
+        vehicle, by then landing or on the ground, refuses the copy."""
+        was_flying = self.telemetry().in_air
+        try:
+            self._run(self._action("land", lambda a: a.land()), 10.0)
+        except VehicleError:
+            now = self.telemetry()
+            obeyed = not now.in_air or now.flight_mode.upper() in ("LAND", "LANDING")
+            if not (was_flying and obeyed):
+                raise
+            self._event(f"land refused but the vehicle is already {now.flight_mode.lower()}")
 
     def _take_back(self) -> None:
         """From an autopilot action back to link control: offboard if flying, else take off."""
@@ -332,7 +347,10 @@ class MavsdkVehicle:
             self._tasks.append(self._recovery)
         for task in self._tasks:
             task.cancel()
-        await asyncio.gather(*self._tasks, return_exceptions=True)
+        # A task inside a MAVSDK call may not see the cancel at once; give them a second, not more,
+        # so quitting mid-flight stays quick.
+        if self._tasks:
+            await asyncio.wait(self._tasks, timeout=1.0)
         self._tasks = []
         if self._mavsdk is not None:
             self._mavsdk.destroy()

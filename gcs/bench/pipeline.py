@@ -1,0 +1,69 @@
+"""`uavgcs bench pipeline`: frames per second of the whole headless loop, tracker included.
+
+The same mission is run three ways, side by side: the full loop (scene rendering, KCF tracking,
+prediction, planning, the kinematic drone), the loop observing ground truth instead of tracking
+(what planning and prediction cost), and the scene renderer alone (the source's own cost).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from gcs.bench.report import print_table, write_json
+from gcs.cli.synth import add_scene_options, scene_from_args
+from gcs.experiments import fly, paper_config
+from replay.synthetic import SyntheticScene
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("pipeline", help="frames/s of the whole headless engine loop")
+    add_scene_options(parser)
+    parser.set_defaults(frames=600)
+    parser.add_argument("--json", help="write the figures to this file")
+    parser.set_defaults(func=run)
+
+
+def _timed(label: str, scene: SyntheticScene, run) -> list:
+    t0, c0 = time.perf_counter(), time.process_time()
+    frames = run(scene)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    fps = frames / wall if wall > 0 else float("inf")
+    return [label, frames, fps, fps / scene.spec.fps, 1e3 * cpu / max(frames, 1)]
+
+
+def _render_only(scene: SyntheticScene) -> int:
+    for i in range(len(scene)):
+        scene.frame(i)
+    return len(scene)
+
+
+def run(args: argparse.Namespace) -> int:
+    spec = scene_from_args(args).spec
+    config = paper_config(spec, land_at_home=False)
+
+    def fresh() -> SyntheticScene:
+        scene = SyntheticScene(spec, args.seed)
+        scene.frame(0)  # the terrain is rendered once, before the clock starts
+        return scene
+
+    fly(SyntheticScene(spec.replace(duration_s=1.0), args.seed), config)  # compile numba kernels
+    rows = [
+        _timed("engine + KCF tracker", fresh(), lambda s: fly(s, config).frames),
+        _timed("engine on ground truth", fresh(), lambda s: fly(s, config, truth=True).frames),
+        _timed("scene rendering only", fresh(), _render_only),
+    ]
+    print_table(
+        f"Headless pipeline: {spec.name} {spec.width}x{spec.height} @ {spec.fps:g} fps, "
+        f"{spec.target_count} targets, up to {len(fresh())} frames",
+        ["loop", "frames", "frames/s", "x real time", "CPU ms/frame"],
+        rows,
+    )
+    keys = ("full", "truth", "render")
+    write_json(args.json, {
+        "scenario": spec.name,
+        "targets": spec.target_count,
+        **{k: {"frames": r[1], "frames_per_s": r[2], "realtime_factor": r[3],
+               "cpu_ms_per_frame": r[4]} for k, r in zip(keys, rows, strict=True)},
+    })  # fmt: skip
+    return 0
