@@ -82,14 +82,14 @@ def _gradients(gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return magnitude.reshape(gray.shape), cv2.phase(dx, dy).reshape(gray.shape)
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True)
 def _differences(gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Centred differences [-1, 0, 1] of gray/255 inside each patch, one-sided at its border."""
     n, h, w = gray.shape
     dx = np.empty((n, h, w), np.float32)
     dy = np.empty((n, h, w), np.float32)
     s = np.float32(1.0 / 255.0)
-    for k in numba.prange(n):  # patches are independent
+    for k in range(n):
         for y in range(h):
             ym, yp = max(y - 1, 0), min(y + 1, h - 1)
             for x in range(w):
@@ -100,7 +100,7 @@ def _differences(gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return dx, dy
 
 
-@numba.njit(cache=True, parallel=True, fastmath=True)
+@numba.njit(cache=True, fastmath=True)
 def _orientation_histograms(magnitude: np.ndarray, angle: np.ndarray, cell: int) -> np.ndarray:
     """Per-cell gradient-magnitude histograms over 18 orientations, bilinear in space and angle."""
     n, h, w = magnitude.shape
@@ -114,7 +114,7 @@ def _orientation_histograms(magnitude: np.ndarray, angle: np.ndarray, cell: int)
         col[x] = c + 1
         col_w[x] = fx - c
     bins_per_rad = np.float32(_ORIENTS / (2.0 * math.pi))
-    for k in numba.prange(n):  # patches are independent
+    for k in range(n):
         for y in range(h):
             fy = (y + 0.5) / cell - 0.5
             r = math.floor(fy)
@@ -144,14 +144,14 @@ def _vote(cell_hist: np.ndarray, o0: int, o1: int, wo: float, m: float) -> None:
     cell_hist[o1] += m * wo
 
 
-@numba.njit(cache=True, parallel=True, fastmath=True)
+@numba.njit(cache=True, fastmath=True)
 def _normalise(hist: np.ndarray, out: np.ndarray) -> None:
     """Block-normalise, clip and reduce 18-bin histograms to the 31 FHOG channels of `out`
     (N, >= 31, Hc, Wc), written in place so that callers need no copy."""
     n, hc, wc, _ = hist.shape
     half = _ORIENTS // 2
     energy = np.zeros((n, hc, wc), np.float32)  # squared norm of the contrast-insensitive histogram
-    for k in numba.prange(n):  # patches are independent
+    for k in range(n):
         for i in range(hc):
             for j in range(wc):
                 e = np.float32(0.0)
@@ -160,7 +160,7 @@ def _normalise(hist: np.ndarray, out: np.ndarray) -> None:
                     e += v * v
                 energy[k, i, j] = e
     clip = np.float32(_CLIP)
-    for k in numba.prange(n):  # patches are independent
+    for k in range(n):
         for i in range(hc):
             up, down = max(i - 1, 0), min(i + 1, hc - 1)
             for j in range(wc):
