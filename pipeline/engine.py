@@ -480,7 +480,8 @@ class MissionEngine:
         for target_id in self._plan.order:
             if self._targets[target_id].state is TargetState.UNREACHABLE:
                 self._targets[target_id].state = TargetState.TRACKING
-        if switched and old_order != self._plan.order:
+        # Told while flying only: before the start the order settles as the filters converge.
+        if switched and old_order != self._plan.order and self.state is MissionState.ACTIVE:
             gain_text = f", {gain:.2f} s quicker" if gain is not None else ""
             self._event(
                 "replan",
