@@ -12,7 +12,7 @@ from pipeline.errors import GcsError
 from replay.plots import plot_paths
 
 if TYPE_CHECKING:
-    from gcs.cli.replay import ReplayOutcome
+    from gcs.replay_run import ReplayOutcome
 
 TRAJECTORIES = "trajectories.png"
 TRACKING_ERROR = "tracking_error.png"

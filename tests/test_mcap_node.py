@@ -19,7 +19,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap_recordings import full_mission, small_scene
 
-from gcs.cli.replay import run_replay
+from gcs.replay_run import run_replay
 from pipeline.engine_config import EngineConfig
 from replay.mcap_source import McapFrameSource
 from replay.mcap_writer import record_frames

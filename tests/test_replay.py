@@ -10,7 +10,7 @@ import pytest
 from mcap_recordings import foxglove_recording, small_scene
 
 from gcs.cli import main
-from gcs.cli.replay import load_targets
+from gcs.replay_run import load_targets
 from pipeline.errors import ConfigError
 from replay.mcap_info import inspect_mcap
 from replay.mcap_source import McapFrameSource

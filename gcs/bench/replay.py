@@ -21,7 +21,7 @@ from pathlib import Path
 import cv2
 
 from gcs.bench.report import print_table, write_json
-from gcs.cli.replay import run_replay
+from gcs.replay_run import run_replay
 from pipeline.engine_config import EngineConfig
 from replay.mcap_source import McapFrameSource
 from replay.mcap_writer import MissionRecorder, record_frames
