@@ -403,9 +403,10 @@ class MissionEngine:
         return {i: t for i, t in self._targets.items() if t.state not in gone}
 
     def _plannable(self) -> bool:
-        return any(t.state is not TargetState.UNREACHABLE for t in self._active().values()) or (
-            bool(self._active()) and self._plan is None
-        )
+        """Something left to fly for: a catchable target, or targets the planner has not judged."""
+        active = self._active().values()
+        catchable = any(t.state is not TargetState.UNREACHABLE for t in active)
+        return catchable or (bool(active) and self._plan is None)
 
     def _planning_inputs(self) -> list[Target]:
         out = []

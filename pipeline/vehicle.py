@@ -93,10 +93,8 @@ class KinematicVehicle:
             v = np.asarray(cmd.velocity, dtype=np.float64)
             n = float(np.hypot(*v))
             return v * (lim.max_speed / n) if n > lim.max_speed else v
-        if cmd.kind in (CommandKind.GOTO, CommandKind.RETURN, CommandKind.LAND):
-            goal = self._home if cmd.kind is not CommandKind.GOTO else np.asarray(cmd.position)
-            if cmd.kind is CommandKind.LAND:
-                goal = self._pos
+        if cmd.kind in (CommandKind.GOTO, CommandKind.RETURN):  # LAND and HOLD stop in place
+            goal = np.asarray(cmd.position) if cmd.kind is CommandKind.GOTO else self._home
             delta = goal - self._pos
             d = float(np.hypot(*delta))
             if d < 1e-9:
