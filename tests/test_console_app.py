@@ -259,7 +259,9 @@ def test_when_the_video_ends_mid_mission_the_drone_comes_home() -> None:
 
 def test_console_drives_the_simulated_vehicle_through_a_mission(tmp_path) -> None:
     link = open_link("sim", sim_speedup=4.0)
-    session = make_session("paper-single", link=link, mark_truth=True, playing=True)
+    # Ground truth observes: on a loaded machine the loop skips video to keep pace with the live
+    # vehicle, and a tracker can lose a target it jumped past. This test is about the link.
+    session = make_session("paper-single", link=link, truth=True, mark_truth=True, playing=True)
     session.speed = link.fixed_speed
 
     async def run() -> None:

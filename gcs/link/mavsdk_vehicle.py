@@ -99,6 +99,7 @@ class MavsdkVehicle:
         self._last_goto: tuple[float, tuple[float, float, float]] | None = None
         self._recovering = False
         self._recovery: asyncio.Future | None = None
+        self._entering: asyncio.Lock | None = None
         self.distance_flown = 0.0
         self._last_pos: tuple[float, float] | None = None
         self._loop = asyncio.new_event_loop()
@@ -410,22 +411,48 @@ class MavsdkVehicle:
             await asyncio.sleep(0.05)
 
     async def _enter_control(self) -> None:
-        """Offboard after setpoints are flowing, as PX4 requires; goto if offboard is refused."""
-        for _ in range(int(0.5 * self.config.setpoint_hz)):  # >= 0.5 s of setpoints first
-            await self._send_setpoint()
-            await asyncio.sleep(1.0 / self.config.setpoint_hz)
-        try:
-            await self._offboard.start()
-        except MavsdkError as exc:
-            self._go_goto(f"offboard refused ({_reason(exc)})")
-            return
-        try:
-            await self._until(lambda r: r.mode == "OFFBOARD", "enter offboard")
-        except VehicleError:
-            self._go_goto(f"offboard not entered (vehicle stayed in {self._raw.mode})")
-            return
-        self._control = "offboard"
-        self._event("flying offboard setpoints")
+        """Offboard after setpoints are flowing, as PX4 requires; goto if offboard is refused.
+
+        One entry at a time: a recovery can start while the take-off is still entering."""
+        if self._entering is None:
+            self._entering = asyncio.Lock()  # made on the link's loop, where it is awaited
+        async with self._entering:
+            with self._lock:
+                if self._control == "offboard" and self._raw.mode == "OFFBOARD":
+                    return
+            for _ in range(int(0.5 * self.config.setpoint_hz)):  # >= 0.5 s of setpoints first
+                await self._send_setpoint()
+                await asyncio.sleep(1.0 / self.config.setpoint_hz)
+            refused = await self._start_offboard()
+            if refused:
+                self._go_goto(f"offboard refused ({refused})")
+                return
+            try:
+                await self._until(lambda r: r.mode == "OFFBOARD", "enter offboard")
+            except VehicleError:
+                self._go_goto(f"offboard not entered (vehicle stayed in {self._raw.mode})")
+                return
+            self._control = "offboard"
+            self._event("flying offboard setpoints")
+
+    async def _start_offboard(self) -> str | None:
+        """Ask for offboard; the refusal's reason, or None once it is granted.
+
+        A TIMEOUT on a lossy link is often an ack lost after the vehicle obeyed: ask again (the
+        vehicle acks a repeat) and take a vehicle already in OFFBOARD as a yes."""
+        reason = ""
+        for _ in range(3):
+            try:
+                await self._offboard.start()
+                return None
+            except MavsdkError as exc:
+                reason = _reason(exc)
+                with self._lock:
+                    if self._raw.mode == "OFFBOARD":
+                        return None
+                if reason != "TIMEOUT":
+                    return reason
+        return reason
 
     def _go_goto(self, why: str) -> None:
         self._control = "goto"
