@@ -28,6 +28,7 @@ from pipeline.tracking import TrackState
 from pipeline.types import Box, Command, CommandKind, Frame, Telemetry
 
 HOME = (0.0, 0.0)
+HOME_SETTLE_S = 5.0  # land after this long at home even if the drone never hovers still
 
 
 class MissionState(enum.Enum):
@@ -517,10 +518,18 @@ class MissionEngine:
     def _command(self, drone: np.ndarray, telemetry: Telemetry) -> Command:
         cfg = self.config
         if self.state is MissionState.RETURNING:
-            if float(np.hypot(*drone)) <= cfg.home_radius:
-                self._home_at = self._t
+            if self._home_at is None and float(np.hypot(*drone)) <= cfg.home_radius:
+                self._home_at = self._t  # the mission time ends here, on arrival
                 self._event("home-reached", "back at home", mission_time_s=self.mission_time)
-                self.state = MissionState.LANDING if cfg.land_at_home else MissionState.COMPLETE
+            # An autopilot's LAND brakes and descends where it is: it is ordered once hovering
+            # over home, so a drone that arrives fast (or a late command) does not land metres off.
+            settled = self._home_at is not None and (
+                telemetry.ground_speed <= cfg.land_speed or self._t - self._home_at > HOME_SETTLE_S
+            )
+            if self._home_at is not None and not cfg.land_at_home:
+                self.state = MissionState.COMPLETE
+            elif settled:
+                self.state = MissionState.LANDING
             else:
                 return Command(
                     CommandKind.GOTO, position=HOME, speed=cfg.drone_speed, altitude=cfg.altitude

@@ -34,10 +34,11 @@ class EngineConfig:
     seed: int = 0  # seeds the ant colony
     auto_start: bool = False  # start the mission by itself once targets are marked (headless runs)
     auto_start_after: float = 1.0  # ... and observed this long, so their filters have a velocity
-    land_at_home: bool = True  # land when home is reached after the last target
+    land_at_home: bool = True  # land when home is reached after the last target ...
+    land_speed: float = 1.0  # ... once slower than this there, m/s (LAND stops where it is)
 
     def __post_init__(self) -> None:
-        positive = ("drone_speed", "capture_radius", "home_radius", "replan_period")
+        positive = ("drone_speed", "capture_radius", "home_radius", "replan_period", "land_speed")
         for name in positive:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and value > 0 and math.isfinite(value)):

@@ -14,6 +14,7 @@ from pipeline.engine import (
     MissionEngine,
     MissionState,
     RemoveTarget,
+    ReturnHome,
     StartMission,
 )
 from pipeline.engine_config import EngineConfig
@@ -146,6 +147,42 @@ def test_link_loss_pauses_and_resumes():
     assert snap.mission is MissionState.ACTIVE
     assert snap.last_replan.reason == "link restored"
     assert command.kind.value in ("goto", "velocity")
+
+
+def test_lands_once_hovering_over_home_not_while_passing_through():
+    scene = SyntheticScene(load_scenario("paper-single"), seed=0)
+    engine = MissionEngine(EngineConfig(), observer=TruthObserver())
+    frames = iter(scene)
+    frame = next(frames)
+    away = Telemetry(time=0.0, position=(40.0, 0.0), in_air=True, armed=True)
+    actions = [AddTarget(b) for b in truth_boxes(frame)] + [StartMission(), ReturnHome()]
+    command, snap = engine.step(frame, away, actions)
+    assert snap.mission is MissionState.RETURNING
+    passing = Telemetry(time=0.1, position=(-1.0, 0.5), velocity=(-9.0, 0.0), in_air=True)
+    command, snap = engine.step(next(frames), passing)
+    assert "home-reached" in [e.kind for e in snap.events]  # the mission time stops on arrival
+    assert (snap.mission, command.kind.value) == (MissionState.RETURNING, "goto")
+    hovering = dataclasses.replace(passing, time=0.2, velocity=(0.3, -0.2))
+    command, snap = engine.step(next(frames), hovering)
+    assert (snap.mission, command.kind.value) == (MissionState.LANDING, "land")
+    assert engine.summary().returned_home
+
+
+def test_a_drone_that_never_hovers_still_lands_after_settling_time():
+    scene = SyntheticScene(load_scenario("paper-single"), seed=0)
+    engine = MissionEngine(EngineConfig(), observer=TruthObserver())
+    frame = scene.frame(0)
+    actions = [AddTarget(b) for b in truth_boxes(frame)] + [StartMission(), ReturnHome()]
+    drifting = Telemetry(time=0.0, position=(0.5, 0.5), velocity=(2.0, 0.0), in_air=True)
+    engine.step(frame, drifting, actions)
+    kinds = []
+    for i in range(1, 30 * 7):
+        command, snap = engine.step(scene.frame(i), dataclasses.replace(drifting, time=i / 30))
+        kinds.append(command.kind.value)
+        if snap.mission is MissionState.LANDING:
+            break
+    assert kinds[-1] == "land"
+    assert 30 * 5 <= len(kinds) <= 30 * 5 + 2  # HOME_SETTLE_S
 
 
 def test_zero_targets_holds_and_start_is_refused_with_a_notice():

@@ -2,17 +2,19 @@
 @mcap/core (with @mcap/support's codecs and protobufjs) under Node, via tests/node/check.mjs.
 
 The npm packages are pinned by tests/node/package-lock.json and installed once with `npm ci` into
-a cache folder keyed by the lockfile's hash (never into the repo); the tests skip, saying why, when
-node or npm is missing or the install fails (no registry access).
+a cache folder keyed by the hash of the lockfile and the checker (never into the repo); the tests
+skip, saying why, when node or npm is missing or the install fails (no registry access).
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
 import shutil
 import subprocess
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -25,6 +27,7 @@ from replay.mcap_source import McapFrameSource
 from replay.mcap_writer import record_frames
 
 NODE_DIR = Path(__file__).parent / "node"
+NODE_FILES = ("package.json", "package-lock.json", "check.mjs")  # the cache key, and its content
 SAMPLE = Path(__file__).resolve().parents[1] / "data" / "sample.mcap"
 
 
@@ -34,17 +37,24 @@ def checker() -> Path:
     node, npm = shutil.which("node"), shutil.which("npm")
     if node is None or npm is None:
         pytest.skip("node and npm are needed for the independent MCAP reader check")
-    lock = (NODE_DIR / "package-lock.json").read_bytes()
-    cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
-    folder = cache / "uavgcs" / f"mcap-node-{hashlib.sha256(lock).hexdigest()[:16]}"
-    if not (folder / "node_modules" / "@mcap" / "core").is_dir():
-        folder.mkdir(parents=True, exist_ok=True)
-        for name in ("package.json", "package-lock.json"):
-            shutil.copy(NODE_DIR / name, folder / name)
+    key = hashlib.sha256()
+    for name in NODE_FILES:
+        key.update((NODE_DIR / name).read_bytes())
+    cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "uavgcs"
+    folder = cache / f"mcap-node-{key.hexdigest()[:16]}"
+    if (folder / "node_modules" / "@mcap" / "core").is_dir():
+        return folder
+    # Installed aside and renamed into place: a folder in use is never half-installed, even
+    # when two test runs (two checkouts) share the cache.
+    cache.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f"{folder.name}.", dir=cache))
+    try:
+        for name in NODE_FILES:
+            shutil.copy(NODE_DIR / name, staging / name)
         try:
             done = subprocess.run(
                 [npm, "ci", "--ignore-scripts", "--no-audit", "--no-fund"],
-                cwd=folder,
+                cwd=staging,
                 capture_output=True,
                 text=True,
                 timeout=300,
@@ -52,9 +62,11 @@ def checker() -> Path:
         except subprocess.TimeoutExpired:
             pytest.skip("npm ci of @mcap/core timed out")
         if done.returncode != 0:
-            shutil.rmtree(folder / "node_modules", ignore_errors=True)
             pytest.skip(f"npm ci of @mcap/core failed: {done.stderr.strip()[-300:]}")
-    shutil.copy(NODE_DIR / "check.mjs", folder / "check.mjs")
+        with contextlib.suppress(OSError):  # another run may have put its copy in place first
+            staging.rename(folder)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
     return folder
 
 
