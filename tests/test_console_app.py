@@ -97,8 +97,8 @@ async def mark_with_keyboard(pilot, app: ConsoleApp, box) -> None:
 async def mark_with_mouse(pilot, app: ConsoleApp, box) -> None:
     """Drag from the box's top-left cell to its bottom-right cell on the video."""
     video = app.query_one(VideoPane)
-    x0, y0, w, h = video._layout
-    ih, iw = video.view.frame.image.shape[:2]
+    place = video.placement
+    x0, y0, w, h, iw, ih = place.x0, place.y0, place.w, place.h, place.iw, place.ih
 
     def cell(x: float, y: float, up: bool) -> tuple[int, int]:
         col = x * w / iw + x0
@@ -377,8 +377,8 @@ def test_video_cells_map_back_to_image_pixels() -> None:
         async with app.run_test(size=SIZE) as pilot:
             await _settle(pilot)
             video = app.query_one(VideoPane)
-            x0, y0, w, h = video._layout
-            ih, iw = video.view.frame.image.shape[:2]
+            place = video.placement
+            x0, y0, w, h, iw, ih = place.x0, place.y0, place.w, place.h, place.iw, place.ih
             # the cell at the picture's middle maps to the middle of the image, within a cell
             col, row = x0 + w // 2, (y0 + h // 2) // 2
             x, y = video.image_point(col, row)

@@ -3,8 +3,14 @@
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
+from gcs.console.graphics import CHOICES
 from pipeline.engine_config import EngineConfig
+
+if TYPE_CHECKING:
+    from gcs.console.app import ConsoleApp
+    from gcs.console.launch import Launch
 
 
 def add_console_options(p: argparse.ArgumentParser, vehicle_default: str) -> None:
@@ -24,6 +30,14 @@ def add_console_options(p: argparse.ArgumentParser, vehicle_default: str) -> Non
         help="follow targets with the KCF tracker, or with the source's ground truth",
     )
     p.add_argument("--speed", type=float, default=1.0, help="replay speed (in-process drone only)")
+    p.add_argument(
+        "--graphics",
+        choices=CHOICES,
+        default="auto",
+        help="the video: auto takes the Kitty graphics or Sixel protocol when the terminal has "
+        "one, kitty or sixel ask for one, cells always draws half-block cells "
+        "(default: %(default)s)",
+    )
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -54,8 +68,19 @@ def config_from(args: argparse.Namespace) -> EngineConfig:
     return EngineConfig.from_toml(args.config) if args.config else EngineConfig()
 
 
-def run(args: argparse.Namespace) -> int:
+def console_app(args: argparse.Namespace, started: Launch, **kwargs) -> ConsoleApp:
+    """The app on `started`'s session, its video drawn as --graphics asks.
+
+    The terminal is asked what it supports here, before the app owns it."""
     from gcs.console.app import ConsoleApp
+    from gcs.console.graphics import choose
+
+    shown = choose(args.graphics)
+    notices = [*started.notices, *([shown.notice] if shown.notice else [])]
+    return ConsoleApp(started.session, notices=notices, graphics=shown.mode, **kwargs)
+
+
+def run(args: argparse.Namespace) -> int:
     from gcs.console.launch import launch
 
     started = launch(
@@ -66,8 +91,7 @@ def run(args: argparse.Namespace) -> int:
         observer=args.observer,
         speed=args.speed,
     )
-    session = started.session
-    session.playing = not args.paused
-    session.mark_truth = args.mark_truth
-    ConsoleApp(session, notices=started.notices).run()
+    started.session.playing = not args.paused
+    started.session.mark_truth = args.mark_truth
+    console_app(args, started).run()
     return 0

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 
-from gcs.cli.console import add_console_options, config_from
+from gcs.cli.console import add_console_options, config_from, console_app
 
 DEMO_SCENARIO = "paper-multi"
 DEMO_DURATION_S = 90.0  # long enough for take-off, the whole tour, home and landing
@@ -38,7 +38,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from gcs.console.app import ConsoleApp
     from gcs.console.launch import launch
 
     started = launch(
@@ -52,5 +51,5 @@ def run(args: argparse.Namespace) -> int:
     )
     started.session.mark_truth = True
     autostart = None if args.no_autostart else max(0.0, args.start_after)
-    ConsoleApp(started.session, autostart_s=autostart, notices=started.notices).run()
+    console_app(args, started, autostart_s=autostart).run()
     return 0

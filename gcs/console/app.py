@@ -78,12 +78,15 @@ class ConsoleApp(App[None]):
         autorun: bool = True,
         autostart_s: float | None = None,
         notices: Sequence[str] = (),
+        graphics: str = "cells",
     ) -> None:
+        """`graphics`: how the video is drawn, "cells", "kitty" or "sixel" (`graphics.choose`)."""
         super().__init__()
         self.session = session
         self._autorun = autorun
         self._autostart_s = autostart_s
         self._notices = tuple(notices)
+        self.graphics = graphics
         self._thread: threading.Thread | None = None
         self._shown = -1
         self._text_shown = -math.inf
@@ -92,7 +95,7 @@ class ConsoleApp(App[None]):
     def compose(self) -> ComposeResult:
         yield StatusLine(id="status")
         with Horizontal(id="main"):
-            yield VideoPane(id="video")
+            yield VideoPane(self.graphics, UI_HZ, id="video")
             with Vertical(id="side"):
                 yield MapPane(id="map")
                 yield TargetsTable(id="targets")
@@ -104,7 +107,7 @@ class ConsoleApp(App[None]):
 
     def on_mount(self) -> None:
         titles = {
-            "video": "video",
+            "video": "video" if self.graphics == "cells" else f"video ({self.graphics})",
             "map": "map, metres",
             "targets": "targets",
             "vehicle": "vehicle",

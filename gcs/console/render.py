@@ -39,6 +39,7 @@ DIM: Rgb = (140, 140, 140)
 DRONE: Rgb = (255, 255, 255)
 PATH: Rgb = (255, 220, 0)
 SELECTION: Rgb = (255, 255, 255)
+BACKGROUND: Rgb = (12, 12, 16)  # around the letterboxed video
 
 
 def target_colour(target_id: int) -> Rgb:
@@ -86,26 +87,13 @@ class Canvas:
         self.pixels[y0 : y0 + h, x0 : x0 + w] = image_rgb
 
     def line(self, points: np.ndarray, colour: Rgb, closed: bool = False) -> None:
-        pts = np.round(np.asarray(points, np.float64)).astype(np.int32).reshape(-1, 1, 2)
-        if len(pts) >= 2 and np.all(np.abs(pts) < 1e5):
-            cv2.polylines(self.pixels, [pts], closed, colour, 1, cv2.LINE_8)
+        polyline(self.pixels, points, colour, closed)
 
     def rect(self, x: float, y: float, w: float, h: float, colour: Rgb, dashed: bool = False):
-        if not dashed:
-            self.line(np.array([[x, y], [x + w, y], [x + w, y + h], [x, y + h]]), colour, True)
-            return
-        corners = [(x, y), (x + w, y), (x + w, y + h), (x, y + h)]
-        for (ax, ay), (bx, by) in zip(corners, corners[1:] + corners[:1], strict=True):
-            n = max(2, int(max(abs(bx - ax), abs(by - ay)) / 2))
-            for k in range(0, n, 2):  # every other stretch of about two pixels
-                t0, t1 = k / n, min(1.0, (k + 1) / n)
-                seg = np.array([[ax + (bx - ax) * t0, ay + (by - ay) * t0]])
-                seg = np.vstack([seg, [[ax + (bx - ax) * t1, ay + (by - ay) * t1]]])
-                self.line(seg, colour)
+        rect(self.pixels, (x, y, x + w, y + h), colour, dashed=dashed)
 
     def cross(self, x: float, y: float, colour: Rgb, r: int = 2) -> None:
-        self.line(np.array([[x - r, y], [x + r, y]]), colour)
-        self.line(np.array([[x, y - r], [x, y + r]]), colour)
+        cross(self.pixels, x, y, colour, r)
 
     def ellipse(self, x: float, y: float, ax: float, ay: float, angle_deg: float, colour: Rgb):
         if not (np.isfinite([x, y, ax, ay, angle_deg]).all() and max(ax, ay) < 1e4):
@@ -114,8 +102,7 @@ class Canvas:
         cv2.ellipse(self.pixels, (round(x), round(y)), axes, angle_deg, 0, 360, colour, 1)
 
     def dot(self, x: float, y: float, colour: Rgb, r: int = 1) -> None:
-        if np.isfinite([x, y]).all() and abs(x) < 1e5 and abs(y) < 1e5:
-            cv2.circle(self.pixels, (round(x), round(y)), r, colour, -1)
+        dot(self.pixels, x, y, colour, r)
 
     # -- text on cells ---------------------------------------------------------------------------
 
@@ -167,19 +154,77 @@ class Canvas:
         return out
 
 
+# -- drawing primitives on any RGB array: the cell canvas and the pixel picture share them -------
+
+
+def polyline(
+    pixels: np.ndarray, points: np.ndarray, colour: Rgb, closed: bool = False, thickness: int = 1
+) -> None:
+    """A polyline, skipped when a point is absurdly far off (a ground point behind the camera)."""
+    pts = np.round(np.asarray(points, np.float64)).astype(np.int32).reshape(-1, 1, 2)
+    if len(pts) >= 2 and np.all(np.abs(pts) < 1e5):
+        cv2.polylines(pixels, [pts], closed, colour, thickness, cv2.LINE_8)
+
+
+def rect(
+    pixels: np.ndarray,
+    corners: tuple[float, float, float, float],
+    colour: Rgb,
+    *,
+    dashed: bool = False,
+    thickness: int = 1,
+    dash: float = 2.0,
+) -> None:
+    """The box (x0, y0, x1, y1); dashed: every other stretch of about `dash` pixels."""
+    x0, y0, x1, y1 = corners
+    if not dashed:
+        polyline(
+            pixels, np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]]), colour, True, thickness
+        )
+        return
+    ring = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+    for (ax, ay), (bx, by) in zip(ring, ring[1:] + ring[:1], strict=True):
+        n = max(2, int(max(abs(bx - ax), abs(by - ay)) / dash))
+        for k in range(0, n, 2):
+            t0, t1 = k / n, min(1.0, (k + 1) / n)
+            seg = np.array([[ax + (bx - ax) * t0, ay + (by - ay) * t0]])
+            seg = np.vstack([seg, [[ax + (bx - ax) * t1, ay + (by - ay) * t1]]])
+            polyline(pixels, seg, colour, thickness=thickness)
+
+
+def cross(
+    pixels: np.ndarray, x: float, y: float, colour: Rgb, r: int = 2, thickness: int = 1
+) -> None:
+    polyline(pixels, np.array([[x - r, y], [x + r, y]]), colour, thickness=thickness)
+    polyline(pixels, np.array([[x, y - r], [x, y + r]]), colour, thickness=thickness)
+
+
+def dot(pixels: np.ndarray, x: float, y: float, colour: Rgb, r: int = 1) -> None:
+    if np.isfinite([x, y]).all() and abs(x) < 1e5 and abs(y) < 1e5:
+        cv2.circle(pixels, (round(x), round(y)), r, colour, -1)
+
+
 def _darken(rgb: int) -> int:
     """Half as bright: labels stay readable on any terrain."""
     return rgb >> 1 & 0x7F7F7F
 
 
-def fit(src_w: int, src_h: int, cols: int, rows: int) -> tuple[int, int, int, int]:
-    """Largest (x0, y0, w, h) pixel rectangle with the source's aspect inside cols x 2*rows."""
-    if src_w <= 0 or src_h <= 0 or cols <= 0 or rows <= 0:
+def letterbox(src_w: int, src_h: int, width: int, height: int) -> tuple[int, int, int, int]:
+    """Largest centred (x0, y0, w, h) rectangle with the source's aspect inside width x height."""
+    if src_w <= 0 or src_h <= 0 or width <= 0 or height <= 0:
         return (0, 0, 0, 0)
-    scale = min(cols / src_w, 2 * rows / src_h)
+    scale = min(width / src_w, height / src_h)
     w, h = max(1, int(src_w * scale)), max(1, int(src_h * scale))
+    return ((width - w) // 2, (height - h) // 2, w, h)
+
+
+def fit(src_w: int, src_h: int, cols: int, rows: int) -> tuple[int, int, int, int]:
+    """`letterbox` into cols x 2*rows half-block pixels, on whole cells (even rows and height)."""
+    x0, _, w, h = letterbox(src_w, src_h, cols, 2 * rows)
+    if w == 0:
+        return (0, 0, 0, 0)
     h -= h % 2 if h > 1 else 0
-    return ((cols - w) // 2, (2 * rows - h) // 2 // 2 * 2, w, h)
+    return (x0, (2 * rows - h) // 2 // 2 * 2, w, h)
 
 
 def downsample(image_bgr: np.ndarray, w: int, h: int) -> np.ndarray:

@@ -1,4 +1,8 @@
-"""The video pane: the current frame in half-block cells with the mission drawn over it.
+"""The video pane: the current frame with the mission drawn over it.
+
+The picture is half-block cells (`draw_video`), or with `graphics` "kitty" or "sixel" a real
+picture at the terminal's pixel resolution (`pixels.paint`) shown by textual-image's widget; both
+draw the marks `overlay.overlay` computes.
 
 Over the picture: each target's box and id (lost ones dashed in orange, visited ones grey), its
 planned intercept point with its place in the order, the drone at its ground position mapped
@@ -9,85 +13,70 @@ The operator marks a target by dragging a box with the mouse, or with a keyboard
 
 from __future__ import annotations
 
+import time
+from functools import partial
 from typing import ClassVar
 
 import numpy as np
+from PIL import Image as PILImage
 from rich.segment import Segment
 from rich.style import Style
+from textual.app import ComposeResult
 from textual.binding import Binding, BindingType
 from textual.events import MouseDown, MouseMove, MouseUp
-from textual.geometry import Size
 from textual.message import Message
 from textual.strip import Strip
 from textual.widget import Widget
 
-from gcs.console import render
+from gcs.console import graphics, pixels, render
+from gcs.console.overlay import Overlay, Placement, overlay
 from gcs.console.render import Canvas
 from gcs.console.session import SessionView
-from pipeline.engine import TargetState
 from pipeline.types import Box
 
 MIN_BOX_PX = 4.0  # a drag smaller than this is a click, not a box
+ENCODE_SHARE = 0.5  # pixel mode: at most this share of the UI thread goes to encoding pictures
+WAITING = Strip([Segment("  waiting for the first frame...", Style(dim=True))])
 
 
 def draw_video(
     view: SessionView, cols: int, rows: int, selection: Box | None = None
-) -> tuple[Canvas, tuple[int, int, int, int]]:
-    """Paint the frame and overlays; returns the canvas and where the image sits in it (pixels)."""
-    canvas = Canvas(cols, rows, (12, 12, 16))
-    image = view.frame.image
-    ih, iw = image.shape[:2]
-    x0, y0, w, h = render.fit(iw, ih, cols, rows)
-    if w == 0:
-        return canvas, (x0, y0, w, h)
-    canvas.blit(render.downsample(image, w, h), x0, y0)
-    sx, sy = w / iw, h / ih
+) -> tuple[Canvas, Placement]:
+    """Paint the frame and overlays in half-block cells; returns the canvas and the placement."""
+    return paint_cells(view.frame.image, overlay(view, selection), cols, rows)
 
-    def px(points: np.ndarray) -> np.ndarray:
-        return np.asarray(points, np.float64) * (sx, sy) + (x0, y0)
 
-    snap, georef = view.snapshot, view.frame.georef
-    drone = georef.to_pixel(np.array(snap.telemetry.position))
-    home = georef.to_pixel(np.zeros(2))
-    plan_points = [
-        georef.to_pixel(np.array(t.intercept_point))
-        for t in sorted(snap.targets, key=lambda t: t.order_index or 0)
-        if t.intercept_point is not None and t.order_index is not None
-    ]
-    if plan_points:
-        canvas.line(px(np.array([drone, *plan_points, home])), render.PATH)
-    for t in snap.targets:
-        b = t.box
-        colour = render.target_colour(t.target_id)
-        lost = t.state in (TargetState.LOST, TargetState.LEFT_FRAME, TargetState.STALE)
-        if t.state is TargetState.VISITED:
-            colour = render.DIM
-        elif lost:
-            colour = render.LOST
-        (bx, by), (bx2, by2) = px(np.array([[b.x, b.y], [b.x + b.w, b.y + b.h]]))
-        if b.is_valid():
-            canvas.rect(bx, by, bx2 - bx, by2 - by, colour, dashed=lost)
-            tag = f"{t.target_id}" + (
-                "?" if lost else "✓" if t.state is TargetState.VISITED else ""
-            )
-            canvas.text(bx, by - 2, tag, colour)
-        if t.intercept_point is not None and t.order_index is not None:
-            ix, iy = px(georef.to_pixel(np.array(t.intercept_point)))
-            canvas.cross(ix, iy, colour)
-            canvas.text(ix + 2, iy, f"{t.order_index + 1}", render.PATH)
-    hx, hy = px(home)
+def paint_cells(
+    image_bgr: np.ndarray, marks: Overlay, cols: int, rows: int
+) -> tuple[Canvas, Placement]:
+    """The cell painter: one canvas pixel per cell column, two per row; labels on whole cells."""
+    canvas = Canvas(cols, rows, render.BACKGROUND)
+    ih, iw = image_bgr.shape[:2]
+    place = Placement(*render.fit(iw, ih, cols, rows), iw, ih)
+    if place.w == 0:
+        return canvas, place
+    canvas.blit(render.downsample(image_bgr, place.w, place.h), place.x0, place.y0)
+    px = place.to_surface
+    if len(marks.path):
+        canvas.line(px(marks.path), render.PATH)
+    for m in marks.marks:
+        if m.box is not None:
+            (bx, by), (bx2, by2) = px(np.reshape(m.box, (2, 2)))
+            canvas.rect(bx, by, bx2 - bx, by2 - by, m.colour, dashed=m.lost)
+            canvas.text(bx, by - 2, m.tag, m.colour)
+        if m.intercept is not None:
+            ix, iy = px((m.intercept.x, m.intercept.y))
+            canvas.cross(ix, iy, m.colour)
+            canvas.text(ix + 2, iy, f"{m.intercept.order}", render.PATH)
+    hx, hy = px(marks.home)
     canvas.text(hx, hy, "H", render.PATH)
-    dx, dy = px(drone)
+    dx, dy = px(marks.drone)
     canvas.dot(dx, dy, render.DRONE, 1)
     canvas.text(dx, dy - 2, "◆", render.DRONE)
-    if selection is not None:
-        (ax, ay), (bx, by) = px(
-            np.array(
-                [[selection.x, selection.y], [selection.x + selection.w, selection.y + selection.h]]
-            )
-        )
+    if marks.selection is not None:
+        (ax, ay), (bx, by) = px(np.reshape(marks.selection, (2, 2)))
         canvas.rect(ax, ay, bx - ax, by - ay, render.SELECTION)
-    return canvas, (x0, y0, w, h)
+    return canvas, place
 
 
 class VideoPane(Widget, can_focus=True):
@@ -119,35 +108,101 @@ class VideoPane(Widget, can_focus=True):
             super().__init__()
             self.box = box
 
-    def __init__(self, **kwargs) -> None:
+    def __init__(self, graphics: str = "cells", max_hz: float = 15.0, **kwargs) -> None:
+        """`graphics`: "cells", "kitty" or "sixel"; `max_hz`: pictures a second at most."""
         super().__init__(**kwargs)
+        self.graphics = graphics
         self.view: SessionView | None = None
         self.selection: Box | None = None
+        self.placement = Placement(0, 0, 0, 0, 1, 1)
         self._strips: list[Strip] = []
-        self._layout = (0, 0, 0, 0)
         self._drawn: tuple | None = None
         self._drag_from: tuple[float, float] | None = None
+        self._min_interval = 1.0 / max_hz
+        self._cell_px = (1, 2)  # surface pixels a cell; the terminal's cell size in pixel mode
+        self._picture: Widget | None = None
+        self._pending = False  # pixel mode: a picture is scheduled or being shown
+        self._ready_at = 0.0
+
+    def compose(self) -> ComposeResult:
+        if self.graphics in graphics.PIXEL_MODES:
+            self._picture = graphics.picture_widget(self.graphics)
+            self._picture.display = False  # until the first frame
+            self._cell_px = graphics.cell_pixels()
+            yield self._picture
 
     # -- drawing ---------------------------------------------------------------------------------
 
     def show(self, view: SessionView) -> None:
         self.view = view
-        self.refresh()
+        self._changed()
 
-    def _redraw(self, size: Size) -> None:
-        key = (self.view.seq if self.view else None, size, self.selection)
-        if key == self._drawn:
+    def _changed(self) -> None:
+        """Something on the picture moved: redraw (cells) or schedule a new picture (pixels)."""
+        self.refresh()
+        if self._picture is None or self._pending:
+            return
+        self._pending = True
+        wait = self._ready_at - time.monotonic()
+        if wait > 0:
+            self.set_timer(wait, self._send_picture)
+        else:
+            self.call_later(self._send_picture)
+
+    def on_resize(self) -> None:
+        self._changed()
+
+    def _key(self) -> tuple:
+        return (self.view.seq if self.view else None, self.content_size, self.selection)
+
+    def _send_picture(self) -> None:
+        """Paint the picture and hand it to textual-image, which encodes it on the next refresh."""
+        key, size = self._key(), self.content_size
+        if self.view is None or self._picture is None or key == self._drawn or not size.area:
+            self._pending = False
             return
         self._drawn = key
-        if self.view is None:
-            self._strips = [Strip([Segment("  waiting for the first frame...", Style(dim=True))])]
-            return
-        canvas, self._layout = draw_video(self.view, size.width, size.height, self.selection)
-        self._strips = canvas.strips()
+        rgb, self.placement = pixels.paint(
+            self.view.frame.image,
+            self._overlay(),
+            size.width * self._cell_px[0],
+            size.height * self._cell_px[1],
+        )
+        self._picture.image = PILImage.fromarray(rgb)
+        self._picture.display = True
+        self.set_timer(self._min_interval, partial(self._paced, time.monotonic()))
+
+    def _paced(self, sent: float) -> None:
+        """Allow the next picture, later if this one held the UI thread up.
+
+        textual-image encodes on the UI thread (Sixel ~0.1 s a 640x480 picture), so this timer
+        fires late by about the time spent encoding beyond the interval; the next picture waits
+        for that long over `ENCODE_SHARE`, which leaves the operator's keys most of the thread.
+        """
+        now = time.monotonic()
+        late = max(0.0, now - sent - self._min_interval)
+        self._ready_at = now + late / ENCODE_SHARE
+        self._pending = False
+        if self._key() != self._drawn:
+            self._changed()
+
+    def _overlay(self) -> Overlay:
+        assert self.view is not None
+        return overlay(self.view, self.selection)
 
     def render_line(self, y: int) -> Strip:
         size = self.content_size
-        self._redraw(size)
+        if self.view is None:
+            return WAITING if y == 0 else Strip.blank(size.width)
+        if self._picture is not None:
+            return Strip.blank(size.width)  # the picture widget covers the content
+        key = self._key()
+        if key != self._drawn:
+            self._drawn = key
+            canvas, self.placement = paint_cells(
+                self.view.frame.image, self._overlay(), size.width, size.height
+            )
+            self._strips = canvas.strips()
         if 0 <= y < len(self._strips):
             return self._strips[y]
         return Strip.blank(size.width)
@@ -155,16 +210,12 @@ class VideoPane(Widget, can_focus=True):
     # -- cells <-> image pixels --------------------------------------------------------------------
 
     def image_point(self, col: float, row: float) -> tuple[float, float] | None:
-        """The image pixel under content cell (col, row), or None off the picture or before one."""
+        """The image pixel under the middle of content cell (col, row), clamped onto the picture;
+        None before the first picture."""
         if self.view is None:
             return None
-        x0, y0, w, h = self._layout
-        ih, iw = self.view.frame.image.shape[:2]
-        if w == 0:
-            return None
-        x = (col + 0.5 - x0) * iw / w
-        y = (2 * row + 1 - y0) * ih / h
-        return (min(max(x, 0.0), iw - 1.0), min(max(y, 0.0), ih - 1.0))
+        cw, ch = self._cell_px
+        return self.placement.to_image((col + 0.5) * cw, (row + 0.5) * ch)
 
     # -- keyboard selection ----------------------------------------------------------------------
 
@@ -176,7 +227,7 @@ class VideoPane(Widget, can_focus=True):
         side = max(8.0, 0.06 * iw)
         self.selection = Box.from_center(iw / 2, ih / 2, side, side)
         self.focus()
-        self.refresh()
+        self._changed()
 
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         if action in ("nudge", "grow", "scale", "confirm", "cancel"):
@@ -193,7 +244,7 @@ class VideoPane(Widget, can_focus=True):
         w, h = min(max(box.w, MIN_BOX_PX), iw), min(max(box.h, MIN_BOX_PX), ih)
         x, y = min(max(box.x, 0.0), iw - w), min(max(box.y, 0.0), ih - h)
         self.selection = Box(x, y, w, h)
-        self.refresh()
+        self._changed()
 
     def action_nudge(self, dx: int, dy: int) -> None:
         if self.selection is not None:
@@ -215,11 +266,11 @@ class VideoPane(Widget, can_focus=True):
         if self.selection is not None:
             box, self.selection = self.selection, None
             self.post_message(self.Marked(box))
-            self.refresh()
+            self._changed()
 
     def action_cancel(self) -> None:
         self.selection = None
-        self.refresh()
+        self._changed()
 
     # -- mouse drag ------------------------------------------------------------------------------
 
@@ -251,12 +302,14 @@ class VideoPane(Widget, can_focus=True):
             self.action_confirm()
         else:
             self.selection = None
-            self.refresh()
+            self._changed()
 
     def _event_point(self, event: MouseDown | MouseMove | MouseUp) -> tuple[float, float] | None:
-        return self.image_point(event.x - self.gutter.left, event.y - self.gutter.top)
+        """Relative to this pane's content, whichever widget (the picture) the mouse is over."""
+        content = self.content_region
+        return self.image_point(event.screen_x - content.x, event.screen_y - content.y)
 
     def _drag_to(self, point: tuple[float, float]) -> None:
         (ax, ay), (bx, by) = self._drag_from, point  # type: ignore[misc]
         self.selection = Box(min(ax, bx), min(ay, by), abs(bx - ax), abs(by - ay))
-        self.refresh()
+        self._changed()
