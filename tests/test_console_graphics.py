@@ -102,10 +102,11 @@ def test_a_forced_protocol_the_terminal_lacks_falls_back_to_cells_with_a_notice(
 def test_choose_maps_detection_to_a_mode_and_explains_every_fallback(monkeypatch) -> None:
     monkeypatch.setattr(graphics, "_detect", lambda: "sixel")
     monkeypatch.setattr(graphics, "_kitty_supported", lambda: True)
-    assert graphics.choose("auto") == graphics.Graphics("sixel")
+    assert graphics.choose("auto") == graphics.Graphics("kitty")  # wezterm: both, Kitty quicker
     assert graphics.choose("sixel") == graphics.Graphics("sixel")
-    assert graphics.choose("kitty") == graphics.Graphics("kitty")  # wezterm: both
+    assert graphics.choose("kitty") == graphics.Graphics("kitty")
     monkeypatch.setattr(graphics, "_kitty_supported", lambda: False)
+    assert graphics.choose("auto") == graphics.Graphics("sixel")
     assert graphics.choose("kitty").mode == "cells"
     monkeypatch.setattr(graphics, "_detect", lambda: "cells")
     assert graphics.choose("auto") == graphics.Graphics("cells")  # silently: nothing asked for

@@ -1,7 +1,8 @@
 """How the video reaches the terminal: Kitty graphics, Sixel, or half-block cells.
 
 `--graphics auto` takes what textual-image finds the terminal supports (it asks the terminal when
-first imported, Sixel before Kitty, as textual-image itself prefers); `kitty` or `sixel` ask for
+first imported), but Kitty over Sixel where a terminal has both: Kitty's frames encode in about
+half the time (PNG in C against textual-image's Sixel encoder in Python); `kitty` or `sixel` ask for
 one protocol and fall back to cells, with a notice, when the terminal does not report it;
 `cells` never asks (and never imports textual-image). The asking must happen before the app
 starts: once Textual runs, its input thread would swallow the terminal's answer.
@@ -34,7 +35,7 @@ def choose(requested: str) -> Graphics:
         return Graphics("cells")
     try:
         detected = _detect()
-        if requested == "kitty" and detected == "sixel":  # wezterm, Konsole: Sixel came first
+        if requested in ("auto", "kitty") and detected == "sixel":  # wezterm, Konsole have both
             detected = "kitty" if _kitty_supported() else detected
     except Exception as exc:  # no terminal to ask (stdin not a tty), textual-image missing
         return Graphics("cells", f"--graphics {requested}: {exc}; drawing the video in cells")
