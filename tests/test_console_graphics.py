@@ -77,6 +77,7 @@ def started_apps(monkeypatch) -> list[ConsoleApp]:
 
 def test_the_detected_protocol_reaches_the_app(started_apps, monkeypatch) -> None:
     monkeypatch.setattr(graphics, "_detect", lambda: "sixel")
+    monkeypatch.setattr(graphics, "_kitty_supported", lambda: False)
     assert main(["console", "--source", "synthetic:crossing", "--graphics", "auto"]) == 0
     monkeypatch.setattr(graphics, "_detect", lambda: pytest.fail("cells must not ask"))
     assert main(["demo", "--vehicle", "none", "--graphics", "cells"]) == 0
