@@ -102,46 +102,49 @@ def _differences(gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 @numba.njit(cache=True, fastmath=True)
 def _orientation_histograms(magnitude: np.ndarray, angle: np.ndarray, cell: int) -> np.ndarray:
-    """Per-cell gradient-magnitude histograms over 18 orientations, bilinear in space and angle."""
+    """Per-cell gradient-magnitude histograms over 18 orientations, bilinear in space and angle.
+
+    Separable: a pixel row votes into one row of cell histograms (interpolated across x and
+    angle), which is then split between the two cell rows above and below it (across y). That
+    halves the scattered additions per pixel, the cost of this loop.
+    """
     n, h, w = magnitude.shape
     hc, wc = h // cell, w // cell
-    hist = np.zeros((n, hc + 2, wc + 2, _ORIENTS), np.float32)  # a margin cell: no bound checks
-    col = np.empty(w, np.int64)  # left cell (+1 for the margin) and weight of the right one
-    col_w = np.empty(w, np.float32)
+    row_len = (wc + 2) * _ORIENTS  # a margin cell either side: no bound checks
+    hist = np.zeros((n, hc + 2, row_len), np.float32)
+    row = np.zeros(row_len, np.float32)
+    col = np.empty(w, np.int64)  # offset of the left cell's histogram (+1 for the margin)
+    col_w = np.empty(w, np.float32)  # weight of the right cell
     for x in range(w):
         fx = (x + 0.5) / cell - 0.5  # pixel centre in cell coordinates
         c = math.floor(fx)
-        col[x] = c + 1
+        col[x] = (c + 1) * _ORIENTS
         col_w[x] = fx - c
     bins_per_rad = np.float32(_ORIENTS / (2.0 * math.pi))
     for k in range(n):
         for y in range(h):
-            fy = (y + 0.5) / cell - 0.5
-            r = math.floor(fy)
-            wy = np.float32(fy - r)
-            r += 1
             for x in range(w):
                 fo = angle[k, y, x] * bins_per_rad
                 o0 = int(fo)
                 wo = fo - o0
-                o0 %= _ORIENTS
+                o0 = o0 % _ORIENTS
                 o1 = (o0 + 1) % _ORIENTS
-                c = col[x]
-                wx = col_w[x]
-                top = magnitude[k, y, x] * (1 - wy)
-                bottom = magnitude[k, y, x] * wy
-                _vote(hist[k, r, c], o0, o1, wo, top * (1 - wx))
-                _vote(hist[k, r, c + 1], o0, o1, wo, top * wx)
-                _vote(hist[k, r + 1, c], o0, o1, wo, bottom * (1 - wx))
-                _vote(hist[k, r + 1, c + 1], o0, o1, wo, bottom * wx)
-    return hist[:, 1:-1, 1:-1]
-
-
-@numba.njit(inline="always", fastmath=True)
-def _vote(cell_hist: np.ndarray, o0: int, o1: int, wo: float, m: float) -> None:
-    """Split a weighted gradient vote between its two nearest orientation bins."""
-    cell_hist[o0] += m * (1 - wo)
-    cell_hist[o1] += m * wo
+                right = magnitude[k, y, x] * col_w[x]
+                left = magnitude[k, y, x] - right
+                a, b = col[x], col[x] + _ORIENTS
+                row[a + o0] += left * (1 - wo)
+                row[a + o1] += left * wo
+                row[b + o0] += right * (1 - wo)
+                row[b + o1] += right * wo
+            fy = (y + 0.5) / cell - 0.5
+            r = math.floor(fy)
+            wy = np.float32(fy - r)
+            above, below = hist[k, r + 1], hist[k, r + 2]
+            for i in range(row_len):
+                above[i] += row[i] * (1 - wy)
+                below[i] += row[i] * wy
+                row[i] = 0.0
+    return hist.reshape(n, hc + 2, wc + 2, _ORIENTS)[:, 1:-1, 1:-1]
 
 
 @numba.njit(cache=True, fastmath=True)
