@@ -129,14 +129,19 @@ def test_operator_adds_and_removes_targets_mid_mission():
     assert snap.last_replan.reason.startswith("target 4 added")
 
 
-def test_link_loss_pauses_and_resumes():
-    scene = SyntheticScene(load_scenario("paper-multi"), seed=0)
+def _started(scenario: str, telemetry: Telemetry, *more: object):
+    """An engine on ground truth whose mission started on the scene's first frame (plus `more`
+    actions); returns it, the remaining frames and that first step's command and snapshot."""
+    frames = iter(SyntheticScene(load_scenario(scenario), seed=0))
     engine = MissionEngine(EngineConfig(), observer=TruthObserver())
-    frames = iter(scene)
     frame = next(frames)
+    actions = [AddTarget(b) for b in truth_boxes(frame)] + [StartMission(), *more]
+    return engine, frames, *engine.step(frame, telemetry, actions)
+
+
+def test_link_loss_pauses_and_resumes():
     good = Telemetry(time=0.0, position=(0.0, 0.0), in_air=True, armed=True)
-    actions = [AddTarget(b) for b in truth_boxes(frame)] + [StartMission()]
-    command, snap = engine.step(frame, good, actions)
+    engine, frames, command, snap = _started("paper-multi", good)
     assert snap.mission is MissionState.ACTIVE
     lost = dataclasses.replace(good, link_ok=False)
     command, snap = engine.step(next(frames), lost)
@@ -150,13 +155,8 @@ def test_link_loss_pauses_and_resumes():
 
 
 def test_lands_once_hovering_over_home_not_while_passing_through():
-    scene = SyntheticScene(load_scenario("paper-single"), seed=0)
-    engine = MissionEngine(EngineConfig(), observer=TruthObserver())
-    frames = iter(scene)
-    frame = next(frames)
     away = Telemetry(time=0.0, position=(40.0, 0.0), in_air=True, armed=True)
-    actions = [AddTarget(b) for b in truth_boxes(frame)] + [StartMission(), ReturnHome()]
-    command, snap = engine.step(frame, away, actions)
+    engine, frames, command, snap = _started("paper-single", away, ReturnHome())
     assert snap.mission is MissionState.RETURNING
     passing = Telemetry(time=0.1, position=(-1.0, 0.5), velocity=(-9.0, 0.0), in_air=True)
     command, snap = engine.step(next(frames), passing)
@@ -169,17 +169,13 @@ def test_lands_once_hovering_over_home_not_while_passing_through():
 
 
 def test_a_drone_that_never_hovers_still_lands_after_settling_time():
-    scene = SyntheticScene(load_scenario("paper-single"), seed=0)
-    engine = MissionEngine(EngineConfig(), observer=TruthObserver())
-    frame = scene.frame(0)
-    actions = [AddTarget(b) for b in truth_boxes(frame)] + [StartMission(), ReturnHome()]
     drifting = Telemetry(time=0.0, position=(0.5, 0.5), velocity=(2.0, 0.0), in_air=True)
-    engine.step(frame, drifting, actions)
+    engine, frames, command, snap = _started("paper-single", drifting, ReturnHome())
     kinds = []
-    for i in range(1, 30 * 7):
-        command, snap = engine.step(scene.frame(i), dataclasses.replace(drifting, time=i / 30))
+    for i, frame in enumerate(frames, start=1):
+        command, snap = engine.step(frame, dataclasses.replace(drifting, time=i / 30))
         kinds.append(command.kind.value)
-        if snap.mission is MissionState.LANDING:
+        if snap.mission is MissionState.LANDING or i > 30 * 7:
             break
     assert kinds[-1] == "land"
     assert 30 * 5 <= len(kinds) <= 30 * 5 + 2  # HOME_SETTLE_S
