@@ -5,7 +5,8 @@ Models" (TPAMI 2010), as KCF uses it: per-cell histograms of 18 contrast-sensiti
 orientations with bilinear spatial and orientation interpolation, normalised by the four 2x2
 blocks around the cell and clipped at 0.2, then reduced to 31 channels (18 sensitive + 9
 insensitive + 4 texture). Everything works on a batch of equal-size patches so that all targets of
-a frame go through one call; the histogram loop is compiled with numba.
+a frame go through one call; the histogram loop is compiled with numba, and the kernels release
+the GIL, so that a frame reader or the console's UI runs beside them on another core.
 """
 
 from __future__ import annotations
@@ -82,7 +83,7 @@ def _gradients(gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return magnitude.reshape(gray.shape), cv2.phase(dx, dy).reshape(gray.shape)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)
 def _differences(gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Centred differences [-1, 0, 1] of gray/255 inside each patch, one-sided at its border."""
     n, h, w = gray.shape
@@ -100,7 +101,7 @@ def _differences(gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return dx, dy
 
 
-@numba.njit(cache=True, fastmath=True)
+@numba.njit(cache=True, fastmath=True, nogil=True)
 def _orientation_histograms(magnitude: np.ndarray, angle: np.ndarray, cell: int) -> np.ndarray:
     """Per-cell gradient-magnitude histograms over 18 orientations, bilinear in space and angle.
 
@@ -147,7 +148,7 @@ def _orientation_histograms(magnitude: np.ndarray, angle: np.ndarray, cell: int)
     return hist.reshape(n, hc + 2, wc + 2, _ORIENTS)[:, 1:-1, 1:-1]
 
 
-@numba.njit(cache=True, fastmath=True)
+@numba.njit(cache=True, fastmath=True, nogil=True)
 def _normalise(hist: np.ndarray, out: np.ndarray) -> None:
     """Block-normalise, clip and reduce 18-bin histograms to the 31 FHOG channels of `out`
     (N, >= 31, Hc, Wc), written in place so that callers need no copy."""

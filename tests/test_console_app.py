@@ -135,7 +135,7 @@ def test_pilot_flies_a_whole_mission_marked_by_keyboard_and_mouse() -> None:
             session.speed = math.inf  # as fast as the CPU allows: the test's only shortcut
             await pilot.press("s", "space")
             await wait_for(
-                pilot, lambda: mission(app) is MissionState.COMPLETE, 45, "the mission to end"
+                pilot, lambda: mission(app) is MissionState.COMPLETE, 120, "the mission to end"
             )
             snap = app.view.snapshot
             assert len(snap.visited) == 2

@@ -130,3 +130,23 @@ def test_restart_without_recovery_fails_with_a_clear_error(tmp_path: Path) -> No
 
         assert wait_until(raised, 20)
         assert "the autopilot restarted and is disarmed on the ground" in errors[0]
+
+
+def test_a_resent_take_off_is_obeyed_once_and_a_late_one_refused(tmp_path: Path) -> None:
+    """MAVSDK resends a command whose ack was lost; the copy may land after the climb is done."""
+
+    def take_off_again(v: MavsdkVehicle) -> None:  # the raw command, as MAVSDK would resend it
+        v._run(v._action("take-off", lambda a: a.takeoff()), 10.0)
+
+    def refusals(v: MavsdkVehicle) -> list[str]:
+        return [e for e in v.events() if "takeoff refused" in e]
+
+    with running_sim(tmp_path) as sim, link_to(sim) as v:
+        v.start(3.0)  # a short climb: the copy below comes well within the resend window
+        take_off_again(v)
+        time.sleep(0.5)
+        assert refusals(v) == []
+        assert v.telemetry().flight_mode == "OFFBOARD"  # not thrown back into a take-off
+        time.sleep(3.0)  # past the window: a take-off while flying is a real, refused one
+        take_off_again(v)
+        assert wait_until(lambda: refusals(v) == ["vehicle: takeoff refused: already flying"], 5)

@@ -68,6 +68,7 @@ from pipeline.errors import ConfigError
 from pipeline.types import HomePoint
 
 _G = 9.80665
+TAKEOFF_RESEND_S = 3.0  # a take-off this soon after one obeyed is its resent copy (wall s)
 
 _MODE_TO_MAVSDK = {
     Mode.READY: FlightMode.READY,
@@ -178,6 +179,7 @@ class SimVehicle:
         self.restarts = 0
         self._setpoint_times: list[float] = []
         self._reposition_speed: float | None = None
+        self._takeoff_accepted_at = -math.inf  # monotonic time of the last take-off obeyed
         self._relay: FaultyRelay | None = None
         self._t0 = time.monotonic()
         self._armed_at: float | None = None  # the fault plan's clock starts at the first arming
@@ -392,7 +394,13 @@ class SimVehicle:
                 rel = alt - home_amsl if alt > home_amsl else alt
                 if rel > 0:
                     self.autopilot.takeoff_alt = rel
+            # MAVSDK resends a command whose ack it missed, for about 1.5 s (3 retries of
+            # 0.5 s): on a lossy link a copy can arrive after the take-off it repeats is done.
+            if time.monotonic() - self._takeoff_accepted_at < TAKEOFF_RESEND_S:
+                return
             why = self.autopilot.takeoff()
+            if why is None:
+                self._takeoff_accepted_at = time.monotonic()
         if why:
             self._refused("takeoff", why)
 
