@@ -39,7 +39,6 @@ from pipeline.vehicle import KinematicLimits, KinematicVehicle
 from replay.mcap_source import McapFrameSource
 from replay.mcap_steps import StepRecorder
 from replay.mcap_writer import MissionRecorder
-from replay.prefetch import prefetched
 
 
 def load_targets(path: Path) -> list[Box]:
@@ -157,8 +156,7 @@ def run_replay(
     scorer = _TruthScorer()
     tracks: dict[int, list[tuple[float, float, float]]] = {}
     first: list[Frame] = []
-    ahead = prefetched(source)  # decoding the next frames overlaps this one's tracking
-    frames: Iterable[Frame] = ahead
+    frames: Iterable[Frame] = source
     if max_frames is not None:
         frames = itertools.islice(frames, max_frames)
     recorder = _open_recorder(out, source, config)
@@ -179,7 +177,6 @@ def run_replay(
                 advance(frames), engine, vehicle, targets=targets, pace=pace, on_step=on_step
             )
     finally:
-        ahead.close()  # the source has finished its report once this returns
         if recorder is not None:
             recorder.close()
     outcome = ReplayOutcome(source, result, first[0] if first else None, tracks, scorer.errors)

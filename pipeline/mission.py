@@ -2,7 +2,8 @@
 
 Every face of the product runs this same loop: headless experiments and replay with the kinematic
 drone as fast as the CPU allows, `uavgcs fly` and the console paced to the wall clock against a
-MAVLink vehicle. Pacing changes only when a step happens, never what it computes.
+MAVLink vehicle. Pacing changes only when a step happens, never what it computes. The source is
+read ahead in a thread (decoding the next frames on the second core while this one is tracked).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from pipeline.engine import (
     MissionSummary,
     Snapshot,
 )
+from pipeline.prefetch import prefetched
 from pipeline.types import Box, Command, CommandKind, Frame, Telemetry
 from pipeline.vehicle import Vehicle
 
@@ -99,27 +101,31 @@ def run_mission(
     distance, count, ended_by = 0.0, 0, "source ended"
     telemetry: Telemetry | None = None
     last_order: tuple[int, ...] | None = None
-    for frame in frames:
-        if count == 0:
-            boxes = truth_boxes(frame) if targets is None else targets
-            pending += [AddTarget(b) for b in boxes]
-        pacer.wait(frame.timestamp)
-        telemetry = vehicle.advance(frame.timestamp)
-        if path:
-            distance += math.dist(path[-1][1:], telemetry.position)
-        path.append((frame.timestamp, *telemetry.position))
-        command, snap = engine.step(frame, telemetry, pending)
-        pending = []
-        vehicle.command(command)
-        count += 1
-        if snap.mission is MissionState.ACTIVE and snap.order != last_order:  # while flying
-            order_changes.append((frame.index, snap.order))
-            last_order = snap.order
-        if on_step is not None:
-            pending = list(on_step(frame, snap) or ())
-        if snap.mission in (MissionState.LANDING, MissionState.COMPLETE):
-            ended_by = "home"
-            break
+    ahead = prefetched(frames)  # the next frames are read while the engine works on this one
+    try:
+        for frame in ahead:
+            if count == 0:
+                boxes = truth_boxes(frame) if targets is None else targets
+                pending += [AddTarget(b) for b in boxes]
+            pacer.wait(frame.timestamp)
+            telemetry = vehicle.advance(frame.timestamp)
+            if path:
+                distance += math.dist(path[-1][1:], telemetry.position)
+            path.append((frame.timestamp, *telemetry.position))
+            command, snap = engine.step(frame, telemetry, pending)
+            pending = []
+            vehicle.command(command)
+            count += 1
+            if snap.mission is MissionState.ACTIVE and snap.order != last_order:  # while flying
+                order_changes.append((frame.index, snap.order))
+                last_order = snap.order
+            if on_step is not None:
+                pending = list(on_step(frame, snap) or ())
+            if snap.mission in (MissionState.LANDING, MissionState.COMPLETE):
+                ended_by = "home"
+                break
+    finally:
+        ahead.close()  # the source has stopped (its report, its file) once this returns
     landed = False
     if telemetry is not None and engine.state in (MissionState.LANDING, MissionState.COMPLETE):
         landed = _land(vehicle, telemetry, landing_timeout_s, pacer)

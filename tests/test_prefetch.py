@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from replay.prefetch import prefetched
+from pipeline.prefetch import prefetched
 
 
 def test_items_arrive_in_order_and_all_of_them() -> None:
