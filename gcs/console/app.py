@@ -39,7 +39,7 @@ from pipeline.engine import (
 )
 
 UI_HZ = 15.0  # video, map and status line
-TEXT_HZ = 4.0  # the text panes: the table re-renders whole on any change, and text reads slowly
+TEXT_HZ = 2.0  # the text panes: a table update re-renders it whole (a third of a refresh at 4 Hz)
 NARROW = 100  # below this many columns the map pane folds away
 SHORT = 30  # below this many rows the event log folds away
 
