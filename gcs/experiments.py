@@ -14,6 +14,7 @@ import numpy as np
 
 from pipeline.engine import MissionEngine
 from pipeline.engine_config import EngineConfig
+from pipeline.forecast import ClairvoyantForecast
 from pipeline.mission import MissionResult, run_mission
 from pipeline.observe import TrackerObserver, TruthObserver
 from pipeline.vehicle import KinematicLimits, KinematicVehicle
@@ -25,15 +26,27 @@ METHODS: dict[str, dict] = {
     "predictive": {"use_prediction": True, "planner": "aco"},  # the paper's experimental drone
     "current_position": {"use_prediction": False, "planner": "aco"},  # its comparison drone
     "greedy": {"use_prediction": True, "planner": "greedy"},  # nearest intercept next
-    "oracle": {"use_prediction": True, "planner": "exact", "truth": True},  # perfect state, exact
+    # An upper bound, not a drone that could fly: it knows every target's true future trajectory
+    # and plans on it exactly (Held-Karp).
+    "oracle": {"use_prediction": True, "planner": "exact", "truth": True, "clairvoyant": True},
 }
 
 
-def fly(scene: SyntheticScene, config: EngineConfig, truth: bool = False) -> MissionResult:
-    """One mission over the scene, targets marked from its first frame's ground truth."""
-    engine = MissionEngine(config, observer=TruthObserver() if truth else TrackerObserver())
+def fly(
+    scene: SyntheticScene, config: EngineConfig, truth: bool = False, clairvoyant: bool = False
+) -> MissionResult:
+    """One mission over the scene, targets marked from its first frame's ground truth.
+
+    `clairvoyant` plans on the scene's true future instead of the Kalman forecast (needs `truth`,
+    which binds each target to the scene's id for it).
+    """
+    forecast = ClairvoyantForecast(scene.times, scene.trajectories()) if clairvoyant else None
+    engine = MissionEngine(
+        config, observer=TruthObserver() if truth else TrackerObserver(), forecast=forecast
+    )
     limits = KinematicLimits(max_speed=config.drone_speed)
-    return run_mission(scene, engine, KinematicVehicle(limits))
+    frames = scene.truth_frames() if truth else iter(scene)  # ground truth needs no pixels
+    return run_mission(frames, engine, KinematicVehicle(limits))
 
 
 def fly_method(
@@ -41,12 +54,13 @@ def fly_method(
 ) -> MissionResult:
     settings = dict(METHODS[method])
     observe_truth = settings.pop("truth", False) or truth
-    return fly(scene, base.replace(**settings), truth=observe_truth)
+    clairvoyant = settings.pop("clairvoyant", False)
+    return fly(scene, base.replace(**settings), truth=observe_truth, clairvoyant=clairvoyant)
 
 
-def paper_config(spec: ScenarioSpec, **changes) -> EngineConfig:
+def paper_config(spec: ScenarioSpec, settings: EngineConfig | None = None) -> EngineConfig:
     """Mission settings of the paper's experiments: the scenario's drone speed, headless start."""
-    return EngineConfig(drone_speed=spec.drone_speed_m_s, auto_start=True).replace(**changes)
+    return (settings or EngineConfig()).replace(drone_speed=spec.drone_speed_m_s, auto_start=True)
 
 
 @dataclass(frozen=True)
@@ -114,9 +128,13 @@ def monte_carlo(
     truth: bool = False,
     methods: Sequence[str] = tuple(METHODS),
     progress: Callable[[int], None] | None = None,
+    settings: EngineConfig | None = None,
 ) -> tuple[dict[str, MethodStats], float, dict[str, list[MissionResult]]]:
-    """Every method on every seeded scene; returns stats, predictive's win rate and the runs."""
-    base = paper_config(spec)
+    """Every method on every seeded scene; returns stats, predictive's win rate and the runs.
+
+    `settings` are the mission settings every drone starts from (default the engine's).
+    """
+    base = paper_config(spec, settings)
     runs: dict[str, list[MissionResult]] = {m: [] for m in methods}
     for k, seed in enumerate(seeds):
         for method, result in compare(

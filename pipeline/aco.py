@@ -28,7 +28,7 @@ import numpy as np
 from pipeline.aco_kernels import blend, moving_ants, static_ants
 from pipeline.aco_problem import MovingTargets, Tour, check_matrix, rotate_to_zero, tour_length
 from pipeline.errors import ConfigError
-from pipeline.intercept import greedy_intercept_order, mission_time_nb
+from pipeline.intercept import greedy_order_nb, mission_time_nb
 from pipeline.localsearch import local_search, moving_local_search, neighbour_lists
 
 LocalSearch = Literal["none", "2opt", "2opt+oropt"]
@@ -216,7 +216,7 @@ class _Moving:
         self, tau: np.ndarray, p: ACOParams, seed: int, tours: np.ndarray, lengths: np.ndarray
     ) -> None:
         pr = self.prob
-        moving_ants(tau, p.alpha, p.beta, pr.start, pr.speed, pr.positions, pr.velocities,
+        moving_ants(tau, p.alpha, p.beta, pr.start, pr.speed, pr.knots, pr.first,
                     self.ls_mode, p.ls_best, self.near, seed, tours, lengths)  # fmt: skip
 
     def improve(self, tour: np.ndarray, active: np.ndarray) -> float:
@@ -226,17 +226,17 @@ class _Moving:
         awake = np.ascontiguousarray(active[tour[1:]])  # node flags -> flags by position
         order = tour[1:] - 1
         if self.ls_mode:
-            cost = moving_local_search(order, pr.start, pr.speed, pr.positions, pr.velocities,
+            cost = moving_local_search(order, pr.start, pr.speed, pr.knots, pr.first,
                                        self.ls_mode == 2, self.near, awake)  # fmt: skip
         else:
-            cost = mission_time_nb(order, pr.start, pr.speed, pr.positions, pr.velocities)
+            cost = mission_time_nb(order, pr.start, pr.speed, pr.knots, pr.first)
         tour[1:] = order + 1
         return float(cost)
 
     def greedy(self) -> np.ndarray:
         pr = self.prob
-        order = greedy_intercept_order(pr.start, pr.speed, pr.positions, pr.velocities)
-        return np.concatenate(([0], np.asarray(order, dtype=np.int64) + 1))
+        order = greedy_order_nb(pr.start, pr.speed, pr.knots, pr.first)
+        return np.concatenate(([0], order + 1))
 
 
 @dataclass
@@ -353,7 +353,7 @@ def _cost(problem: _Static | _Moving, tour: np.ndarray) -> float:
     if isinstance(problem, _Static):
         return tour_length(problem.d, tour)
     pr = problem.prob
-    return float(mission_time_nb(tour[1:] - 1, pr.start, pr.speed, pr.positions, pr.velocities))
+    return float(mission_time_nb(tour[1:] - 1, pr.start, pr.speed, pr.knots, pr.first))
 
 
 def _spread(p: ACOParams, lengths: np.ndarray, best_cost: float) -> float:

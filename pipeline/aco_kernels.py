@@ -13,7 +13,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from pipeline.intercept import intercept_dt, mission_time_nb
+from pipeline.intercept import meet_dt, mission_time_nb, position_at
 from pipeline.localsearch import local_search, moving_local_search
 
 
@@ -114,8 +114,8 @@ def moving_ants(
     beta: float,
     start: np.ndarray,
     speed: float,
-    pos: np.ndarray,
-    vel: np.ndarray,
+    knots: np.ndarray,
+    first: np.ndarray,
     ls_mode: int,
     ls_best: int,
     near: np.ndarray,
@@ -143,9 +143,7 @@ def moving_ants(
                 w[j] = 0.0
                 dts[j] = np.inf
                 if not visited[j]:
-                    dts[j] = intercept_dt(pos[j, 0] + vel[j, 0] * t - x,
-                                          pos[j, 1] + vel[j, 1] * t - y,
-                                          vel[j, 0], vel[j, 1], speed)  # fmt: skip
+                    dts[j] = meet_dt(knots, first, j, t, x, y, speed)
                     if dts[j] < np.inf:
                         w[j] = _weight(tau[cur, j + 1], (1.0 / (dts[j] + 1e-9)) ** beta, alpha)
                 total += w[j]
@@ -157,15 +155,14 @@ def moving_ants(
                         break
             if dts[nxt] < np.inf:
                 t += dts[nxt]
-            x = pos[nxt, 0] + vel[nxt, 0] * t
-            y = pos[nxt, 1] + vel[nxt, 1] * t
+            x, y = position_at(knots, first, nxt, t)
             tours[k, step + 1] = nxt + 1
             visited[nxt] = True
             cur = nxt + 1
         tours[k, 0] = 0
         for step in range(m):
             order[step] = tours[k, step + 1] - 1
-        lengths[k] = mission_time_nb(order, start, speed, pos, vel)
+        lengths[k] = mission_time_nb(order, start, speed, knots, first)
     if ls_mode == 0:
         return
     ranked = np.argsort(lengths)
@@ -174,7 +171,8 @@ def moving_ants(
         k = ranked[r]
         for step in range(m):
             order[step] = tours[k, step + 1] - 1
-        lengths[k] = moving_local_search(order, start, speed, pos, vel, ls_mode == 2, near, awake)
+        lengths[k] = moving_local_search(order, start, speed, knots, first, ls_mode == 2, near,
+                                         awake)  # fmt: skip
         for step in range(m):
             tours[k, step + 1] = order[step] + 1
 

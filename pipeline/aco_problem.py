@@ -1,8 +1,8 @@
 """What every tour solver shares: the `Tour` result and validation of the two kinds of problem.
 
 A static problem is a square matrix of non-negative finite distances, node 0 the start. A moving
-target problem is a start point, a drone speed and targets' positions (at the start time) and
-velocities; its cost is the chained-intercept mission time of `pipeline.intercept`.
+target problem is a start point, a drone speed and the targets' (piecewise-linear) motion from
+the start time; its cost is the chained-intercept mission time of `pipeline.intercept`.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.errors import ConfigError
-from pipeline.intercept import check_point, check_speed, check_targets
+from pipeline.intercept import check_point, check_speed, cv_knots, position_at, segment_at
 
 
 @dataclass(frozen=True)
@@ -27,23 +27,41 @@ class Tour:
 
 @dataclass(frozen=True)
 class MovingTargets:
-    """Start point, drone speed and the targets' positions at the start time with velocities."""
+    """Start point, drone speed and where the targets will be: knots of piecewise-linear motion
+    (`pipeline.intercept`), times counted from the start time."""
 
     start: np.ndarray
     speed: float
-    positions: np.ndarray
-    velocities: np.ndarray
+    knots: np.ndarray  # (K, 5) rows (t, x, y, vx, vy)
+    first: np.ndarray  # (n + 1,) target j owns knot rows first[j] .. first[j + 1] - 1
 
     @classmethod
     def build(
         cls, start: np.ndarray, speed: float, positions: np.ndarray, velocities: np.ndarray
     ) -> MovingTargets:
-        pos, vel = check_targets(positions, velocities)
-        return cls(check_point(start, "start position"), check_speed(speed), pos, vel)
+        """Targets at constant velocity, at `positions` at the start time."""
+        return cls.of_knots(start, speed, *cv_knots(positions, velocities))
+
+    @classmethod
+    def of_knots(
+        cls, start: np.ndarray, speed: float, knots: np.ndarray, first: np.ndarray
+    ) -> MovingTargets:
+        return cls(check_point(start, "start position"), check_speed(speed), knots, first)
 
     @property
     def n(self) -> int:
-        return len(self.positions)
+        return len(self.first) - 1
+
+    @property
+    def positions(self) -> np.ndarray:
+        """(n, 2) where the targets are at the start time."""
+        return np.array([position_at(self.knots, self.first, j, 0.0) for j in range(self.n)])
+
+    @property
+    def velocities(self) -> np.ndarray:
+        """(n, 2) the targets' velocities at the start time."""
+        rows = [segment_at(self.knots, self.first, j, 0.0) for j in range(self.n)]
+        return self.knots[rows, 3:5].reshape(-1, 2)
 
 
 def check_matrix(dist: np.ndarray) -> np.ndarray:

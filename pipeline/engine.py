@@ -19,8 +19,9 @@ import numpy as np
 
 from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError
+from pipeline.forecast import Forecast, KalmanForecast
 from pipeline.heldkarp import MAX_NODES
-from pipeline.intercept import greedy_intercept_order, intercept_time
+from pipeline.motion import Motion
 from pipeline.observe import Observation, Observer, TrackerObserver, match_truth
 from pipeline.planner import MovingTargetPlanner, Plan, Target
 from pipeline.prediction import Prediction, PredictorConfig, TargetPredictor
@@ -197,10 +198,14 @@ class MissionEngine:
         config: EngineConfig | None = None,
         observer: Observer | None = None,
         predictor: PredictorConfig | None = None,
+        forecast: Forecast | None = None,
     ) -> None:
         self.config = config or EngineConfig()
         self.observer = observer or TrackerObserver()
         self.predictor_config = predictor or PredictorConfig()
+        self.forecast = forecast or KalmanForecast(
+            self.config.use_prediction, self.config.forecast_horizon_s
+        )
         exact_max = MAX_NODES if self.config.planner == "exact" else 9
         self.planner = MovingTargetPlanner(seed=self.config.seed, exact_max=exact_max)
         self.state = MissionState.IDLE
@@ -229,6 +234,7 @@ class MissionEngine:
         self._t, self._frame, self._step_events = frame.timestamp, frame.index, []
         self._footprint = footprint(frame)
         self._predictions: dict[int, Prediction] = {}
+        self._motions: dict[int, Motion] = {}
         for obs in self.observer.update(frame):
             self._observe(obs, frame)
         for action in actions:
@@ -252,6 +258,15 @@ class MissionEngine:
             predictor = self._targets[target_id].predictor
             self._predictions[target_id] = predictor.predict(self._t)
         return self._predictions[target_id]
+
+    def _motion(self, target_id: int) -> Motion:
+        """Each target's forecast motion from this step's time, computed once per step."""
+        if target_id not in self._motions:
+            target = self._targets[target_id]
+            self._motions[target_id] = self.forecast.motion(
+                self._t, self._prediction(target_id), target.truth_id
+            )
+        return self._motions[target_id]
 
     def _auto_start_due(self) -> bool:
         if not (self.auto_start and self.state is MissionState.IDLE and self._plannable()):
@@ -409,12 +424,7 @@ class MissionEngine:
         return catchable or (bool(active) and self._plan is None)
 
     def _planning_inputs(self) -> list[Target]:
-        out = []
-        for target_id in self._active():
-            pred = self._prediction(target_id)
-            vel = pred.velocity if self.config.use_prediction else np.zeros(2)
-            out.append((target_id, pred.position, vel))
-        return out
+        return [(target_id, self._motion(target_id)) for target_id in self._active()]
 
     def _plan_if_needed(self, drone: np.ndarray) -> None:
         if self.state not in (MissionState.IDLE, MissionState.ACTIVE, MissionState.HELD):
@@ -503,11 +513,7 @@ class MissionEngine:
     def _solve(self, drone: np.ndarray, targets: Sequence[Target]) -> Plan:
         cfg = self.config
         if cfg.planner == "greedy":  # a baseline: always the soonest-caught target next
-            pos = np.array([t[1] for t in targets])
-            vel = np.array([t[2] for t in targets])
-            order = greedy_intercept_order(drone, cfg.drone_speed, pos, vel)
-            ids = [targets[k][0] for k in order]
-            return self.planner.evaluate(drone, self._t, cfg.drone_speed, targets, ids)
+            return self.planner.greedy(drone, self._t, cfg.drone_speed, targets)
         return self.planner.plan(
             drone, self._t, cfg.drone_speed, targets, time_limit=cfg.planner_time_limit
         )
@@ -532,15 +538,15 @@ class MissionEngine:
             return Command(CommandKind.LAND)
         if self.state is not MissionState.ACTIVE or not self._plan or not self._plan.order:
             return Command(CommandKind.HOLD)
-        pred: Prediction = self._prediction(self._plan.order[0])
-        aim = pred.position
-        if cfg.use_prediction:
-            dt = intercept_time(drone, cfg.drone_speed, pred.position, pred.velocity)
-            if dt is not None:
-                # Never aim past the ground the camera sees: a target tracked inside it either
-                # turns before the edge or leaves, and either way the edge is the last fix.
-                dt = min(dt, _exit_time(pred.position, pred.velocity, self._footprint))
-                aim = pred.position + pred.velocity * dt
+        # Aim where the forecast says the next target will be met (where it is, if never).
+        motion = self._motion(self._plan.order[0])
+        dt = motion.meet(self._t, drone, cfg.drone_speed)
+        here = motion.at(self._t)
+        aim = motion.at(self._t + dt) if math.isfinite(dt) else here
+        # Never aim past the ground the camera sees: a target tracked inside it either turns
+        # before the edge or leaves, and either way the edge is the last fix. The aim is cut
+        # back to where the line here -> aim leaves the footprint: here + (aim - here) min(1, u).
+        aim = here + (aim - here) * min(1.0, _exit_time(here, aim - here, self._footprint))
         delta = aim - drone
         distance = float(np.hypot(*delta))
         point = (float(aim[0]), float(aim[1]))

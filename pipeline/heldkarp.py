@@ -16,7 +16,7 @@ import numpy as np
 
 from pipeline.aco_problem import MovingTargets, Tour, check_matrix, rotate_to_zero
 from pipeline.errors import ConfigError
-from pipeline.intercept import intercept_dt
+from pipeline.intercept import meet_dt, position_at
 
 MAX_NODES = 16  # visited nodes besides the start: 2^16 * 16 states is ~8 MB and well under a second
 
@@ -53,30 +53,25 @@ def _held_karp_static(d: np.ndarray) -> tuple[np.ndarray, float]:
 
 @nb.njit(cache=True)
 def _held_karp_moving(
-    start: np.ndarray, speed: float, pos: np.ndarray, vel: np.ndarray
+    start: np.ndarray, speed: float, knots: np.ndarray, first: np.ndarray
 ) -> tuple[np.ndarray, float]:
     """dp[S, j]: earliest time (from t0) target j is met having met exactly the set S."""
-    m = pos.shape[0]
+    m = first.shape[0] - 1
     full = (1 << m) - 1
     dp = np.full((1 << m, m), np.inf)
     parent = np.full((1 << m, m), -1, dtype=np.int64)
     for j in range(m):
-        dp[1 << j, j] = intercept_dt(
-            pos[j, 0] - start[0], pos[j, 1] - start[1], vel[j, 0], vel[j, 1], speed
-        )
+        dp[1 << j, j] = meet_dt(knots, first, j, 0.0, start[0], start[1], speed)
     for S in range(1, full + 1):
         for j in range(m):
             t = dp[S, j]
             if t == np.inf or not (S >> j) & 1:
                 continue
-            x = pos[j, 0] + vel[j, 0] * t
-            y = pos[j, 1] + vel[j, 1] * t
+            x, y = position_at(knots, first, j, t)
             for k in range(m):
                 if (S >> k) & 1:
                     continue
-                px = pos[k, 0] + vel[k, 0] * t - x
-                py = pos[k, 1] + vel[k, 1] * t - y
-                c = t + intercept_dt(px, py, vel[k, 0], vel[k, 1], speed)
+                c = t + meet_dt(knots, first, k, t, x, y, speed)
                 T = S | (1 << k)
                 if c < dp[T, k]:
                     dp[T, k] = c
@@ -86,8 +81,7 @@ def _held_karp_moving(
         t = dp[full, j]
         if t == np.inf:
             continue
-        x = pos[j, 0] + vel[j, 0] * t
-        y = pos[j, 1] + vel[j, 1] * t
+        x, y = position_at(knots, first, j, t)
         c = t + math.hypot(start[0] - x, start[1] - y) / speed
         if c < best:
             best, last = c, j
@@ -135,9 +129,7 @@ def held_karp_moving(problem: MovingTargets) -> Tour:
         raise ConfigError(f"Held-Karp is limited to {MAX_NODES} targets, got {m}")
     if m == 0:
         return Tour((), 0.0)
-    order, t = _held_karp_moving(
-        problem.start, problem.speed, problem.positions, problem.velocities
-    )
+    order, t = _held_karp_moving(problem.start, problem.speed, problem.knots, problem.first)
     if not math.isfinite(t):
         return Tour(tuple(range(m)), math.inf)
     return Tour(tuple(int(v) for v in order), float(t))

@@ -1,9 +1,12 @@
-"""Intercept maths: when a drone at constant speed first meets a target moving at constant velocity.
+"""Intercept maths: when a drone at constant speed first meets a moving target.
 
-The moving-target tour (Helvig, Robins and Zelikovsky) is costed by chaining these intercepts
-along a visiting order: the drone leaves the start, meets each target where it will be, and flies
-back to the start. Coordinates are ground metres (east, north), times seconds. The numba kernels
-here are shared by the exact solver and the ant colony so every solver costs a tour the same way.
+The closed form is for a target at constant velocity; a target on a piecewise-linear trajectory
+(a velocity trusted up to a horizon, or a synthetic scene's true future) is met on the segment
+where the drone's reach first covers it. The moving-target tour (Helvig, Robins and Zelikovsky)
+is costed by chaining these intercepts along a visiting order: the drone leaves the start, meets
+each target where it will be, and flies back to the start. Coordinates are ground metres (east,
+north), times seconds. The numba kernels here are shared by the exact solver, the ant colony and
+the greedy baseline, so every solver costs a tour the same way.
 """
 
 from __future__ import annotations
@@ -50,6 +53,68 @@ def intercept_dt(px: float, py: float, vx: float, vy: float, speed: float) -> fl
     return best
 
 
+# -- piecewise-linear target motion --------------------------------------------------------------
+#
+# Every solver costs tours on the same representation of where each target will be: a
+# piecewise-linear trajectory. Target j owns knot rows first[j] .. first[j + 1] - 1 of `knots`,
+# each row (t_k, x_k, y_k, vx_k, vy_k): on [t_k, t_{k+1}) the target is at p_k + v_k (t - t_k).
+# The first segment also runs backwards and the last forwards for ever. One knot is the classic
+# constant-velocity target; two (the second with v = 0) a velocity trusted only up to a horizon;
+# a knot per video frame the true future of a synthetic scene. Times count from the plan's start.
+
+
+@nb.njit(cache=True, inline="always")
+def segment_at(knots: np.ndarray, first: np.ndarray, j: int, t: float) -> int:
+    """Row of target j's knot whose segment holds time t: the last t_k <= t (binary search)."""
+    lo, hi = first[j], first[j + 1] - 1
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if knots[mid, 0] <= t:
+            lo = mid
+        else:
+            hi = mid - 1
+    return lo
+
+
+@nb.njit(cache=True, inline="always")
+def _line_at(knots: np.ndarray, k: int, t: float) -> tuple[float, float]:
+    """Segment k's line at time t, extended beyond the segment: p_k + v_k (t - t_k)."""
+    dt = t - knots[k, 0]
+    return knots[k, 1] + knots[k, 3] * dt, knots[k, 2] + knots[k, 4] * dt
+
+
+@nb.njit(cache=True, inline="always")
+def position_at(knots: np.ndarray, first: np.ndarray, j: int, t: float) -> tuple[float, float]:
+    """Target j's position at time t, on the segment holding t."""
+    return _line_at(knots, segment_at(knots, first, j, t), t)
+
+
+@nb.njit(cache=True)
+def meet_dt(
+    knots: np.ndarray, first: np.ndarray, j: int, t: float, x: float, y: float, speed: float
+) -> float:
+    """Smallest dt >= 0 at which a drone at (x, y) at time t can meet target j; inf if never.
+
+    With g(u) = |p(u) - (x, y)| - s (u - t), the meeting is the first root of g. On a segment
+    slower than the drone g falls strictly (g' <= |v_k| - s < 0), so for a target slower than the
+    drone on every segment after t the root is unique: bisect the knots for the first one where
+    g <= 0, then the root lies on the segment before it and is the closed-form constant-velocity
+    intercept of that segment (`intercept_dt`, its line extended back to time t).
+    """
+    k0 = segment_at(knots, first, j, t)
+    lo, hi = k0 + 1, first[j + 1]  # first knot after t with g <= 0 is in [lo, hi]; hi: none
+    while lo < hi:
+        mid = (lo + hi) // 2
+        gap = math.hypot(knots[mid, 1] - x, knots[mid, 2] - y)
+        if gap <= speed * (knots[mid, 0] - t):
+            hi = mid
+        else:
+            lo = mid + 1
+    k = lo - 1
+    px, py = _line_at(knots, k, t)
+    return intercept_dt(px - x, py - y, knots[k, 3], knots[k, 4], speed)
+
+
 @nb.njit(cache=True)
 def fly(
     order: np.ndarray,
@@ -59,8 +124,8 @@ def fly(
     x: float,
     y: float,
     speed: float,
-    pos: np.ndarray,
-    vel: np.ndarray,
+    knots: np.ndarray,
+    first: np.ndarray,
     bound: float = np.inf,
 ) -> tuple[float, float, float]:
     """State (time, x, y) after visiting order[f:r], starting from state (t, x, y).
@@ -69,25 +134,23 @@ def fly(
     """
     for k in range(f, r):
         j = order[k]
-        dt = intercept_dt(pos[j, 0] + vel[j, 0] * t - x, pos[j, 1] + vel[j, 1] * t - y,
-                          vel[j, 0], vel[j, 1], speed)  # fmt: skip
+        dt = meet_dt(knots, first, j, t, x, y, speed)
         t += dt
         if t >= bound or dt == np.inf:
             return np.inf, x, y
-        x = pos[j, 0] + vel[j, 0] * t
-        y = pos[j, 1] + vel[j, 1] * t
+        x, y = position_at(knots, first, j, t)
     return t, x, y
 
 
 @nb.njit(cache=True)
 def mission_time_nb(
-    order: np.ndarray, start: np.ndarray, speed: float, pos: np.ndarray, vel: np.ndarray
+    order: np.ndarray, start: np.ndarray, speed: float, knots: np.ndarray, first: np.ndarray
 ) -> float:
     """Mission time of start -> targets in `order` -> start; inf if one escapes.
 
-    Times count from the start; `pos` are the targets' positions then and `vel` their velocities.
+    Times count from the start, as do the knot times.
     """
-    t, x, y = fly(order, 0, order.shape[0], 0.0, start[0], start[1], speed, pos, vel)
+    t, x, y = fly(order, 0, order.shape[0], 0.0, start[0], start[1], speed, knots, first)
     return t + math.hypot(start[0] - x, start[1] - y) / speed
 
 
@@ -125,6 +188,16 @@ class InterceptChain:
         return self.unreachable_at is None
 
 
+def cv_knots(
+    positions: np.ndarray, velocities: np.ndarray, t_ref: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Knots of constant-velocity targets, one each: at `positions` at t_ref, then `velocities`."""
+    pos, vel = check_targets(positions, velocities)
+    n = len(pos)
+    knots = np.column_stack([np.full(n, float(t_ref)), pos, vel]).reshape(n, 5)
+    return np.ascontiguousarray(knots), np.arange(n + 1, dtype=np.int64)
+
+
 def chain_intercepts(
     start_pos: np.ndarray | Sequence[float],
     start_time: float,
@@ -140,39 +213,50 @@ def chain_intercepts(
     `velocities` (n, 2) their constant velocities. If a target cannot be caught, the chain stops
     there with `unreachable_at` set and an infinite mission time.
     """
-    start = check_point(start_pos, "start position")
-    s = check_speed(speed)
-    pos, vel = check_targets(positions, velocities)
     t_ref = start_time if ref_time is None else float(ref_time)
     if not math.isfinite(start_time) or not math.isfinite(t_ref):
         raise ConfigError("start and reference times must be finite")
-    here, t = start.copy(), float(start_time)
+    knots, first = cv_knots(positions, velocities, t_ref - start_time)
+    return chain_knots(start_pos, start_time, speed, knots, first, order)
+
+
+def chain_knots(
+    start_pos: np.ndarray | Sequence[float],
+    start_time: float,
+    speed: float,
+    knots: np.ndarray,
+    first: np.ndarray,
+    order: Sequence[int],
+) -> InterceptChain:
+    """`chain_intercepts` for targets on knots whose times count from `start_time`."""
+    start = check_point(start_pos, "start position")
+    s = check_speed(speed)
+    n = len(first) - 1
+    (x, y), t = start, 0.0
     times: list[float] = []
     points: list[np.ndarray] = []
     length = 0.0
     for k, j in enumerate(order):
-        if not 0 <= j < len(pos):
-            raise ConfigError(f"order names target index {j}, but there are {len(pos)} targets")
-        now = pos[j] + vel[j] * (t - t_ref)
-        dt = intercept_dt(*(now - here), *vel[j], s)
+        if not 0 <= j < n:
+            raise ConfigError(f"order names target index {j}, but there are {n} targets")
+        dt = float(meet_dt(knots, first, j, t, x, y, s))
         if math.isinf(dt):
             return InterceptChain(tuple(times), tuple(points), math.inf, math.inf, k)
         t += dt
-        meet = pos[j] + vel[j] * (t - t_ref)
+        x, y = position_at(knots, first, j, t)
         length += dt * s
-        times.append(t)
-        points.append(meet)
-        here = meet
-    back = float(np.hypot(*(start - here)))
-    return InterceptChain(tuple(times), tuple(points), t + back / s, length + back)
+        times.append(start_time + t)
+        points.append(np.array([x, y]))
+    back = math.hypot(start[0] - x, start[1] - y)
+    return InterceptChain(tuple(times), tuple(points), start_time + t + back / s, length + back)
 
 
 @nb.njit(cache=True)
 def greedy_order_nb(
-    start: np.ndarray, speed: float, pos: np.ndarray, vel: np.ndarray
+    start: np.ndarray, speed: float, knots: np.ndarray, first: np.ndarray
 ) -> np.ndarray:
     """Nearest-intercept order; targets that cannot be caught go last, in index order."""
-    m = pos.shape[0]
+    m = first.shape[0] - 1
     order = np.empty(m, dtype=np.int64)
     done = np.zeros(m, dtype=np.bool_)
     x, y, t = start[0], start[1], 0.0
@@ -180,16 +264,14 @@ def greedy_order_nb(
         best, nxt = np.inf, -1
         for j in range(m):
             if not done[j]:
-                dt = intercept_dt(pos[j, 0] + vel[j, 0] * t - x, pos[j, 1] + vel[j, 1] * t - y,
-                                  vel[j, 0], vel[j, 1], speed)  # fmt: skip
+                dt = meet_dt(knots, first, j, t, x, y, speed)
                 if nxt < 0 or dt < best:
                     best, nxt = dt, j
         order[step] = nxt
         done[nxt] = True
         if best < np.inf:
             t += best
-            x = pos[nxt, 0] + vel[nxt, 0] * t
-            y = pos[nxt, 1] + vel[nxt, 1] * t
+            x, y = position_at(knots, first, nxt, t)
     return order
 
 
@@ -200,8 +282,9 @@ def greedy_intercept_order(
 
     Targets that cannot be caught from where the drone is go last, in index order.
     """
-    pos, vel = check_targets(positions, velocities)
-    order = greedy_order_nb(check_point(start_pos, "start position"), check_speed(speed), pos, vel)
+    knots, first = cv_knots(positions, velocities)
+    order = greedy_order_nb(check_point(start_pos, "start position"), check_speed(speed),
+                            knots, first)  # fmt: skip
     return [int(j) for j in order]
 
 

@@ -220,8 +220,8 @@ def _prefix(
     f: int,
     start: np.ndarray,
     speed: float,
-    pos: np.ndarray,
-    vel: np.ndarray,
+    knots: np.ndarray,
+    first: np.ndarray,
     T: np.ndarray,
     X: np.ndarray,
     Y: np.ndarray,
@@ -231,7 +231,7 @@ def _prefix(
     T[0], X[0], Y[0] = 0.0, start[0], start[1]
     m = order.shape[0]
     for k in range(f, m):
-        T[k + 1], X[k + 1], Y[k + 1] = fly(order, k, k + 1, T[k], X[k], Y[k], speed, pos, vel)
+        T[k + 1], X[k + 1], Y[k + 1] = fly(order, k, k + 1, T[k], X[k], Y[k], speed, knots, first)
     return T[m] + math.hypot(start[0] - X[m], start[1] - Y[m]) / speed
 
 
@@ -243,8 +243,8 @@ def _try_order(
     cur: float,
     start: np.ndarray,
     speed: float,
-    pos: np.ndarray,
-    vel: np.ndarray,
+    knots: np.ndarray,
+    first: np.ndarray,
     T: np.ndarray,
     X: np.ndarray,
     Y: np.ndarray,
@@ -258,11 +258,11 @@ def _try_order(
     m = tmp.shape[0]
     r = e + 2 if e + 1 < m else m
     bound = T[r] - _EPS * max(1.0, T[r]) if r < m else cur
-    t, x, y = fly(tmp, f, r, T[f], X[f], Y[f], speed, pos, vel, bound)
+    t, x, y = fly(tmp, f, r, T[f], X[f], Y[f], speed, knots, first, bound)
     if t == np.inf:
         return np.inf
     if r < m:
-        t, x, y = fly(tmp, r, m, t, x, y, speed, pos, vel, cur)
+        t, x, y = fly(tmp, r, m, t, x, y, speed, knots, first, cur)
         if t == np.inf:
             return np.inf
     total = t + math.hypot(start[0] - x, start[1] - y) / speed
@@ -278,8 +278,8 @@ def _settle(
     keep: bool,
     start: np.ndarray,
     speed: float,
-    pos: np.ndarray,
-    vel: np.ndarray,
+    knots: np.ndarray,
+    first: np.ndarray,
     T: np.ndarray,
     X: np.ndarray,
     Y: np.ndarray,
@@ -291,7 +291,7 @@ def _settle(
             order[k] = tmp[k]
         else:
             tmp[k] = order[k]
-    return _prefix(order, f, start, speed, pos, vel, T, X, Y) if keep else cur
+    return _prefix(order, f, start, speed, knots, first, T, X, Y) if keep else cur
 
 
 @nb.njit(cache=True)
@@ -304,8 +304,8 @@ def _improve_at(
     near: np.ndarray,
     start: np.ndarray,
     speed: float,
-    pos: np.ndarray,
-    vel: np.ndarray,
+    knots: np.ndarray,
+    first: np.ndarray,
     T: np.ndarray,
     X: np.ndarray,
     Y: np.ndarray,
@@ -326,8 +326,8 @@ def _improve_at(
             continue
         for k in range(hi - lo + 1):
             tmp[lo + k] = order[hi - k]
-        c = _try_order(tmp, lo, hi, cur, start, speed, pos, vel, T, X, Y)
-        cur = _settle(order, tmp, lo, hi, c < np.inf, start, speed, pos, vel, T, X, Y, cur)
+        c = _try_order(tmp, lo, hi, cur, start, speed, knots, first, T, X, Y)
+        cur = _settle(order, tmp, lo, hi, c < np.inf, start, speed, knots, first, T, X, Y, cur)
         if c < np.inf:
             span[0], span[1] = lo, hi
             return cur
@@ -358,8 +358,8 @@ def _improve_at(
                         tmp[k] = order[k + L]
                 for z in range(L):
                     tmp[q + z] = order[i + (L - 1 - z if rev else z)]
-                c = _try_order(tmp, lo, hi, cur, start, speed, pos, vel, T, X, Y)
-                cur = _settle(order, tmp, lo, hi, c < np.inf, start, speed, pos, vel, T, X, Y,
+                c = _try_order(tmp, lo, hi, cur, start, speed, knots, first, T, X, Y)
+                cur = _settle(order, tmp, lo, hi, c < np.inf, start, speed, knots, first, T, X, Y,
                               cur)  # fmt: skip
                 if c < np.inf:
                     span[0], span[1] = lo, hi
@@ -372,8 +372,8 @@ def moving_local_search(
     order: np.ndarray,
     start: np.ndarray,
     speed: float,
-    pos: np.ndarray,
-    vel: np.ndarray,
+    knots: np.ndarray,
+    first: np.ndarray,
     or_opt: bool,
     near: np.ndarray,
     active: np.ndarray,
@@ -388,7 +388,7 @@ def moving_local_search(
     T = np.empty(m + 1)
     X = np.empty(m + 1)
     Y = np.empty(m + 1)
-    cur = _prefix(order, 0, start, speed, pos, vel, T, X, Y)
+    cur = _prefix(order, 0, start, speed, knots, first, T, X, Y)
     tmp = order.copy()
     span = np.empty(2, dtype=np.int64)
     awake = active[:m].copy()
@@ -398,7 +398,7 @@ def moving_local_search(
         for i in range(m):
             if not awake[i]:
                 continue
-            cur = _improve_at(i, order, tmp, cur, or_opt, near, start, speed, pos, vel, T, X, Y,
+            cur = _improve_at(i, order, tmp, cur, or_opt, near, start, speed, knots, first, T, X, Y,
                               span)  # fmt: skip
             if span[0] < 0:
                 awake[i] = False

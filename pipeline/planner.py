@@ -21,9 +21,17 @@ from pipeline.aco import ACOParams, solve_moving
 from pipeline.aco_problem import MovingTargets
 from pipeline.errors import ConfigError
 from pipeline.heldkarp import MAX_NODES, held_karp_moving
-from pipeline.intercept import chain_intercepts, check_point, check_speed, mission_time_nb
+from pipeline.intercept import (
+    chain_knots,
+    check_point,
+    check_speed,
+    greedy_order_nb,
+    mission_time_nb,
+)
+from pipeline.motion import Motion, pack
 
-Target = tuple[int, np.ndarray, np.ndarray]  # id, position (east, north), velocity
+# id and its forecast motion, or id, position (east, north) and a constant velocity
+Target = tuple[int, Motion] | tuple[int, np.ndarray, np.ndarray]
 # Fewer ants and shorter neighbour lists than on TSPLIB: every intercept-cost move is flown out,
 # and live re-planning needs milliseconds, not seconds.
 PLANNER_PARAMS = ACOParams(ants=10, neighbours=6)
@@ -154,6 +162,18 @@ class MovingTargetPlanner:
         seq += [k for k in range(len(ids)) if k not in set(seq)]
         return self._costed(start, start_time, s, ids, prob, seq, reasons, "evaluate")
 
+    def greedy(
+        self,
+        start_pos: np.ndarray | Sequence[float],
+        start_time: float,
+        speed: float,
+        targets: Sequence[Target],
+    ) -> Plan:
+        """The nearest-intercept tour (a baseline): always the soonest-caught target next."""
+        start, s, ids, prob, reasons = self._problem(start_pos, start_time, speed, targets)
+        order = greedy_order_nb(prob.start, prob.speed, prob.knots, prob.first)
+        return self._costed(start, start_time, s, ids, prob, list(order), reasons, "greedy")
+
     def _problem(
         self,
         start_pos: np.ndarray | Sequence[float],
@@ -167,24 +187,19 @@ class MovingTargetPlanner:
         if not math.isfinite(start_time):
             raise ConfigError(f"start time must be finite, got {start_time}")
         ids: list[int] = []
-        pos: list[np.ndarray] = []
-        vel: list[np.ndarray] = []
+        motions: list[Motion] = []
         reasons: dict[int, str] = {}
-        seen: set[int] = set()
         for entry in targets:
-            tid, p, v = int(entry[0]), check_point(entry[1], "target position"), \
-                check_point(entry[2], "target velocity")  # fmt: skip
-            if tid in seen:
+            tid, motion = int(entry[0]), _motion(entry, start_time)
+            if tid in reasons or tid in ids:
                 raise ConfigError(f"target id {tid} is listed twice")
-            seen.add(tid)
-            vs = float(np.hypot(*v))
+            vs = motion.max_speed(start_time)
             if vs >= s:
                 reasons[tid] = f"moves at {vs:.2f} m/s, not slower than the drone's {s:.2f} m/s"
                 continue
             ids.append(tid)
-            pos.append(p)
-            vel.append(v)
-        prob = MovingTargets.build(start, s, np.reshape(pos, (-1, 2)), np.reshape(vel, (-1, 2)))
+            motions.append(motion)
+        prob = MovingTargets.of_knots(start, s, *pack(motions, start_time))
         return start, s, tuple(ids), prob, reasons
 
     def _warm_start(
@@ -205,7 +220,7 @@ class MovingTargetPlanner:
                 continue
             costs = [
                 mission_time_nb(np.array([*order[:q], k, *order[q:]], dtype=np.int64),
-                                prob.start, prob.speed, prob.positions, prob.velocities)
+                                prob.start, prob.speed, prob.knots, prob.first)
                 for q in range(len(order) + 1)
             ]  # fmt: skip
             q = int(np.argmin(costs))
@@ -233,8 +248,7 @@ class MovingTargetPlanner:
         reasons: dict[int, str],
         solver: str,
     ) -> Plan:
-        chain = chain_intercepts(start, start_time, speed, prob.positions, prob.velocities,
-                                 list(order_idx))  # fmt: skip
+        chain = chain_knots(start, start_time, speed, prob.knots, prob.first, list(order_idx))
         return Plan(
             order=tuple(ids[k] for k in order_idx),
             intercept_times=chain.times,
@@ -255,3 +269,10 @@ def _compile_kernels() -> None:
     prob = MovingTargets.build(np.zeros(2), 10.0, rng.uniform(-9, 9, (5, 2)), np.zeros((5, 2)))
     held_karp_moving(prob)
     solve_moving(prob, iterations=1, init_order=np.arange(5))
+
+
+def _motion(entry: Target, start_time: float) -> Motion:
+    """A target's motion: given, or its position and velocity at `start_time` held for ever."""
+    if len(entry) == 2:
+        return entry[1]  # type: ignore[return-value]
+    return Motion.constant_velocity(start_time, entry[1], entry[2])  # type: ignore[misc]

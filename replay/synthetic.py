@@ -240,6 +240,11 @@ class SyntheticScene:
         px = np.clip(px, lo, np.maximum(lo, hi))
         return self._frame_px_to_ground(i, px), v
 
+    def trajectories(self) -> np.ndarray:
+        """Every target's ground position in every frame (frames x targets x 2, m): the truth of
+        any frame, future ones included, without rendering it (integrated at construction)."""
+        return self._pos.copy()
+
     def truth(self, i: int) -> tuple[TruthTarget, ...]:
         """Ground truth of every target in frame i."""
         if not self._movers:
@@ -285,10 +290,19 @@ class SyntheticScene:
         if spec.noise_std > 0:  # signed noise as two saturating uint8 steps: +max(n,0), -max(-n,0)
             up, down = self._noise_bank[self._noise_index[i]]
             img = cv2.subtract(cv2.add(img, up), down)
+        return self._frame(i, img)
+
+    def truth_frames(self) -> Iterator[Frame]:
+        """The frames without pixels (a blank, read-only image): for runs that observe ground truth
+        and never look at the picture, at a fraction of the rendering cost."""
+        blank = np.broadcast_to(np.zeros(1, np.uint8), (self.spec.height, self.spec.width, 3))
+        return (self._frame(i, blank) for i in range(len(self)))
+
+    def _frame(self, i: int, image: np.ndarray) -> Frame:
         return Frame(
             index=i,
             timestamp=float(self.times[i]),
-            image=img,
+            image=image,
             georef=self.georef(i),
             truth=self.truth(i),
         )

@@ -8,7 +8,8 @@ import pytest
 from pipeline.aco_problem import MovingTargets, tour_length
 from pipeline.errors import ConfigError
 from pipeline.heldkarp import MAX_NODES, held_karp, held_karp_moving
-from pipeline.intercept import chain_intercepts
+from pipeline.intercept import chain_intercepts, chain_knots
+from pipeline.motion import Motion, pack
 
 
 def _matrix(n: int, seed: int) -> np.ndarray:
@@ -58,6 +59,28 @@ def test_moving_matches_brute_force(n: int) -> None:
         tour = held_karp_moving(prob)
         assert sorted(tour.order) == list(range(n))
         assert tour.length == pytest.approx(best)
+
+
+@pytest.mark.parametrize("n", [2, 4, 6])
+def test_moving_on_polylines_matches_brute_force(n: int) -> None:
+    """Exact on any trajectories slower than the drone, not only constant velocities."""
+    rng = np.random.default_rng(n)
+    motions = []
+    for _ in range(n):
+        times = np.linspace(-1.0, 120.0, 40)
+        heading = np.cumsum(rng.normal(0.0, 1.0, 40))
+        steps = np.c_[np.cos(heading), np.sin(heading)] * 6.0
+        steps *= np.diff(times, prepend=-1.0)[:, None]
+        motions.append(Motion.through(times, rng.uniform(-200, 200, 2) + np.cumsum(steps, 0)))
+    knots, first = pack(motions, 0.0)
+    prob = MovingTargets.of_knots(np.zeros(2), 10.0, knots, first)
+    best = min(
+        chain_knots(prob.start, 0.0, prob.speed, knots, first, list(p)).mission_time
+        for p in itertools.permutations(range(n))
+    )
+    tour = held_karp_moving(prob)
+    assert sorted(tour.order) == list(range(n))
+    assert tour.length == pytest.approx(best)
 
 
 def test_no_targets_and_too_many() -> None:

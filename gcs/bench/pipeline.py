@@ -13,6 +13,7 @@ import time
 from gcs.bench.report import print_table, write_json
 from gcs.cli.synth import add_scene_options, scene_from_args
 from gcs.experiments import fly, paper_config
+from pipeline.engine_config import EngineConfig
 from replay.synthetic import SyntheticScene
 
 
@@ -40,7 +41,7 @@ def _render_only(scene: SyntheticScene) -> int:
 
 def run(args: argparse.Namespace) -> int:
     spec = scene_from_args(args).spec
-    config = paper_config(spec, land_at_home=False)
+    config = paper_config(spec, EngineConfig(land_at_home=False))
 
     def fresh() -> SyntheticScene:
         scene = SyntheticScene(spec, args.seed)

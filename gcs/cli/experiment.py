@@ -11,6 +11,7 @@ from rich.progress import Progress
 
 from gcs.bench.report import print_table, write_json
 from gcs.experiments import METHODS, compare, monte_carlo, paper_config, reach
+from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError
 from pipeline.mission import MissionResult
 from replay.plots import plot_paths
@@ -43,6 +44,9 @@ def register(sub: argparse._SubParsersAction) -> None:
             p.add_argument("--seeds", type=int, default=20, help="number of scenes (default 20)")
             p.add_argument("--targets", type=int, default=6, help="targets per scene (default 6)")
             p.add_argument("--scenario", default="paper-multi", help="base scenario")
+            p.add_argument(
+                "--config", type=Path, help="mission settings for every drone ([mission] table)"
+            )
         else:
             p.add_argument("--png", type=Path, help="draw both drones' paths to this PNG")
         p.set_defaults(func=run)
@@ -141,7 +145,11 @@ def _monte_carlo(args: argparse.Namespace) -> int:
     with Progress(transient=True) as bar:
         task = bar.add_task(f"{args.seeds} scenes x {len(METHODS)} drones", total=args.seeds)
         stats, win_rate, _ = monte_carlo(
-            spec, seeds, args.truth, progress=lambda k: bar.update(task, completed=k)
+            spec,
+            seeds,
+            args.truth,
+            progress=lambda k: bar.update(task, completed=k),
+            settings=EngineConfig.from_toml(args.config) if args.config else None,
         )
     rows = [
         [m, s.mean_s, s.median_s, s.p95_s, s.visited_share, f"{s.completed}/{s.scenes}"]

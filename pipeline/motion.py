@@ -1,0 +1,93 @@
+"""Where a target will be, as the planner costs it: a piecewise-linear trajectory in time.
+
+The engine asks its forecast (`pipeline.forecast`) for one `Motion` per target and the planner
+packs them into the knot arrays every solver shares (`pipeline.intercept`). A Kalman estimate is a
+constant velocity trusted up to a horizon; a synthetic scene's ground truth is a knot per frame.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from pipeline.errors import ConfigError
+from pipeline.intercept import check_point, meet_dt, position_at, segment_at
+
+
+@dataclass(frozen=True)
+class Motion:
+    """Knots (t, x, y, vx, vy) on the mission clock, t increasing: on [t_k, t_{k+1}) the target is
+    at p_k + v_k (t - t_k); the first segment also holds before t_0 and the last for ever after."""
+
+    knots: np.ndarray  # (K, 5)
+
+    def __post_init__(self) -> None:
+        k = self.knots
+        if k.ndim != 2 or k.shape[1] != 5 or len(k) == 0 or not np.all(np.isfinite(k)):
+            raise ConfigError("motion knots must be a finite (K, 5) array with K >= 1")
+        if np.any(np.diff(k[:, 0]) <= 0):
+            raise ConfigError("motion knot times must increase")
+
+    @classmethod
+    def constant_velocity(
+        cls,
+        t0: float,
+        position: np.ndarray | Sequence[float],
+        velocity: np.ndarray | Sequence[float],
+        horizon: float = math.inf,
+    ) -> Motion:
+        """p(t) = p0 + v min(t - t0, H): the velocity is trusted for H seconds, after which the
+        target is costed as standing where the extrapolation left it."""
+        p = check_point(position, "target position")
+        v = check_point(velocity, "target velocity")
+        if not horizon > 0:
+            raise ConfigError(f"a forecast horizon must be positive, got {horizon}")
+        rows = [[t0, *p, *v]]
+        if math.isfinite(horizon) and np.any(v != 0.0):
+            rows.append([t0 + horizon, *(p + v * horizon), 0.0, 0.0])
+        return cls(np.array(rows, dtype=np.float64))
+
+    @classmethod
+    def through(cls, times: np.ndarray, points: np.ndarray) -> Motion:
+        """The polyline through (times[k], points[k]), standing still after the last point."""
+        t = np.asarray(times, dtype=np.float64)
+        p = np.asarray(points, dtype=np.float64).reshape(len(t), 2)
+        v = np.zeros_like(p)
+        v[:-1] = np.diff(p, axis=0) / np.diff(t)[:, None]  # v_k = (p_{k+1} - p_k) / (t_{k+1} - t_k)
+        return cls(np.column_stack([t, p, v]))
+
+    def at(self, t: float) -> np.ndarray:
+        """Position at time t."""
+        return np.array(position_at(self.knots, self._first, 0, float(t)))
+
+    def velocity_at(self, t: float) -> np.ndarray:
+        return self.knots[segment_at(self.knots, self._first, 0, float(t)), 3:5].copy()
+
+    def max_speed(self, t: float) -> float:
+        """The fastest this target moves from time t on (the planner leaves out those the drone
+        cannot outpace)."""
+        k = segment_at(self.knots, self._first, 0, float(t))
+        return float(np.hypot(self.knots[k:, 3], self.knots[k:, 4]).max())
+
+    def meet(self, t: float, drone: np.ndarray, speed: float) -> float:
+        """Seconds from t until a drone at `drone` flying at `speed` first meets the target (inf:
+        never), by the solvers' own intercept (`meet_dt`)."""
+        return float(meet_dt(self.knots, self._first, 0, float(t), drone[0], drone[1], speed))
+
+    @property
+    def _first(self) -> np.ndarray:
+        return np.array([0, len(self.knots)], dtype=np.int64)
+
+
+def pack(motions: Sequence[Motion], t0: float) -> tuple[np.ndarray, np.ndarray]:
+    """The solvers' knot arrays for `motions`, times counted from t0."""
+    if not motions:
+        return np.zeros((0, 5)), np.zeros(1, dtype=np.int64)
+    knots = np.concatenate([m.knots for m in motions])
+    knots[:, 0] -= t0
+    first = np.zeros(len(motions) + 1, dtype=np.int64)
+    first[1:] = np.cumsum([len(m.knots) for m in motions])
+    return np.ascontiguousarray(knots), first

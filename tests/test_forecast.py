@@ -1,0 +1,98 @@
+"""Forecast motions: the horizon-capped and piecewise-linear intercepts against brute force, the
+clairvoyant forecast against the scene's truth, and the oracle against the predictive drone."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pipeline.errors import ConfigError
+from pipeline.forecast import ClairvoyantForecast, KalmanForecast
+from pipeline.motion import Motion
+from pipeline.prediction import Prediction
+from replay.scenario import load_scenario
+from replay.synthetic import SyntheticScene
+
+STEP = 1e-3  # brute-force time step, s
+
+
+def _brute_meet(motion: Motion, drone: np.ndarray, speed: float) -> float:
+    """First multiple of STEP at which the drone's reach s t covers the target: a reference that
+    knows nothing of the closed form (it overshoots the true root by less than one step)."""
+    t = np.arange(0.0, 200.0, STEP)
+    pos = np.array([motion.at(u) for u in t[::50]])  # coarse pass, then refine in the bracket
+    reach = np.hypot(*(pos - drone).T) <= speed * t[::50]
+    k = int(np.argmax(reach))
+    assert reach[k], "target never met in the brute-force window"
+    fine = t[max(0, 50 * (k - 1)) : 50 * k + 1]
+    pts = np.array([motion.at(u) for u in fine])
+    return float(fine[np.argmax(np.hypot(*(pts - drone).T) <= speed * fine)])
+
+
+def test_horizon_capped_intercept_matches_time_stepping_on_both_branches() -> None:
+    rng = np.random.default_rng(7)
+    branches = {"moving": 0, "static": 0}
+    for _ in range(60):
+        p, v = rng.uniform(-150, 150, 2), rng.uniform(-8, 8, 2)
+        horizon = rng.uniform(0.5, 12.0)
+        motion = Motion.constant_velocity(0.0, p, v, horizon)
+        drone, speed = rng.uniform(-50, 50, 2), 15.0
+        dt = motion.meet(0.0, drone, speed)
+        branches["moving" if dt <= horizon else "static"] += 1
+        assert dt == pytest.approx(_brute_meet(motion, drone, speed), abs=STEP)
+        if dt > horizon:  # past H the target is costed standing at p + v H: |p + v H - d| / s
+            assert dt == pytest.approx(np.hypot(*(p + v * horizon - drone)) / speed)
+    assert min(branches.values()) >= 10, branches
+
+
+def test_polyline_intercept_matches_time_stepping() -> None:
+    rng = np.random.default_rng(3)
+    for _ in range(30):
+        times = np.cumsum(rng.uniform(0.2, 3.0, 25)) - 1.0
+        heading = np.cumsum(rng.normal(0.0, 0.8, 25))
+        steps = np.c_[np.cos(heading), np.sin(heading)] * rng.uniform(0, 8, (25, 1))
+        moves = steps * np.diff(times, prepend=0)[:, None]
+        points = rng.uniform(-100, 100, 2) + np.cumsum(moves, 0)
+        motion = Motion.through(times, points)
+        drone = rng.uniform(-60, 60, 2)
+        assert motion.meet(0.0, drone, 12.0) == pytest.approx(
+            _brute_meet(motion, drone, 12.0), abs=STEP
+        )
+
+
+def test_kalman_forecast_holds_the_velocity_up_to_its_horizon() -> None:
+    pred = Prediction(np.zeros(2), np.array([10.0, 0.0]), np.eye(4), 2.0, False)
+    assert KalmanForecast().motion(2.0, pred, None).at(100.0) == pytest.approx([980.0, 0.0])
+    capped = KalmanForecast(horizon_s=2.0).motion(2.0, pred, None)
+    assert capped.at(3.0) == pytest.approx([10.0, 0.0])
+    assert capped.at(100.0) == pytest.approx([20.0, 0.0])
+    still = KalmanForecast(use_velocity=False).motion(2.0, pred, None)
+    assert still.at(100.0) == pytest.approx([0.0, 0.0])
+
+
+def test_clairvoyant_forecast_is_the_scenes_truth_at_future_frames() -> None:
+    scene = SyntheticScene(load_scenario("paper-multi"), seed=4)
+    forecast = ClairvoyantForecast(scene.times, scene.trajectories())
+    now = 10 * 30  # asked at frame 300, about frames still to come
+    pred = Prediction(np.zeros(2), np.zeros(2), np.eye(4), scene.times[now], False)
+    for i in (now, now + 1, now + 47, now + 900, len(scene) - 1):
+        for truth in scene.truth(i):
+            motion = forecast.motion(scene.times[now], pred, truth.target_id)
+            assert motion.at(scene.times[i]) == pytest.approx(truth.position_m, abs=1e-9)
+    # between frames it moves on the straight line joining them
+    k, t = 2, 0.5 * (scene.times[now] + scene.times[now + 1])
+    mid = forecast.motion(t, pred, k).at(t)
+    ends = scene.trajectories()[now : now + 2, k]
+    assert mid == pytest.approx(ends.mean(axis=0))
+    with pytest.raises(ConfigError):
+        forecast.motion(0.0, pred, None)
+
+
+def test_truth_frames_carry_the_rendered_frames_truth() -> None:
+    scene = SyntheticScene(load_scenario("crossing"), seed=1)
+    for i, frame in enumerate(scene.truth_frames()):
+        if i in (0, 77, len(scene) - 1):
+            rendered = scene.frame(i)
+            assert frame.truth == rendered.truth
+            assert frame.georef == rendered.georef
+            assert frame.image.shape == rendered.image.shape
