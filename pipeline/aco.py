@@ -216,7 +216,7 @@ class _Moving:
         self, tau: np.ndarray, p: ACOParams, seed: int, tours: np.ndarray, lengths: np.ndarray
     ) -> None:
         pr = self.prob
-        moving_ants(tau, p.alpha, p.beta, pr.start, pr.speed, pr.knots, pr.first,
+        moving_ants(tau, p.alpha, p.beta, pr.drone, pr.speed, pr.knots, pr.first,
                     self.ls_mode, p.ls_best, self.near, seed, tours, lengths)  # fmt: skip
 
     def improve(self, tour: np.ndarray, active: np.ndarray) -> float:
@@ -226,16 +226,16 @@ class _Moving:
         awake = np.ascontiguousarray(active[tour[1:]])  # node flags -> flags by position
         order = tour[1:] - 1
         if self.ls_mode:
-            cost = moving_local_search(order, pr.start, pr.speed, pr.knots, pr.first,
+            cost = moving_local_search(order, pr.drone, pr.speed, pr.knots, pr.first,
                                        self.ls_mode == 2, self.near, awake)  # fmt: skip
         else:
-            cost = mission_time_nb(order, pr.start, pr.speed, pr.knots, pr.first)
+            cost = mission_time_nb(order, pr.drone, pr.speed, pr.knots, pr.first)
         tour[1:] = order + 1
         return float(cost)
 
     def greedy(self) -> np.ndarray:
         pr = self.prob
-        order = greedy_order_nb(pr.start, pr.speed, pr.knots, pr.first)
+        order = greedy_order_nb(pr.drone, pr.speed, pr.knots, pr.first)
         return np.concatenate(([0], order + 1))
 
 
@@ -353,7 +353,7 @@ def _cost(problem: _Static | _Moving, tour: np.ndarray) -> float:
     if isinstance(problem, _Static):
         return tour_length(problem.d, tour)
     pr = problem.prob
-    return float(mission_time_nb(tour[1:] - 1, pr.start, pr.speed, pr.knots, pr.first))
+    return float(mission_time_nb(tour[1:] - 1, pr.drone, pr.speed, pr.knots, pr.first))
 
 
 def _spread(p: ACOParams, lengths: np.ndarray, best_cost: float) -> float:

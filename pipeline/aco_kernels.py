@@ -13,7 +13,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from pipeline.intercept import meet_dt, mission_time_nb, position_at
+from pipeline.intercept import ACCEL, HX, HY, SX, SY, leg_dt, mission_time_nb, position_at
 from pipeline.localsearch import local_search, moving_local_search
 
 
@@ -112,7 +112,7 @@ def moving_ants(
     tau: np.ndarray,
     alpha: float,
     beta: float,
-    start: np.ndarray,
+    drone: np.ndarray,
     speed: float,
     knots: np.ndarray,
     first: np.ndarray,
@@ -136,14 +136,14 @@ def moving_ants(
     order = np.empty(m, dtype=np.int64)
     for k in range(n_ants):
         visited[:] = False
-        cur, t, x, y = 0, 0.0, start[0], start[1]
+        cur, t, x, y, hx, hy = 0, 0.0, drone[SX], drone[SY], drone[HX], drone[HY]
         for step in range(m):
             total = 0.0
             for j in range(m):
                 w[j] = 0.0
                 dts[j] = np.inf
                 if not visited[j]:
-                    dts[j] = meet_dt(knots, first, j, t, x, y, speed)
+                    dts[j] = leg_dt(knots, first, j, t, x, y, hx, hy, speed, drone[ACCEL])
                     if dts[j] < np.inf:
                         w[j] = _weight(tau[cur, j + 1], (1.0 / (dts[j] + 1e-9)) ** beta, alpha)
                 total += w[j]
@@ -155,14 +155,15 @@ def moving_ants(
                         break
             if dts[nxt] < np.inf:
                 t += dts[nxt]
-            x, y = position_at(knots, first, nxt, t)
+            nx, ny = position_at(knots, first, nxt, t)
+            hx, hy, x, y = nx - x, ny - y, nx, ny
             tours[k, step + 1] = nxt + 1
             visited[nxt] = True
             cur = nxt + 1
         tours[k, 0] = 0
         for step in range(m):
             order[step] = tours[k, step + 1] - 1
-        lengths[k] = mission_time_nb(order, start, speed, knots, first)
+        lengths[k] = mission_time_nb(order, drone, speed, knots, first)
     if ls_mode == 0:
         return
     ranked = np.argsort(lengths)
@@ -171,7 +172,7 @@ def moving_ants(
         k = ranked[r]
         for step in range(m):
             order[step] = tours[k, step + 1] - 1
-        lengths[k] = moving_local_search(order, start, speed, knots, first, ls_mode == 2, near,
+        lengths[k] = moving_local_search(order, drone, speed, knots, first, ls_mode == 2, near,
                                          awake)  # fmt: skip
         for step in range(m):
             tours[k, step + 1] = order[step] + 1

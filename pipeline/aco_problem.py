@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.errors import ConfigError
-from pipeline.intercept import check_point, check_speed, cv_knots, position_at, segment_at
+from pipeline.intercept import SX, SY, check_speed, cv_knots, drone_state, position_at, segment_at
 
 
 @dataclass(frozen=True)
@@ -27,10 +27,11 @@ class Tour:
 
 @dataclass(frozen=True)
 class MovingTargets:
-    """Start point, drone speed and where the targets will be: knots of piecewise-linear motion
-    (`pipeline.intercept`), times counted from the start time."""
+    """The drone (`pipeline.intercept.drone_state`: start, heading, home, acceleration), its speed
+    and where the targets will be: knots of piecewise-linear motion (`pipeline.intercept`), times
+    counted from the start time."""
 
-    start: np.ndarray
+    drone: np.ndarray  # (7,)
     speed: float
     knots: np.ndarray  # (K, 5) rows (t, x, y, vx, vy)
     first: np.ndarray  # (n + 1,) target j owns knot rows first[j] .. first[j + 1] - 1
@@ -39,14 +40,12 @@ class MovingTargets:
     def build(
         cls, start: np.ndarray, speed: float, positions: np.ndarray, velocities: np.ndarray
     ) -> MovingTargets:
-        """Targets at constant velocity, at `positions` at the start time."""
-        return cls.of_knots(start, speed, *cv_knots(positions, velocities))
+        """Targets at constant velocity, at `positions` at the start time; the point drone."""
+        return cls(drone_state(start), check_speed(speed), *cv_knots(positions, velocities))
 
-    @classmethod
-    def of_knots(
-        cls, start: np.ndarray, speed: float, knots: np.ndarray, first: np.ndarray
-    ) -> MovingTargets:
-        return cls(check_point(start, "start position"), check_speed(speed), knots, first)
+    @property
+    def start(self) -> np.ndarray:
+        return self.drone[SX : SY + 1]
 
     @property
     def n(self) -> int:

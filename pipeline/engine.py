@@ -2,9 +2,10 @@
 
 This is the loop of the paper's Fig. 1, shared by the console, headless replay and scripted
 missions: track every marked target, map its box to ground metres through the frame's
-georeference, update its Kalman filter, decide whether to re-plan the tour on the predicted
-intercept points, and command the vehicle towards the next one. The engine does no I/O and keeps
-no clock of its own: time is the source's timestamps, telemetry comes in with each step.
+georeference, update its Kalman filter, ask the forecast (`pipeline.forecast`) where each target
+will be, decide whether to re-plan the tour home on those motions (turns paid at the vehicle's
+acceleration limit), and command the vehicle towards the next intercept. The engine does no I/O
+and keeps no clock of its own: time is the source's timestamps, telemetry comes in with each step.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from pipeline.forecast import Forecast, KalmanForecast
 from pipeline.heldkarp import MAX_NODES
 from pipeline.motion import Motion
 from pipeline.observe import Observation, Observer, TrackerObserver, match_truth
-from pipeline.planner import MovingTargetPlanner, Plan, Target
+from pipeline.planner import Flight, MovingTargetPlanner, Plan, Target
 from pipeline.prediction import Prediction, PredictorConfig, TargetPredictor
 from pipeline.tracking import TrackState
 from pipeline.types import Box, Command, CommandKind, Frame, Telemetry
@@ -203,9 +204,7 @@ class MissionEngine:
         self.config = config or EngineConfig()
         self.observer = observer or TrackerObserver()
         self.predictor_config = predictor or PredictorConfig()
-        self.forecast = forecast or KalmanForecast(
-            self.config.use_prediction, self.config.forecast_horizon_s
-        )
+        self.forecast = forecast or KalmanForecast(self.config.use_prediction)
         exact_max = MAX_NODES if self.config.planner == "exact" else 9
         self.planner = MovingTargetPlanner(seed=self.config.seed, exact_max=exact_max)
         self.state = MissionState.IDLE
@@ -248,7 +247,7 @@ class MissionEngine:
         drone = np.array(telemetry.position, dtype=np.float64)
         if self.state is MissionState.ACTIVE:
             self._check_visits(drone, frame)
-        self._plan_if_needed(drone)
+        self._plan_if_needed(drone, Flight(telemetry.velocity, HOME, self.config.drone_accel))
         command = self._command(drone, telemetry)
         return command, self._snapshot(command, telemetry)
 
@@ -426,7 +425,8 @@ class MissionEngine:
     def _planning_inputs(self) -> list[Target]:
         return [(target_id, self._motion(target_id)) for target_id in self._active()]
 
-    def _plan_if_needed(self, drone: np.ndarray) -> None:
+    def _plan_if_needed(self, drone: np.ndarray, flight: Flight) -> None:
+        """Re-plan when due, from where the drone is and how it is flying, to home."""
         if self.state not in (MissionState.IDLE, MissionState.ACTIVE, MissionState.HELD):
             return
         targets = self._planning_inputs()
@@ -436,7 +436,9 @@ class MissionEngine:
         cfg, speed = self.config, self.config.drone_speed
         current = None
         if self._plan is not None:
-            current = self.planner.evaluate(drone, self._t, speed, targets, self._plan.order)
+            current = self.planner.evaluate(
+                drone, self._t, speed, targets, self._plan.order, flight
+            )
         reason = self._reasons[0] if self._reasons else None
         if reason is None and current is not None:
             if self._t - self._planned_at >= cfg.replan_period:
@@ -452,7 +454,7 @@ class MissionEngine:
             self._plan = current
             return
         self._reasons = []
-        new = self._solve(drone, targets)
+        new = self._solve(drone, targets, flight)
         old_order = self._plan.order if self._plan else ()
         comparable = (
             current is not None
@@ -510,12 +512,12 @@ class MissionEngine:
             return False
         return current.intercept_times[0] - self._t < self.config.commit_s
 
-    def _solve(self, drone: np.ndarray, targets: Sequence[Target]) -> Plan:
+    def _solve(self, drone: np.ndarray, targets: Sequence[Target], flight: Flight) -> Plan:
         cfg = self.config
         if cfg.planner == "greedy":  # a baseline: always the soonest-caught target next
-            return self.planner.greedy(drone, self._t, cfg.drone_speed, targets)
+            return self.planner.greedy(drone, self._t, cfg.drone_speed, targets, flight)
         return self.planner.plan(
-            drone, self._t, cfg.drone_speed, targets, time_limit=cfg.planner_time_limit
+            drone, self._t, cfg.drone_speed, targets, cfg.planner_time_limit, flight=flight
         )
 
     # -- commanding -----------------------------------------------------------------------------

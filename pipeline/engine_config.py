@@ -22,10 +22,9 @@ class EngineConfig:
     home_radius: float = 3.0  # the mission ends when the drone is back this close to home, m
     final_approach: float = 30.0  # below this distance to the intercept, fly a velocity setpoint
     use_prediction: bool = True  # False: plan and fly on current positions (the paper's comparison)
-    # Trust a target's filtered velocity this long, s; later it is costed as standing where the
-    # extrapolation left it: p(t) = p + v min(t - now, H). Targets turn; a tour's far legs do not
-    # deserve a straight line. (Never past the frame edge either way.)
-    forecast_horizon_s: float = math.inf
+    # The vehicle's horizontal acceleration limit, m/s^2: the planner charges every turn of theta
+    # the s (1 - cos theta) / a seconds it loses (inf: turns are free, the point model).
+    drone_accel: float = 6.0
     planner: str = "aco"  # "aco" (improved ant colony), "exact" (Held-Karp) or "greedy"
     planner_time_limit: float = 0.05  # wall-clock budget of one re-plan, s
     replan_period: float = 1.0  # re-plan at least this often while flying, s
@@ -42,8 +41,8 @@ class EngineConfig:
 
     def __post_init__(self) -> None:
         positive = ("drone_speed", "capture_radius", "home_radius", "replan_period")
-        if not self.forecast_horizon_s > 0:
-            raise ConfigError(f"forecast_horizon_s must be > 0, got {self.forecast_horizon_s!r}")
+        if not self.drone_accel > 0:
+            raise ConfigError(f"drone_accel must be > 0, got {self.drone_accel!r}")
         for name in positive:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and value > 0 and math.isfinite(value)):

@@ -1,14 +1,13 @@
 """Forecasts: what the engine tells the planner about where each target will be.
 
 One engine, two forecasts. `KalmanForecast` is the flight one: the target's filtered position and
-velocity, the velocity trusted up to a horizon.
+velocity, held (the paper's constant-velocity prediction).
 `ClairvoyantForecast` knows a synthetic scene's true future: an upper bound for experiments
 (what the best possible prediction would buy), never for flight.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -28,17 +27,16 @@ class Forecast(Protocol):
 
 @dataclass(frozen=True)
 class KalmanForecast:
-    """The filter's velocity held for at most `horizon_s`: p(u) = p + v min(u - t, H).
+    """The filter's position and velocity, held: p(u) = p + v (u - t).
 
     `use_velocity=False` costs every target where it is now (the paper's comparison drone).
     """
 
     use_velocity: bool = True
-    horizon_s: float = math.inf
 
     def motion(self, t: float, prediction: Prediction, truth_id: int | None) -> Motion:
         v = prediction.velocity if self.use_velocity else np.zeros(2)
-        return Motion.constant_velocity(t, prediction.position, v, self.horizon_s)
+        return Motion.constant_velocity(t, prediction.position, v)
 
 
 class ClairvoyantForecast:

@@ -2,9 +2,11 @@
 
 O(2^n n^2) time and O(2^n n) memory, so it is limited to `MAX_NODES` visited nodes. The static
 version works on a distance matrix with node 0 the start; the moving-target version minimises the
-chained-intercept mission time. The latter is exact because, for a drone faster than every target,
-meeting a target earlier never hurts: the drone could shadow the target until any later time, so
-keeping only the earliest arrival per (visited set, last target) loses nothing.
+chained-intercept mission time. The latter is exact for the point model because, for a drone
+faster than every target, meeting a target earlier never hurts: the drone could shadow the target
+until any later time, so keeping only the earliest arrival per (visited set, last target) loses
+nothing. With turns paid (a finite acceleration) the heading of that earliest arrival is kept with
+it, and the result is a very good tour rather than a proven optimum.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ import numpy as np
 
 from pipeline.aco_problem import MovingTargets, Tour, check_matrix, rotate_to_zero
 from pipeline.errors import ConfigError
-from pipeline.intercept import meet_dt, position_at
+from pipeline.intercept import ACCEL, HX, HY, SX, SY, home_dt, leg_dt, position_at
 
 MAX_NODES = 16  # visited nodes besides the start: 2^16 * 16 states is ~8 MB and well under a second
 
@@ -53,15 +55,23 @@ def _held_karp_static(d: np.ndarray) -> tuple[np.ndarray, float]:
 
 @nb.njit(cache=True)
 def _held_karp_moving(
-    start: np.ndarray, speed: float, knots: np.ndarray, first: np.ndarray
+    drone: np.ndarray, speed: float, knots: np.ndarray, first: np.ndarray
 ) -> tuple[np.ndarray, float]:
-    """dp[S, j]: earliest time (from t0) target j is met having met exactly the set S."""
+    """dp[S, j]: earliest time (from t0) target j is met having met exactly the set S; hx, hy the
+    heading it is met with (the last leg's direction), which the next turn pays for."""
     m = first.shape[0] - 1
     full = (1 << m) - 1
+    accel = drone[ACCEL]
     dp = np.full((1 << m, m), np.inf)
+    hx = np.zeros((1 << m, m))
+    hy = np.zeros((1 << m, m))
     parent = np.full((1 << m, m), -1, dtype=np.int64)
     for j in range(m):
-        dp[1 << j, j] = meet_dt(knots, first, j, 0.0, start[0], start[1], speed)
+        t = leg_dt(knots, first, j, 0.0, drone[SX], drone[SY], drone[HX], drone[HY], speed, accel)
+        dp[1 << j, j] = t
+        if t < np.inf:
+            x, y = position_at(knots, first, j, t)
+            hx[1 << j, j], hy[1 << j, j] = x - drone[SX], y - drone[SY]
     for S in range(1, full + 1):
         for j in range(m):
             t = dp[S, j]
@@ -71,18 +81,20 @@ def _held_karp_moving(
             for k in range(m):
                 if (S >> k) & 1:
                     continue
-                c = t + meet_dt(knots, first, k, t, x, y, speed)
+                c = t + leg_dt(knots, first, k, t, x, y, hx[S, j], hy[S, j], speed, accel)
                 T = S | (1 << k)
                 if c < dp[T, k]:
                     dp[T, k] = c
                     parent[T, k] = j
+                    nx, ny = position_at(knots, first, k, c)
+                    hx[T, k], hy[T, k] = nx - x, ny - y
     best, last = np.inf, -1
     for j in range(m):
         t = dp[full, j]
         if t == np.inf:
             continue
         x, y = position_at(knots, first, j, t)
-        c = t + math.hypot(start[0] - x, start[1] - y) / speed
+        c = t + home_dt(x, y, hx[full, j], hy[full, j], speed, drone)
         if c < best:
             best, last = c, j
     return _unwind(parent, full, last, m), best
@@ -129,7 +141,7 @@ def held_karp_moving(problem: MovingTargets) -> Tour:
         raise ConfigError(f"Held-Karp is limited to {MAX_NODES} targets, got {m}")
     if m == 0:
         return Tour((), 0.0)
-    order, t = _held_karp_moving(problem.start, problem.speed, problem.knots, problem.first)
+    order, t = _held_karp_moving(problem.drone, problem.speed, problem.knots, problem.first)
     if not math.isfinite(t):
         return Tour(tuple(range(m)), math.inf)
     return Tour(tuple(int(v) for v in order), float(t))

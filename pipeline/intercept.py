@@ -115,6 +115,57 @@ def meet_dt(
     return intercept_dt(px - x, py - y, knots[k, 3], knots[k, 4], speed)
 
 
+# -- the drone's side of a leg ----------------------------------------------------------------
+#
+# The solvers see the drone as one float array `drone`: where the tour starts (SX, SY), the drone's
+# heading there (HX, HY: its velocity, zero at rest), where the tour ends (GX, GY: home) and its
+# acceleration limit (ACCEL; inf: turns are free, the classic point model).
+SX, SY, HX, HY, GX, GY, ACCEL = range(7)
+
+
+@nb.njit(cache=True, inline="always")
+def turn_s(hx: float, hy: float, dx: float, dy: float, speed: float, accel: float) -> float:
+    """Seconds a drone cruising along heading h loses turning onto direction d (0 if either is
+    zero). Changing velocity v0 -> v1, both of size s, at acceleration a takes |v1 - v0| / a and
+    leaves the drone |v1 - v0|^2 / (2 a) short of having flown v1 all along: with
+    |v1 - v0|^2 = 2 s^2 (1 - cos theta) the loss is s (1 - cos theta) / a."""
+    nh = math.hypot(hx, hy)
+    nd = math.hypot(dx, dy)
+    if nh == 0.0 or nd == 0.0 or accel == np.inf:
+        return 0.0
+    return speed * (1.0 - (hx * dx + hy * dy) / (nh * nd)) / accel
+
+
+@nb.njit(cache=True)
+def leg_dt(
+    knots: np.ndarray,
+    first: np.ndarray,
+    j: int,
+    t: float,
+    x: float,
+    y: float,
+    hx: float,
+    hy: float,
+    speed: float,
+    accel: float,
+) -> float:
+    """Seconds from (t, x, y), heading h, until target j is met: the turn onto the leg is paid
+    first (the drone counts as waiting `turn_s`), then the straight intercept from there."""
+    dt = meet_dt(knots, first, j, t, x, y, speed)
+    if dt == np.inf or accel == np.inf:
+        return dt
+    mx, my = position_at(knots, first, j, t + dt)
+    loss = turn_s(hx, hy, mx - x, my - y, speed, accel)
+    return dt if loss == 0.0 else loss + meet_dt(knots, first, j, t + loss, x, y, speed)
+
+
+@nb.njit(cache=True, inline="always")
+def home_dt(x: float, y: float, hx: float, hy: float, speed: float, drone: np.ndarray) -> float:
+    """The last leg: turn towards home, then fly there."""
+    dx, dy = drone[GX] - x, drone[GY] - y
+    return turn_s(hx, hy, dx, dy, speed, drone[ACCEL]) + math.hypot(dx, dy) / speed
+
+
 @nb.njit(cache=True)
 def fly(
     order: np.ndarray,
@@ -123,35 +174,40 @@ def fly(
     t: float,
     x: float,
     y: float,
+    hx: float,
+    hy: float,
     speed: float,
+    accel: float,
     knots: np.ndarray,
     first: np.ndarray,
     bound: float = np.inf,
-) -> tuple[float, float, float]:
-    """State (time, x, y) after visiting order[f:r], starting from state (t, x, y).
+) -> tuple[float, float, float, float, float]:
+    """State (time, x, y, heading) after visiting order[f:r], starting from that state.
 
     Gives up (time inf) once the time reaches `bound`: times only grow along the way.
     """
     for k in range(f, r):
         j = order[k]
-        dt = meet_dt(knots, first, j, t, x, y, speed)
+        dt = leg_dt(knots, first, j, t, x, y, hx, hy, speed, accel)
         t += dt
         if t >= bound or dt == np.inf:
-            return np.inf, x, y
-        x, y = position_at(knots, first, j, t)
-    return t, x, y
+            return np.inf, x, y, hx, hy
+        nx, ny = position_at(knots, first, j, t)
+        hx, hy, x, y = nx - x, ny - y, nx, ny
+    return t, x, y, hx, hy
 
 
 @nb.njit(cache=True)
 def mission_time_nb(
-    order: np.ndarray, start: np.ndarray, speed: float, knots: np.ndarray, first: np.ndarray
+    order: np.ndarray, drone: np.ndarray, speed: float, knots: np.ndarray, first: np.ndarray
 ) -> float:
-    """Mission time of start -> targets in `order` -> start; inf if one escapes.
+    """Mission time of start -> targets in `order` -> home; inf if one escapes.
 
     Times count from the start, as do the knot times.
     """
-    t, x, y = fly(order, 0, order.shape[0], 0.0, start[0], start[1], speed, knots, first)
-    return t + math.hypot(start[0] - x, start[1] - y) / speed
+    t, x, y, hx, hy = fly(order, 0, order.shape[0], 0.0, drone[SX], drone[SY], drone[HX],
+                          drone[HY], speed, drone[ACCEL], knots, first)  # fmt: skip
+    return t + home_dt(x, y, hx, hy, speed, drone)
 
 
 def intercept_time(
@@ -217,61 +273,80 @@ def chain_intercepts(
     if not math.isfinite(start_time) or not math.isfinite(t_ref):
         raise ConfigError("start and reference times must be finite")
     knots, first = cv_knots(positions, velocities, t_ref - start_time)
-    return chain_knots(start_pos, start_time, speed, knots, first, order)
+    return chain_knots(drone_state(start_pos), start_time, speed, knots, first, order)
 
 
 def chain_knots(
-    start_pos: np.ndarray | Sequence[float],
+    drone: np.ndarray,
     start_time: float,
     speed: float,
     knots: np.ndarray,
     first: np.ndarray,
     order: Sequence[int],
 ) -> InterceptChain:
-    """`chain_intercepts` for targets on knots whose times count from `start_time`."""
-    start = check_point(start_pos, "start position")
+    """`chain_intercepts` for a `drone_state` and targets on knots whose times count from
+    `start_time`; the tour ends at the drone's home."""
     s = check_speed(speed)
     n = len(first) - 1
-    (x, y), t = start, 0.0
+    x, y, hx, hy, t = drone[SX], drone[SY], drone[HX], drone[HY], 0.0
     times: list[float] = []
     points: list[np.ndarray] = []
     length = 0.0
     for k, j in enumerate(order):
         if not 0 <= j < n:
             raise ConfigError(f"order names target index {j}, but there are {n} targets")
-        dt = float(meet_dt(knots, first, j, t, x, y, s))
+        dt = float(leg_dt(knots, first, j, t, x, y, hx, hy, s, drone[ACCEL]))
         if math.isinf(dt):
             return InterceptChain(tuple(times), tuple(points), math.inf, math.inf, k)
         t += dt
-        x, y = position_at(knots, first, j, t)
-        length += dt * s
+        nx, ny = position_at(knots, first, j, t)
+        length += math.hypot(nx - x, ny - y)
+        hx, hy, x, y = nx - x, ny - y, nx, ny
         times.append(start_time + t)
         points.append(np.array([x, y]))
-    back = math.hypot(start[0] - x, start[1] - y)
-    return InterceptChain(tuple(times), tuple(points), start_time + t + back / s, length + back)
+    back = math.hypot(drone[GX] - x, drone[GY] - y)
+    end = start_time + t + home_dt(x, y, hx, hy, s, drone)
+    return InterceptChain(tuple(times), tuple(points), end, length + back)
+
+
+def drone_state(
+    start: np.ndarray | Sequence[float],
+    heading: np.ndarray | Sequence[float] = (0.0, 0.0),
+    home: np.ndarray | Sequence[float] | None = None,
+    accel: float = math.inf,
+) -> np.ndarray:
+    """The solvers' `drone` array (SX .. ACCEL). Defaults: at rest, home where it starts, turns
+    free (the point model)."""
+    p = check_point(start, "start position")
+    h = check_point(heading, "drone heading")
+    g = p if home is None else check_point(home, "home position")
+    if not accel > 0:
+        raise ConfigError(f"drone acceleration must be positive, got {accel}")
+    return np.array([*p, *h, *g, float(accel)])
 
 
 @nb.njit(cache=True)
 def greedy_order_nb(
-    start: np.ndarray, speed: float, knots: np.ndarray, first: np.ndarray
+    drone: np.ndarray, speed: float, knots: np.ndarray, first: np.ndarray
 ) -> np.ndarray:
     """Nearest-intercept order; targets that cannot be caught go last, in index order."""
     m = first.shape[0] - 1
     order = np.empty(m, dtype=np.int64)
     done = np.zeros(m, dtype=np.bool_)
-    x, y, t = start[0], start[1], 0.0
+    x, y, hx, hy, t = drone[SX], drone[SY], drone[HX], drone[HY], 0.0
     for step in range(m):
         best, nxt = np.inf, -1
         for j in range(m):
             if not done[j]:
-                dt = meet_dt(knots, first, j, t, x, y, speed)
+                dt = leg_dt(knots, first, j, t, x, y, hx, hy, speed, drone[ACCEL])
                 if nxt < 0 or dt < best:
                     best, nxt = dt, j
         order[step] = nxt
         done[nxt] = True
         if best < np.inf:
             t += best
-            x, y = position_at(knots, first, nxt, t)
+            nx, ny = position_at(knots, first, nxt, t)
+            hx, hy, x, y = nx - x, ny - y, nx, ny
     return order
 
 
@@ -283,8 +358,7 @@ def greedy_intercept_order(
     Targets that cannot be caught from where the drone is go last, in index order.
     """
     knots, first = cv_knots(positions, velocities)
-    order = greedy_order_nb(check_point(start_pos, "start position"), check_speed(speed),
-                            knots, first)  # fmt: skip
+    order = greedy_order_nb(drone_state(start_pos), check_speed(speed), knots, first)
     return [int(j) for j in order]
 
 

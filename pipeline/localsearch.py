@@ -13,12 +13,10 @@ exactly as soon as it reaches a target later than the current order does.
 
 from __future__ import annotations
 
-import math
-
 import numba as nb
 import numpy as np
 
-from pipeline.intercept import fly
+from pipeline.intercept import ACCEL, HX, HY, SX, SY, fly, home_dt
 
 _EPS = 1e-9  # improvements smaller than this are noise and could make the search cycle
 OR_MAX = 3  # longest segment an Or-opt move relocates
@@ -218,7 +216,7 @@ def local_search(
 def _prefix(
     order: np.ndarray,
     f: int,
-    start: np.ndarray,
+    drone: np.ndarray,
     speed: float,
     knots: np.ndarray,
     first: np.ndarray,
@@ -228,11 +226,22 @@ def _prefix(
 ) -> float:
     """States after each prefix of `order` (index k: after k targets), recomputed from prefix f;
     returns the mission time."""
-    T[0], X[0], Y[0] = 0.0, start[0], start[1]
+    T[0], X[0], Y[0] = 0.0, drone[SX], drone[SY]
     m = order.shape[0]
     for k in range(f, m):
-        T[k + 1], X[k + 1], Y[k + 1] = fly(order, k, k + 1, T[k], X[k], Y[k], speed, knots, first)
-    return T[m] + math.hypot(start[0] - X[m], start[1] - Y[m]) / speed
+        hx, hy = _heading(drone, X, Y, k)
+        T[k + 1], X[k + 1], Y[k + 1], _, _ = fly(order, k, k + 1, T[k], X[k], Y[k], hx, hy, speed,
+                                                 drone[ACCEL], knots, first)  # fmt: skip
+    hx, hy = _heading(drone, X, Y, m)
+    return T[m] + home_dt(X[m], Y[m], hx, hy, speed, drone)
+
+
+@nb.njit(cache=True, inline="always")
+def _heading(drone: np.ndarray, X: np.ndarray, Y: np.ndarray, k: int) -> tuple[float, float]:
+    """The drone's heading after k targets: its start heading, then its last leg's."""
+    if k == 0:
+        return drone[HX], drone[HY]
+    return X[k] - X[k - 1], Y[k] - Y[k - 1]
 
 
 @nb.njit(cache=True)
@@ -241,7 +250,7 @@ def _try_order(
     f: int,
     e: int,
     cur: float,
-    start: np.ndarray,
+    drone: np.ndarray,
     speed: float,
     knots: np.ndarray,
     first: np.ndarray,
@@ -251,21 +260,24 @@ def _try_order(
 ) -> float:
     """Mission time of `tmp`, which differs from the current order only at positions f..e.
 
-    Exact pruning: after position e + 1 both orders have met the same targets and stand on the
-    same one, so (the drone being faster than every target) the one that got there later cannot
-    finish earlier. Returns inf for a move that cannot improve on `cur`.
+    Pruning: after position e + 1 both orders have met the same targets and stand on the same
+    one, so (the drone being faster than every target) the one that got there later cannot
+    finish earlier: exact for the point model, nearly so when turns are paid (the headings there
+    differ). Returns inf for a move that cannot improve on `cur`.
     """
     m = tmp.shape[0]
     r = e + 2 if e + 1 < m else m
     bound = T[r] - _EPS * max(1.0, T[r]) if r < m else cur
-    t, x, y = fly(tmp, f, r, T[f], X[f], Y[f], speed, knots, first, bound)
+    hx, hy = _heading(drone, X, Y, f)
+    t, x, y, hx, hy = fly(tmp, f, r, T[f], X[f], Y[f], hx, hy, speed, drone[ACCEL], knots, first,
+                          bound)  # fmt: skip
     if t == np.inf:
         return np.inf
     if r < m:
-        t, x, y = fly(tmp, r, m, t, x, y, speed, knots, first, cur)
+        t, x, y, hx, hy = fly(tmp, r, m, t, x, y, hx, hy, speed, drone[ACCEL], knots, first, cur)
         if t == np.inf:
             return np.inf
-    total = t + math.hypot(start[0] - x, start[1] - y) / speed
+    total = t + home_dt(x, y, hx, hy, speed, drone)
     return total if total < cur - _EPS * max(1.0, cur) else np.inf
 
 
@@ -276,7 +288,7 @@ def _settle(
     f: int,
     e: int,
     keep: bool,
-    start: np.ndarray,
+    drone: np.ndarray,
     speed: float,
     knots: np.ndarray,
     first: np.ndarray,
@@ -291,7 +303,7 @@ def _settle(
             order[k] = tmp[k]
         else:
             tmp[k] = order[k]
-    return _prefix(order, f, start, speed, knots, first, T, X, Y) if keep else cur
+    return _prefix(order, f, drone, speed, knots, first, T, X, Y) if keep else cur
 
 
 @nb.njit(cache=True)
@@ -302,7 +314,7 @@ def _improve_at(
     cur: float,
     or_opt: bool,
     near: np.ndarray,
-    start: np.ndarray,
+    drone: np.ndarray,
     speed: float,
     knots: np.ndarray,
     first: np.ndarray,
@@ -326,8 +338,8 @@ def _improve_at(
             continue
         for k in range(hi - lo + 1):
             tmp[lo + k] = order[hi - k]
-        c = _try_order(tmp, lo, hi, cur, start, speed, knots, first, T, X, Y)
-        cur = _settle(order, tmp, lo, hi, c < np.inf, start, speed, knots, first, T, X, Y, cur)
+        c = _try_order(tmp, lo, hi, cur, drone, speed, knots, first, T, X, Y)
+        cur = _settle(order, tmp, lo, hi, c < np.inf, drone, speed, knots, first, T, X, Y, cur)
         if c < np.inf:
             span[0], span[1] = lo, hi
             return cur
@@ -358,8 +370,8 @@ def _improve_at(
                         tmp[k] = order[k + L]
                 for z in range(L):
                     tmp[q + z] = order[i + (L - 1 - z if rev else z)]
-                c = _try_order(tmp, lo, hi, cur, start, speed, knots, first, T, X, Y)
-                cur = _settle(order, tmp, lo, hi, c < np.inf, start, speed, knots, first, T, X, Y,
+                c = _try_order(tmp, lo, hi, cur, drone, speed, knots, first, T, X, Y)
+                cur = _settle(order, tmp, lo, hi, c < np.inf, drone, speed, knots, first, T, X, Y,
                               cur)  # fmt: skip
                 if c < np.inf:
                     span[0], span[1] = lo, hi
@@ -370,7 +382,7 @@ def _improve_at(
 @nb.njit(cache=True)
 def moving_local_search(
     order: np.ndarray,
-    start: np.ndarray,
+    drone: np.ndarray,
     speed: float,
     knots: np.ndarray,
     first: np.ndarray,
@@ -388,7 +400,7 @@ def moving_local_search(
     T = np.empty(m + 1)
     X = np.empty(m + 1)
     Y = np.empty(m + 1)
-    cur = _prefix(order, 0, start, speed, knots, first, T, X, Y)
+    cur = _prefix(order, 0, drone, speed, knots, first, T, X, Y)
     tmp = order.copy()
     span = np.empty(2, dtype=np.int64)
     awake = active[:m].copy()
@@ -398,7 +410,7 @@ def moving_local_search(
         for i in range(m):
             if not awake[i]:
                 continue
-            cur = _improve_at(i, order, tmp, cur, or_opt, near, start, speed, knots, first, T, X, Y,
+            cur = _improve_at(i, order, tmp, cur, or_opt, near, drone, speed, knots, first, T, X, Y,
                               span)  # fmt: skip
             if span[0] < 0:
                 awake[i] = False

@@ -2,12 +2,11 @@
 
 The engine asks its forecast (`pipeline.forecast`) for one `Motion` per target and the planner
 packs them into the knot arrays every solver shares (`pipeline.intercept`). A Kalman estimate is a
-constant velocity trusted up to a horizon; a synthetic scene's ground truth is a knot per frame.
+constant velocity (one knot); a synthetic scene's ground truth is a knot per frame.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -37,18 +36,11 @@ class Motion:
         t0: float,
         position: np.ndarray | Sequence[float],
         velocity: np.ndarray | Sequence[float],
-        horizon: float = math.inf,
     ) -> Motion:
-        """p(t) = p0 + v min(t - t0, H): the velocity is trusted for H seconds, after which the
-        target is costed as standing where the extrapolation left it."""
+        """p(t) = p0 + v (t - t0): one knot."""
         p = check_point(position, "target position")
         v = check_point(velocity, "target velocity")
-        if not horizon > 0:
-            raise ConfigError(f"a forecast horizon must be positive, got {horizon}")
-        rows = [[t0, *p, *v]]
-        if math.isfinite(horizon) and np.any(v != 0.0):
-            rows.append([t0 + horizon, *(p + v * horizon), 0.0, 0.0])
-        return cls(np.array(rows, dtype=np.float64))
+        return cls(np.array([[t0, *p, *v]], dtype=np.float64))
 
     @classmethod
     def through(cls, times: np.ndarray, points: np.ndarray) -> Motion:

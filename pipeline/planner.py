@@ -1,10 +1,11 @@
 """The moving-target planner the mission engine calls: which target next, and where to meet it.
 
-It plans the closed tour start -> every catchable target once -> start on predicted intercept
-points, minimising the mission time. Small problems (up to `exact_max` targets) are solved exactly
-by Held-Karp, larger ones by the improved ant colony. Between calls it remembers the last order and
-pheromone by target id, so a re-plan after a target moved, appeared, was visited or was lost starts
-from what it knew (warm) and usually settles in a few iterations.
+It plans the tour start -> every catchable target once -> home (the start unless told) on
+predicted intercept points, minimising the mission time; given the drone's heading and acceleration
+limit (`Flight`), every turn is paid for. Small problems (up to `exact_max` targets) are solved
+exactly by Held-Karp, larger ones by the improved ant colony. Between calls it remembers the last
+order and pheromone by target id, so a re-plan after a target moved, appeared, was visited or was
+lost starts from what it knew (warm) and usually settles in a few iterations.
 """
 
 from __future__ import annotations
@@ -23,8 +24,8 @@ from pipeline.errors import ConfigError
 from pipeline.heldkarp import MAX_NODES, held_karp_moving
 from pipeline.intercept import (
     chain_knots,
-    check_point,
     check_speed,
+    drone_state,
     greedy_order_nb,
     mission_time_nb,
 )
@@ -45,7 +46,7 @@ class Plan:
     intercept_times: tuple[float, ...]
     intercept_points: tuple[np.ndarray, ...]
     unreachable: tuple[int, ...]  # ids left out of the tour; `reasons` says why
-    mission_time: float  # absolute time back at the start
+    mission_time: float  # absolute time back home
     tour_length_m: float
     start_time: float
     reasons: Mapping[int, str] = field(default_factory=dict)
@@ -55,8 +56,19 @@ class Plan:
 
     @property
     def duration(self) -> float:
-        """Seconds from the start time until back at the start."""
+        """Seconds from the start time until back home."""
         return self.mission_time - self.start_time
+
+
+@dataclass(frozen=True)
+class Flight:
+    """The drone as the tour costs it, beyond where it is: its velocity now, where the tour ends
+    (default: where it starts) and its acceleration limit, which makes every turn cost time
+    (`pipeline.intercept.turn_s`; inf: turns are free)."""
+
+    heading: tuple[float, float] = (0.0, 0.0)
+    home: tuple[float, float] | None = None
+    accel: float = math.inf
 
 
 class MovingTargetPlanner:
@@ -99,6 +111,7 @@ class MovingTargetPlanner:
         targets: Sequence[Target],
         time_limit: float = 0.5,
         warm: bool = True,
+        flight: Flight | None = None,
     ) -> Plan:
         """The least mission-time tour over the targets that the drone can catch.
 
@@ -109,7 +122,7 @@ class MovingTargetPlanner:
         t0 = time.perf_counter()
         if not (time_limit > 0 and math.isfinite(time_limit)):
             raise ConfigError(f"time limit must be positive seconds, got {time_limit}")
-        start, s, ids, prob, reasons = self._problem(start_pos, start_time, speed, targets)
+        s, ids, prob, reasons = self._problem(start_pos, start_time, speed, targets, flight)
         n = len(ids)
         iterations = 0
         if n == 0:
@@ -140,7 +153,7 @@ class MovingTargetPlanner:
             solver = "aco"
         self._calls += 1
         self._order = tuple(ids[k] for k in order_idx)
-        plan = self._costed(start, start_time, s, ids, prob, order_idx, reasons, solver)
+        plan = self._costed(start_time, s, ids, prob, order_idx, reasons, solver)
         return replace(plan, iterations=iterations, plan_time_s=time.perf_counter() - t0)
 
     def evaluate(
@@ -150,17 +163,18 @@ class MovingTargetPlanner:
         speed: float,
         targets: Sequence[Target],
         order: Sequence[int],
+        flight: Flight | None = None,
     ) -> Plan:
         """Cost a given visiting order (target ids) now, e.g. the current one for hysteresis.
 
         Ids that are not among the catchable targets are dropped from the order; catchable targets
         the order does not name are appended in the order given.
         """
-        start, s, ids, prob, reasons = self._problem(start_pos, start_time, speed, targets)
+        s, ids, prob, reasons = self._problem(start_pos, start_time, speed, targets, flight)
         index = {tid: k for k, tid in enumerate(ids)}
         seq = [index[t] for t in dict.fromkeys(order) if t in index]
         seq += [k for k in range(len(ids)) if k not in set(seq)]
-        return self._costed(start, start_time, s, ids, prob, seq, reasons, "evaluate")
+        return self._costed(start_time, s, ids, prob, seq, reasons, "evaluate")
 
     def greedy(
         self,
@@ -168,11 +182,12 @@ class MovingTargetPlanner:
         start_time: float,
         speed: float,
         targets: Sequence[Target],
+        flight: Flight | None = None,
     ) -> Plan:
         """The nearest-intercept tour (a baseline): always the soonest-caught target next."""
-        start, s, ids, prob, reasons = self._problem(start_pos, start_time, speed, targets)
-        order = greedy_order_nb(prob.start, prob.speed, prob.knots, prob.first)
-        return self._costed(start, start_time, s, ids, prob, list(order), reasons, "greedy")
+        s, ids, prob, reasons = self._problem(start_pos, start_time, speed, targets, flight)
+        order = greedy_order_nb(prob.drone, prob.speed, prob.knots, prob.first)
+        return self._costed(start_time, s, ids, prob, list(order), reasons, "greedy")
 
     def _problem(
         self,
@@ -180,9 +195,11 @@ class MovingTargetPlanner:
         start_time: float,
         speed: float,
         targets: Sequence[Target],
-    ) -> tuple[np.ndarray, float, tuple[int, ...], MovingTargets, dict[int, str]]:
+        flight: Flight | None,
+    ) -> tuple[float, tuple[int, ...], MovingTargets, dict[int, str]]:
         """Validate inputs; split catchable targets from those that outrun the drone."""
-        start = check_point(start_pos, "start position")
+        f = flight or Flight()
+        drone = drone_state(start_pos, f.heading, f.home, f.accel)
         s = check_speed(speed)
         if not math.isfinite(start_time):
             raise ConfigError(f"start time must be finite, got {start_time}")
@@ -199,8 +216,8 @@ class MovingTargetPlanner:
                 continue
             ids.append(tid)
             motions.append(motion)
-        prob = MovingTargets.of_knots(start, s, *pack(motions, start_time))
-        return start, s, tuple(ids), prob, reasons
+        prob = MovingTargets(drone, s, *pack(motions, start_time))
+        return s, tuple(ids), prob, reasons
 
     def _warm_start(
         self, ids: tuple[int, ...], prob: MovingTargets
@@ -220,7 +237,7 @@ class MovingTargetPlanner:
                 continue
             costs = [
                 mission_time_nb(np.array([*order[:q], k, *order[q:]], dtype=np.int64),
-                                prob.start, prob.speed, prob.knots, prob.first)
+                                prob.drone, prob.speed, prob.knots, prob.first)
                 for q in range(len(order) + 1)
             ]  # fmt: skip
             q = int(np.argmin(costs))
@@ -239,7 +256,6 @@ class MovingTargetPlanner:
 
     @staticmethod
     def _costed(
-        start: np.ndarray,
         start_time: float,
         speed: float,
         ids: tuple[int, ...],
@@ -248,7 +264,7 @@ class MovingTargetPlanner:
         reasons: dict[int, str],
         solver: str,
     ) -> Plan:
-        chain = chain_knots(start, start_time, speed, prob.knots, prob.first, list(order_idx))
+        chain = chain_knots(prob.drone, start_time, speed, prob.knots, prob.first, list(order_idx))
         return Plan(
             order=tuple(ids[k] for k in order_idx),
             intercept_times=chain.times,

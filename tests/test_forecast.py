@@ -1,11 +1,12 @@
-"""Forecast motions: the horizon-capped and piecewise-linear intercepts against brute force, the
-clairvoyant forecast against the scene's truth, and the oracle against the predictive drone."""
+"""Forecast motions: the piecewise-linear intercept against brute force, the clairvoyant forecast
+against the scene's truth, and the oracle against the predictive drone."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+from gcs.experiments import fly_method, paper_config
 from pipeline.errors import ConfigError
 from pipeline.forecast import ClairvoyantForecast, KalmanForecast
 from pipeline.motion import Motion
@@ -29,22 +30,6 @@ def _brute_meet(motion: Motion, drone: np.ndarray, speed: float) -> float:
     return float(fine[np.argmax(np.hypot(*(pts - drone).T) <= speed * fine)])
 
 
-def test_horizon_capped_intercept_matches_time_stepping_on_both_branches() -> None:
-    rng = np.random.default_rng(7)
-    branches = {"moving": 0, "static": 0}
-    for _ in range(60):
-        p, v = rng.uniform(-150, 150, 2), rng.uniform(-8, 8, 2)
-        horizon = rng.uniform(0.5, 12.0)
-        motion = Motion.constant_velocity(0.0, p, v, horizon)
-        drone, speed = rng.uniform(-50, 50, 2), 15.0
-        dt = motion.meet(0.0, drone, speed)
-        branches["moving" if dt <= horizon else "static"] += 1
-        assert dt == pytest.approx(_brute_meet(motion, drone, speed), abs=STEP)
-        if dt > horizon:  # past H the target is costed standing at p + v H: |p + v H - d| / s
-            assert dt == pytest.approx(np.hypot(*(p + v * horizon - drone)) / speed)
-    assert min(branches.values()) >= 10, branches
-
-
 def test_polyline_intercept_matches_time_stepping() -> None:
     rng = np.random.default_rng(3)
     for _ in range(30):
@@ -60,12 +45,9 @@ def test_polyline_intercept_matches_time_stepping() -> None:
         )
 
 
-def test_kalman_forecast_holds_the_velocity_up_to_its_horizon() -> None:
+def test_kalman_forecast_holds_the_velocity_or_stands_still() -> None:
     pred = Prediction(np.zeros(2), np.array([10.0, 0.0]), np.eye(4), 2.0, False)
     assert KalmanForecast().motion(2.0, pred, None).at(100.0) == pytest.approx([980.0, 0.0])
-    capped = KalmanForecast(horizon_s=2.0).motion(2.0, pred, None)
-    assert capped.at(3.0) == pytest.approx([10.0, 0.0])
-    assert capped.at(100.0) == pytest.approx([20.0, 0.0])
     still = KalmanForecast(use_velocity=False).motion(2.0, pred, None)
     assert still.at(100.0) == pytest.approx([0.0, 0.0])
 
@@ -96,3 +78,24 @@ def test_truth_frames_carry_the_rendered_frames_truth() -> None:
             assert frame.truth == rendered.truth
             assert frame.georef == rendered.georef
             assert frame.image.shape == rendered.image.shape
+
+
+def test_the_oracle_beats_the_predictive_drone_on_fixed_seeds() -> None:
+    """Knowing the future removes forecast error, not the flight's: the planner still costs turns
+    by an equivalent delay and meets targets exactly where the drone captures them 4 m early, so
+    on a single scene a forecast's lucky error can beat it. Over a few scenes it must win."""
+    spec = load_scenario("paper-multi").replace(duration_s=90.0)
+    base = paper_config(spec)
+    times = {
+        m: np.array(
+            [
+                fly_method(SyntheticScene(spec, seed), m, base, truth=True).summary.mission_time_s
+                for seed in range(6)
+            ]
+        )
+        for m in ("oracle", "predictive")
+    }
+    assert np.all(np.isfinite(times["oracle"]))
+    assert np.all(np.isfinite(times["predictive"]))
+    assert times["oracle"].mean() < 0.95 * times["predictive"].mean(), times
+    assert np.sum(times["oracle"] <= times["predictive"]) >= 4, times

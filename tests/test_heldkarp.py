@@ -8,7 +8,7 @@ import pytest
 from pipeline.aco_problem import MovingTargets, tour_length
 from pipeline.errors import ConfigError
 from pipeline.heldkarp import MAX_NODES, held_karp, held_karp_moving
-from pipeline.intercept import chain_intercepts, chain_knots
+from pipeline.intercept import chain_intercepts, chain_knots, cv_knots, drone_state
 from pipeline.motion import Motion, pack
 
 
@@ -73,14 +73,32 @@ def test_moving_on_polylines_matches_brute_force(n: int) -> None:
         steps *= np.diff(times, prepend=-1.0)[:, None]
         motions.append(Motion.through(times, rng.uniform(-200, 200, 2) + np.cumsum(steps, 0)))
     knots, first = pack(motions, 0.0)
-    prob = MovingTargets.of_knots(np.zeros(2), 10.0, knots, first)
+    prob = MovingTargets(drone_state(np.zeros(2)), 10.0, knots, first)
     best = min(
-        chain_knots(prob.start, 0.0, prob.speed, knots, first, list(p)).mission_time
+        chain_knots(prob.drone, 0.0, prob.speed, knots, first, list(p)).mission_time
         for p in itertools.permutations(range(n))
     )
     tour = held_karp_moving(prob)
     assert sorted(tour.order) == list(range(n))
     assert tour.length == pytest.approx(best)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_moving_with_turns_paid_is_costed_like_the_chain_and_near_brute_force(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    drone = drone_state(np.zeros(2), heading=rng.uniform(-10, 10, 2), accel=6.0)
+    knots, first = cv_knots(rng.uniform(-200, 200, (6, 2)), rng.uniform(-4, 4, (6, 2)))
+    prob = MovingTargets(drone, 10.0, knots, first)
+    tour = held_karp_moving(prob)
+    cost = chain_knots(drone, 0.0, 10.0, knots, first, list(tour.order)).mission_time
+    assert tour.length == pytest.approx(cost)
+    best = min(
+        chain_knots(drone, 0.0, 10.0, knots, first, list(p)).mission_time
+        for p in itertools.permutations(range(6))
+    )
+    assert best <= tour.length <= 1.02 * best  # earliest arrival per state: not always optimal
+    point = held_karp_moving(MovingTargets(drone_state(np.zeros(2)), 10.0, knots, first))
+    assert point.length < best  # turns cost time
 
 
 def test_no_targets_and_too_many() -> None:

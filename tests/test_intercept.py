@@ -6,7 +6,15 @@ import numpy as np
 import pytest
 
 from pipeline.errors import ConfigError
-from pipeline.intercept import chain_intercepts, greedy_intercept_order, intercept_time
+from pipeline.intercept import (
+    chain_intercepts,
+    chain_knots,
+    cv_knots,
+    drone_state,
+    greedy_intercept_order,
+    intercept_time,
+    turn_s,
+)
 
 
 def test_head_on_target_closes_at_the_sum_of_speeds() -> None:
@@ -91,3 +99,24 @@ def test_greedy_chases_the_soonest_catch_first() -> None:
     pos = np.array([[100.0, 0.0], [10.0, 0.0], [0.0, 50.0]])
     vel = np.zeros((3, 2))
     assert greedy_intercept_order((0, 0), 5.0, pos, vel) == [1, 2, 0]
+
+
+def test_a_turn_costs_s_one_minus_cos_over_a() -> None:
+    s, a = 15.0, 6.0
+    assert turn_s(1.0, 0.0, 5.0, 0.0, s, a) == 0.0  # straight on
+    assert turn_s(1.0, 0.0, 0.0, 3.0, s, a) == pytest.approx(s / a)  # quarter turn
+    assert turn_s(1.0, 0.0, -2.0, 0.0, s, a) == pytest.approx(2 * s / a)  # about turn
+    assert turn_s(0.0, 0.0, -2.0, 0.0, s, a) == 0.0  # at rest: no heading to turn from
+    assert turn_s(1.0, 0.0, -2.0, 0.0, s, math.inf) == 0.0  # the point model
+
+
+def test_chain_pays_for_turns_and_ends_at_home() -> None:
+    # heading east, a still target 30 m behind, home 60 m north of it
+    s, a = 15.0, 6.0
+    drone = drone_state((0.0, 0.0), heading=(15.0, 0.0), home=(-30.0, 60.0), accel=a)
+    knots, first = cv_knots(np.array([[-30.0, 0.0]]), np.zeros((1, 2)))
+    chain = chain_knots(drone, 5.0, s, knots, first, [0])
+    assert chain.times[0] == pytest.approx(5.0 + 2 * s / a + 30.0 / s)  # about turn, then 30 m
+    assert chain.mission_time == pytest.approx(chain.times[0] + s / a + 60.0 / s)  # quarter turn
+    point = chain_knots(drone_state((0.0, 0.0)), 5.0, s, knots, first, [0])
+    assert point.mission_time == pytest.approx(5.0 + 60.0 / s)  # turns free, back to the start
