@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.errors import ConfigError
-from pipeline.intercept import SX, SY, check_speed, cv_knots, drone_state, position_at, segment_at
+from pipeline.intercept import SX, SY, check_speed, cv_knots, drone_state, position_at
 
 
 @dataclass(frozen=True)
@@ -54,13 +54,8 @@ class MovingTargets:
     @property
     def positions(self) -> np.ndarray:
         """(n, 2) where the targets are at the start time."""
-        return np.array([position_at(self.knots, self.first, j, 0.0) for j in range(self.n)])
-
-    @property
-    def velocities(self) -> np.ndarray:
-        """(n, 2) the targets' velocities at the start time."""
-        rows = [segment_at(self.knots, self.first, j, 0.0) for j in range(self.n)]
-        return self.knots[rows, 3:5].reshape(-1, 2)
+        at = [position_at(self.knots, self.first, j, 0.0) for j in range(self.n)]
+        return np.array(at).reshape(-1, 2)
 
 
 def check_matrix(dist: np.ndarray) -> np.ndarray:

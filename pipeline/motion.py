@@ -55,9 +55,6 @@ class Motion:
         """Position at time t."""
         return np.array(position_at(self.knots, self._first, 0, float(t)))
 
-    def velocity_at(self, t: float) -> np.ndarray:
-        return self.knots[segment_at(self.knots, self._first, 0, float(t)), 3:5].copy()
-
     def max_speed(self, t: float) -> float:
         """The fastest this target moves from time t on (the planner leaves out those the drone
         cannot outpace)."""

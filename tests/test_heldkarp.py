@@ -8,7 +8,7 @@ import pytest
 from pipeline.aco_problem import MovingTargets, tour_length
 from pipeline.errors import ConfigError
 from pipeline.heldkarp import MAX_NODES, held_karp, held_karp_moving
-from pipeline.intercept import chain_intercepts, chain_knots, cv_knots, drone_state
+from pipeline.intercept import chain_knots, cv_knots, drone_state
 from pipeline.motion import Motion, pack
 
 
@@ -52,10 +52,9 @@ def test_moving_matches_brute_force(n: int) -> None:
     for seed in range(3):
         prob = _scene(n, seed)
         best = min(
-            chain_intercepts(prob.start, 0.0, prob.speed, prob.positions, prob.velocities,
-                             list(p)).mission_time
+            chain_knots(prob.drone, 0.0, prob.speed, prob.knots, prob.first, list(p)).mission_time
             for p in itertools.permutations(range(n))
-        )  # fmt: skip
+        )
         tour = held_karp_moving(prob)
         assert sorted(tour.order) == list(range(n))
         assert tour.length == pytest.approx(best)
