@@ -1,8 +1,8 @@
 """What every tour solver shares: the `Tour` result and validation of the two kinds of problem.
 
 A static problem is a square matrix of non-negative finite distances, node 0 the start. A moving
-target problem is a start point, a drone speed and targets' positions (at the start time) and
-velocities; its cost is the chained-intercept mission time of `pipeline.intercept`.
+target problem is a start point, a drone speed and the targets' (piecewise-linear) motion from
+the start time; its cost is the chained-intercept mission time of `pipeline.intercept`.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from pipeline.errors import ConfigError
-from pipeline.intercept import check_point, check_speed, check_targets
+from pipeline.intercept import SX, SY, check_speed, cv_knots, drone_state, position_at
 
 
 @dataclass(frozen=True)
@@ -27,23 +27,35 @@ class Tour:
 
 @dataclass(frozen=True)
 class MovingTargets:
-    """Start point, drone speed and the targets' positions at the start time with velocities."""
+    """The drone (`pipeline.intercept.drone_state`: start, heading, home, acceleration), its speed
+    and where the targets will be: knots of piecewise-linear motion (`pipeline.intercept`), times
+    counted from the start time."""
 
-    start: np.ndarray
+    drone: np.ndarray  # (7,)
     speed: float
-    positions: np.ndarray
-    velocities: np.ndarray
+    knots: np.ndarray  # (K, 5) rows (t, x, y, vx, vy)
+    first: np.ndarray  # (n + 1,) target j owns knot rows first[j] .. first[j + 1] - 1
 
     @classmethod
     def build(
         cls, start: np.ndarray, speed: float, positions: np.ndarray, velocities: np.ndarray
     ) -> MovingTargets:
-        pos, vel = check_targets(positions, velocities)
-        return cls(check_point(start, "start position"), check_speed(speed), pos, vel)
+        """Targets at constant velocity, at `positions` at the start time; the point drone."""
+        return cls(drone_state(start), check_speed(speed), *cv_knots(positions, velocities))
+
+    @property
+    def start(self) -> np.ndarray:
+        return self.drone[SX : SY + 1]
 
     @property
     def n(self) -> int:
-        return len(self.positions)
+        return len(self.first) - 1
+
+    @property
+    def positions(self) -> np.ndarray:
+        """(n, 2) where the targets are at the start time."""
+        at = [position_at(self.knots, self.first, j, 0.0) for j in range(self.n)]
+        return np.array(at).reshape(-1, 2)
 
 
 def check_matrix(dist: np.ndarray) -> np.ndarray:

@@ -2,9 +2,10 @@
 
 This is the loop of the paper's Fig. 1, shared by the console, headless replay and scripted
 missions: track every marked target, map its box to ground metres through the frame's
-georeference, update its Kalman filter, decide whether to re-plan the tour on the predicted
-intercept points, and command the vehicle towards the next one. The engine does no I/O and keeps
-no clock of its own: time is the source's timestamps, telemetry comes in with each step.
+georeference, update its Kalman filter, ask the forecast (`pipeline.forecast`) where each target
+will be, decide whether to re-plan the tour home on those motions (turns paid at the vehicle's
+acceleration limit), and command the vehicle towards the next intercept. The engine does no I/O
+and keeps no clock of its own: time is the source's timestamps, telemetry comes in with each step.
 """
 
 from __future__ import annotations
@@ -19,10 +20,11 @@ import numpy as np
 
 from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError
+from pipeline.forecast import Forecast, KalmanForecast
 from pipeline.heldkarp import MAX_NODES
-from pipeline.intercept import greedy_intercept_order, intercept_time
+from pipeline.motion import Motion
 from pipeline.observe import Observation, Observer, TrackerObserver, match_truth
-from pipeline.planner import MovingTargetPlanner, Plan, Target
+from pipeline.planner import Flight, MovingTargetPlanner, Plan, Target
 from pipeline.prediction import Prediction, PredictorConfig, TargetPredictor
 from pipeline.tracking import TrackState
 from pipeline.types import Box, Command, CommandKind, Frame, Telemetry
@@ -198,10 +200,12 @@ class MissionEngine:
         config: EngineConfig | None = None,
         observer: Observer | None = None,
         predictor: PredictorConfig | None = None,
+        forecast: Forecast | None = None,
     ) -> None:
         self.config = config or EngineConfig()
         self.observer = observer or TrackerObserver()
         self.predictor_config = predictor or PredictorConfig()
+        self.forecast = forecast or KalmanForecast(self.config.use_prediction)
         exact_max = MAX_NODES if self.config.planner == "exact" else 9
         self.planner = MovingTargetPlanner(seed=self.config.seed, exact_max=exact_max)
         self.state = MissionState.IDLE
@@ -230,6 +234,7 @@ class MissionEngine:
         self._t, self._frame, self._step_events = frame.timestamp, frame.index, []
         self._footprint = footprint(frame)
         self._predictions: dict[int, Prediction] = {}
+        self._motions: dict[int, Motion] = {}
         for obs in self.observer.update(frame):
             self._observe(obs, frame)
         for action in actions:
@@ -243,7 +248,7 @@ class MissionEngine:
         drone = np.array(telemetry.position, dtype=np.float64)
         if self.state is MissionState.ACTIVE:
             self._check_visits(drone, frame)
-        self._plan_if_needed(drone)
+        self._plan_if_needed(drone, Flight(telemetry.velocity, HOME, self.config.drone_accel))
         command = self._command(drone, telemetry)
         return command, self._snapshot(command, telemetry)
 
@@ -253,6 +258,15 @@ class MissionEngine:
             predictor = self._targets[target_id].predictor
             self._predictions[target_id] = predictor.predict(self._t)
         return self._predictions[target_id]
+
+    def _motion(self, target_id: int) -> Motion:
+        """Each target's forecast motion from this step's time, computed once per step."""
+        if target_id not in self._motions:
+            target = self._targets[target_id]
+            self._motions[target_id] = self.forecast.motion(
+                self._t, self._prediction(target_id), target.truth_id
+            )
+        return self._motions[target_id]
 
     def _auto_start_due(self) -> bool:
         if not (self.auto_start and self.state is MissionState.IDLE and self._plannable()):
@@ -410,14 +424,10 @@ class MissionEngine:
         return catchable or (bool(active) and self._plan is None)
 
     def _planning_inputs(self) -> list[Target]:
-        out = []
-        for target_id in self._active():
-            pred = self._prediction(target_id)
-            vel = pred.velocity if self.config.use_prediction else np.zeros(2)
-            out.append((target_id, pred.position, vel))
-        return out
+        return [(target_id, self._motion(target_id)) for target_id in self._active()]
 
-    def _plan_if_needed(self, drone: np.ndarray) -> None:
+    def _plan_if_needed(self, drone: np.ndarray, flight: Flight) -> None:
+        """Re-plan when due, from where the drone is and how it is flying, to home."""
         if self.state not in (MissionState.IDLE, MissionState.ACTIVE, MissionState.HELD):
             return
         targets = self._planning_inputs()
@@ -427,7 +437,9 @@ class MissionEngine:
         cfg, speed = self.config, self.config.drone_speed
         current = None
         if self._plan is not None:
-            current = self.planner.evaluate(drone, self._t, speed, targets, self._plan.order)
+            current = self.planner.evaluate(
+                drone, self._t, speed, targets, self._plan.order, flight
+            )
         reason = self._reasons[0] if self._reasons else None
         if reason is None and current is not None:
             if self._t - self._planned_at >= cfg.replan_period:
@@ -443,7 +455,7 @@ class MissionEngine:
             self._plan = current
             return
         self._reasons = []
-        new = self._solve(drone, targets)
+        new = self._solve(drone, targets, flight)
         old_order = self._plan.order if self._plan else ()
         comparable = (
             current is not None
@@ -501,16 +513,12 @@ class MissionEngine:
             return False
         return current.intercept_times[0] - self._t < self.config.commit_s
 
-    def _solve(self, drone: np.ndarray, targets: Sequence[Target]) -> Plan:
+    def _solve(self, drone: np.ndarray, targets: Sequence[Target], flight: Flight) -> Plan:
         cfg = self.config
         if cfg.planner == "greedy":  # a baseline: always the soonest-caught target next
-            pos = np.array([t[1] for t in targets])
-            vel = np.array([t[2] for t in targets])
-            order = greedy_intercept_order(drone, cfg.drone_speed, pos, vel)
-            ids = [targets[k][0] for k in order]
-            return self.planner.evaluate(drone, self._t, cfg.drone_speed, targets, ids)
+            return self.planner.greedy(drone, self._t, cfg.drone_speed, targets, flight)
         return self.planner.plan(
-            drone, self._t, cfg.drone_speed, targets, time_limit=cfg.planner_time_limit
+            drone, self._t, cfg.drone_speed, targets, cfg.planner_time_limit, flight=flight
         )
 
     # -- commanding -----------------------------------------------------------------------------
@@ -541,15 +549,15 @@ class MissionEngine:
             return Command(CommandKind.LAND)
         if self.state is not MissionState.ACTIVE or not self._plan or not self._plan.order:
             return Command(CommandKind.HOLD)
-        pred: Prediction = self._prediction(self._plan.order[0])
-        aim = pred.position
-        if cfg.use_prediction:
-            dt = intercept_time(drone, cfg.drone_speed, pred.position, pred.velocity)
-            if dt is not None:
-                # Never aim past the ground the camera sees: a target tracked inside it either
-                # turns before the edge or leaves, and either way the edge is the last fix.
-                dt = min(dt, _exit_time(pred.position, pred.velocity, self._footprint))
-                aim = pred.position + pred.velocity * dt
+        # Aim where the forecast says the next target will be met (where it is, if never).
+        motion = self._motion(self._plan.order[0])
+        dt = motion.meet(self._t, drone, cfg.drone_speed)
+        here = motion.at(self._t)
+        aim = motion.at(self._t + dt) if math.isfinite(dt) else here
+        # Never aim past the ground the camera sees: a target tracked inside it either turns
+        # before the edge or leaves, and either way the edge is the last fix. The aim is cut
+        # back to where the line here -> aim leaves the footprint: here + (aim - here) min(1, u).
+        aim = here + (aim - here) * min(1.0, _exit_time(here, aim - here, self._footprint))
         delta = aim - drone
         distance = float(np.hypot(*delta))
         point = (float(aim[0]), float(aim[1]))

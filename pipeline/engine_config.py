@@ -22,6 +22,9 @@ class EngineConfig:
     home_radius: float = 3.0  # the mission ends when the drone is back this close to home, m
     final_approach: float = 30.0  # below this distance to the intercept, fly a velocity setpoint
     use_prediction: bool = True  # False: plan and fly on current positions (the paper's comparison)
+    # The vehicle's horizontal acceleration limit, m/s^2: the planner charges every turn of theta
+    # the s (1 - cos theta) / a seconds it loses (inf: turns are free, the point model).
+    drone_accel: float = 6.0
     planner: str = "aco"  # "aco" (improved ant colony), "exact" (Held-Karp) or "greedy"
     planner_time_limit: float = 0.05  # wall-clock budget of one re-plan, s
     replan_period: float = 1.0  # re-plan at least this often while flying, s
@@ -38,7 +41,10 @@ class EngineConfig:
     land_speed: float = 1.0  # ... once slower than this there, m/s (LAND stops where it is)
 
     def __post_init__(self) -> None:
-        positive = ("drone_speed", "capture_radius", "home_radius", "replan_period", "land_speed")
+        positive = (
+            "drone_speed", "drone_accel", "capture_radius", "home_radius", "replan_period",
+            "land_speed",
+        )  # fmt: skip
         for name in positive:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and value > 0 and math.isfinite(value)):
