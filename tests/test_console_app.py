@@ -261,7 +261,7 @@ def test_console_drives_the_simulated_vehicle_through_a_mission(tmp_path) -> Non
     link = open_link("sim", sim_speedup=4.0)
     # Ground truth observes: on a loaded machine the loop skips video to keep pace with the live
     # vehicle, and a tracker can lose a target it jumped past. This test is about the link.
-    session = make_session("paper-single", link=link, truth=True, mark_truth=True, playing=True)
+    session = make_session("paper-single", link=link, truth=True)
     session.speed = link.fixed_speed
 
     async def run() -> None:
@@ -270,8 +270,9 @@ def test_console_drives_the_simulated_vehicle_through_a_mission(tmp_path) -> Non
             await wait_for(
                 pilot, lambda: app.view is not None and app.view.link == "connected", 30, "link"
             )
+            await mark_with_keyboard(pilot, app, truth_boxes_shown(app)[0])
             await wait_for(pilot, lambda: app.view.snapshot.targets, 10, "the marked target")
-            await pilot.press("s")
+            await pilot.press("s", "space")
             await wait_for(
                 pilot, lambda: mission(app) is MissionState.COMPLETE, 60, "the mission to end"
             )
