@@ -529,14 +529,14 @@ class MissionEngine:
             if self._home_at is None and float(np.hypot(*drone)) <= cfg.home_radius:
                 self._home_at = self._t  # the mission time ends here, on arrival
                 self._event("home-reached", "back at home", mission_time_s=self.mission_time)
+            arrived = self._home_at is not None
+            if arrived and not cfg.land_at_home:
+                self.state = MissionState.COMPLETE
             # An autopilot's LAND brakes and descends where it is: it is ordered once hovering
             # over home, so a drone that arrives fast (or a late command) does not land metres off.
-            settled = self._home_at is not None and (
+            elif arrived and (
                 telemetry.ground_speed <= cfg.land_speed or self._t - self._home_at > HOME_SETTLE_S
-            )
-            if self._home_at is not None and not cfg.land_at_home:
-                self.state = MissionState.COMPLETE
-            elif settled:
+            ):
                 self.state = MissionState.LANDING
             else:
                 return Command(

@@ -210,25 +210,6 @@ def mission_time_nb(
     return t + home_dt(x, y, hx, hy, speed, drone)
 
 
-def intercept_time(
-    drone_pos: np.ndarray | Sequence[float],
-    speed: float,
-    target_pos: np.ndarray | Sequence[float],
-    target_vel: np.ndarray | Sequence[float],
-) -> float | None:
-    """Earliest time t >= 0 (from now) at which the drone can meet the target; None if it cannot.
-
-    Solves |p + v t| = s t with p the target's position relative to the drone and v its velocity.
-    None means the target outruns the drone from here (it is faster and not coming towards it).
-    """
-    d = check_point(drone_pos, "drone position")
-    p = check_point(target_pos, "target position") - d
-    v = check_point(target_vel, "target velocity")
-    s = check_speed(speed)
-    t = float(intercept_dt(p[0], p[1], v[0], v[1], s))
-    return None if math.isinf(t) else t
-
-
 @dataclass(frozen=True)
 class InterceptChain:
     """A tour flown against moving targets: when and where each is met, and the return home."""

@@ -75,6 +75,14 @@ class Notes(list):
         self.append(str(message))
 
 
+def noted_app(session: MissionSession | None = None) -> tuple[ConsoleApp, Notes]:
+    """An app on `session` (default: a fresh one) whose notices are collected, not shown."""
+    app = ConsoleApp(session or make_session())
+    notes = Notes()
+    app.notify = notes  # type: ignore[method-assign]
+    return app, notes
+
+
 async def mark_with_keyboard(pilot, app: ConsoleApp, box) -> None:
     """m, arrows to the target's centre, shift+arrows to its size, enter."""
     video = app.query_one(VideoPane)
@@ -152,9 +160,7 @@ def test_pilot_flies_a_whole_mission_marked_by_keyboard_and_mouse() -> None:
 
 def test_impossible_actions_are_answered_with_a_notice() -> None:
     async def run() -> None:
-        app = ConsoleApp(make_session())
-        notes = Notes()
-        app.notify = notes  # type: ignore[method-assign]
+        app, notes = noted_app()
         async with app.run_test(size=SIZE) as pilot:
             await wait_for(pilot, lambda: app.view is not None, 20, "the first frame")
             await pilot.press("s", "h", "r", "l", "c", "p")
@@ -460,9 +466,7 @@ def test_the_command_palette_offers_every_action_and_runs_it() -> None:
     from gcs.console.actions import ACTIONS
 
     async def run() -> None:
-        app = ConsoleApp(make_session())
-        notes = Notes()
-        app.notify = notes  # type: ignore[method-assign]
+        app, notes = noted_app()
         async with app.run_test(size=SIZE) as pilot:
             await wait_for(pilot, lambda: app.view is not None, 20, "the first frame")
             await pilot.press("ctrl+p")
@@ -480,9 +484,7 @@ def test_the_command_palette_offers_every_action_and_runs_it() -> None:
 
 def test_delete_removes_the_target_under_the_table_cursor() -> None:
     async def run() -> None:
-        app = ConsoleApp(make_session(mark_truth=True, truth=True))
-        notes = Notes()
-        app.notify = notes  # type: ignore[method-assign]
+        app, notes = noted_app(make_session(mark_truth=True, truth=True))
         async with app.run_test(size=SIZE) as pilot:
             await wait_for(pilot, lambda: app.view and app.view.snapshot.targets, 20, "targets")
             ids = sorted(t.target_id for t in app.view.snapshot.targets)

@@ -9,12 +9,22 @@ from pipeline.errors import ConfigError
 from pipeline.intercept import (
     chain_intercepts,
     chain_knots,
+    check_point,
+    check_speed,
     cv_knots,
     drone_state,
     greedy_intercept_order,
-    intercept_time,
     turn_s,
 )
+from pipeline.motion import Motion
+
+
+def intercept_time(drone, speed, position, velocity) -> float | None:
+    """Seconds until the drone first meets a constant-velocity target, by the solvers' kernel
+    (through `Motion.meet`); None where it never does."""
+    motion = Motion.constant_velocity(0.0, position, velocity)  # checks the target's numbers
+    t = motion.meet(0.0, check_point(drone, "drone position"), check_speed(speed))
+    return None if math.isinf(t) else t
 
 
 def test_head_on_target_closes_at_the_sum_of_speeds() -> None:
