@@ -128,8 +128,11 @@ def _orientation_histograms(magnitude: np.ndarray, angle: np.ndarray, cell: int)
                 fo = angle[k, y, x] * bins_per_rad
                 o0 = int(fo)
                 wo = fo - o0
-                o0 = o0 % _ORIENTS
-                o1 = (o0 + 1) % _ORIENTS
+                if o0 >= _ORIENTS:
+                    o0 -= _ORIENTS
+                o1 = o0 + 1
+                if o1 == _ORIENTS:
+                    o1 = 0
                 right = magnitude[k, y, x] * col_w[x]
                 left = magnitude[k, y, x] - right
                 a, b = col[x], col[x] + _ORIENTS
@@ -273,17 +276,18 @@ def sample_patches(
     source, g, (ox, oy) = pyramid.level(shrink)
     cx, cy = (center[0] - ox) * g, (center[1] - oy) * g
     patches = np.empty((len(sizes), oh, ow, 3), np.uint8)
-    for i, (sw, sh) in enumerate(wh):
-        sx, sy = sw * g / ow, sh * g / oh
-        # Output pixel u maps to source index x = sx * u + cx + sx * (0.5 - ow / 2) - 0.5.
-        M = np.array(
-            [[sx, 0.0, cx + sx * (0.5 - ow / 2) - 0.5], [0.0, sy, cy + sy * (0.5 - oh / 2) - 0.5]]
-        )
+    # Output pixel u maps to source index x = sx * u + cx + sx * (0.5 - ow / 2) - 0.5.
+    transforms = np.zeros((len(sizes), 2, 3))
+    transforms[:, 0, 0] = sx = wh[:, 0] * g / ow
+    transforms[:, 1, 1] = sy = wh[:, 1] * g / oh
+    transforms[:, 0, 2] = cx + sx * (0.5 - ow / 2) - 0.5
+    transforms[:, 1, 2] = cy + sy * (0.5 - oh / 2) - 0.5
+    for patch, M in zip(patches, transforms, strict=True):
         cv2.warpAffine(
             source,
             M,
             (ow, oh),
-            dst=patches[i],
+            dst=patch,
             flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
             borderMode=cv2.BORDER_REPLICATE,
         )

@@ -24,6 +24,7 @@ import scipy.fft as fft
 
 from pipeline.errors import ConfigError
 from pipeline.features import Pyramid, extract_features, sample_patches
+from pipeline.kcf_kernels import blend_model, cross_power
 from pipeline.scale import ScaleFilter
 from pipeline.types import Box
 
@@ -125,11 +126,13 @@ def gaussian_correlation(
     KCF eq. 31: k^{xz} = exp(-max(0, |x|^2 + |z|^2 - 2 F^-1(sum_c conj(x_f) z_f)) / (sigma^2 N)),
     N = T * T * C, so sigma is independent of the template size.
     """
-    c, t = xf.shape[-3], xf.shape[-2]
-    cross = fft.irfft2(np.sum(np.conj(xf) * zf, axis=-3), s=(t, t), axes=(-2, -1))
+    c, t, k = xf.shape[-3:]
+    flat = (-1, c, t * k)
+    power = cross_power(xf.reshape(flat), zf.reshape(flat)).reshape((*zf.shape[:-3], t, k))
+    cross = fft.irfft2(power, s=(t, t), axes=(-2, -1))
     dist = np.maximum(x_energy[..., None, None] + z_energy[..., None, None] - 2 * cross, 0)
-    k = np.exp(dist * (-1.0 / (sigma * sigma * t * t * c))).astype(np.float32)
-    return fft.rfft2(k, axes=(-2, -1))
+    kernel = np.exp(dist * (-1.0 / (sigma * sigma * t * t * c))).astype(np.float32)
+    return fft.rfft2(kernel, axes=(-2, -1))
 
 
 class TargetFilter:
@@ -188,24 +191,13 @@ class TargetFilter:
         cx, cy = min(max(cx, 0.0), w), min(max(cy, 0.0), h)
         return [(cx + ox * ww, cy + oy * wh) for oy in offsets for ox in offsets]
 
-    def learn(self, xf: np.ndarray, x_energy: float, kf: np.ndarray, rate: float) -> None:
+    def learn(self, xf: np.ndarray, kf: np.ndarray, rate: float) -> None:
         """KCF eq. 17 on the new patch (kf = its kernel autocorrelation), blended into the model
         with `rate` (1: first frame)."""
-        alphaf = self.label_f / (kf + self.params.lam)
+        p = self.params
         if self.xf is None or self.alphaf is None or rate >= 1.0:
-            self.xf, self.alphaf, self.x_energy = xf, alphaf, x_energy
-        else:
-            self.xf = (1 - rate) * self.xf + rate * xf
-            self.alphaf = (1 - rate) * self.alphaf + rate * alphaf
-            self.x_energy = _spectrum_energy(self.xf)
-
-
-def _spectrum_energy(xf: np.ndarray) -> float:
-    """|x|^2 from an rfft2 spectrum (Parseval; the half spectrum counts twice but for its edges)."""
-    t = xf.shape[-2]
-    power = xf.real**2 + xf.imag**2
-    total = 2 * power.sum() - power[..., 0].sum() - power[..., -1].sum()  # T even: Nyquist column
-    return float(total / (t * t))
+            self.xf, self.alphaf, rate = np.zeros_like(xf), np.zeros_like(kf), 1.0
+        self.x_energy = blend_model(self.xf, self.alphaf, xf, self.label_f, kf, p.lam, rate)
 
 
 @functools.cache
@@ -248,7 +240,7 @@ def start_filter(image: np.ndarray, params: KCFParams, box: Box) -> TargetFilter
     image = Pyramid(image)
     xf, energy = _translation_spectra(image, params, [(f.center, f.window)])
     kf = gaussian_correlation(xf, xf, energy, energy, params.kernel_sigma)
-    f.learn(xf[0], float(energy[0]), kf[0], 1.0)
+    f.learn(xf[0], kf[0], 1.0)
     f.scale_filter.learn(f.scale_filter.spectrum(_scale_samples(image, params, [f])[0]), 1.0)
     return f
 
@@ -330,9 +322,9 @@ def _learn_translation(pyramid: Pyramid, params: KCFParams, learners: list[_Dete
     energy = np.array(energies, np.float32)
     kf = gaussian_correlation(xf, xf, energy, energy, params.kernel_sigma)  # all at once
     r = params.peak_ref_rate
-    for d, spec, e, k in zip(learners, xf, energies, kf, strict=True):
+    for d, spec, k in zip(learners, xf, kf, strict=True):
         f = d.filter
-        f.learn(spec, e, k, params.learning_rate)
+        f.learn(spec, k, params.learning_rate)
         # The usual peak follows only frames the model learns from: a frozen model (targets
         # crossing) keeps its reference, so a fading response there does mark the target lost.
         f.peak_ref = f.peak if f.peak_ref is None else (1 - r) * f.peak_ref + r * f.peak

@@ -9,6 +9,7 @@ import pytest
 
 from pipeline.errors import ConfigError
 from pipeline.kcf import KCFParams, KCFTracker, analyse_responses, gaussian_correlation
+from pipeline.kcf_kernels import blend_model
 from pipeline.scale import ScaleFilter
 from pipeline.types import Box
 from replay.scenario import ScenarioSpec, TargetGroup
@@ -45,6 +46,22 @@ def test_fourier_kernel_correlation_equals_direct_sum_over_cyclic_shifts() -> No
             shifted = np.roll(z, (-i, -j), axis=(1, 2))  # z[n + (i, j)]
             direct[i, j] = math.exp(-((x - shifted) ** 2).sum() / (sigma**2 * x.size))
     np.testing.assert_allclose(k, direct, rtol=1e-4, atol=1e-5)
+
+
+def test_model_update_blends_eq17_and_its_energy_is_the_patch_energy() -> None:
+    rng = np.random.default_rng(2)
+    t, c, rate, lam = 8, 3, 0.25, 1e-2
+    old, new = rng.random((c, t, t), np.float32), rng.random((c, t, t), np.float32)
+    xf, xf_new = np.fft.rfft2(old).astype(np.complex64), np.fft.rfft2(new).astype(np.complex64)
+    label_f = np.fft.rfft2(rng.random((t, t))).astype(np.complex64)
+    kf = np.fft.rfft2(rng.random((t, t)) + 1.0).astype(np.complex64)
+    alphaf = (label_f / (kf + 0.5)).astype(np.complex64)
+    expected_alphaf = (1 - rate) * alphaf + rate * label_f / (kf + lam)
+    energy = blend_model(xf, alphaf, xf_new, label_f, kf, lam, rate)
+    blended = (1 - rate) * old + rate * new  # the model patch, in pixels
+    np.testing.assert_allclose(np.fft.irfft2(xf, s=(t, t)), blended, atol=1e-5)
+    np.testing.assert_allclose(alphaf, expected_alphaf, rtol=1e-4)
+    assert energy == pytest.approx(float((blended * blended).sum()), rel=1e-5)
 
 
 @pytest.mark.parametrize("shift", [-3, 0, 2])
