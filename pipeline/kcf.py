@@ -222,7 +222,11 @@ def _translation_spectra(
 def _scale_samples(
     image: Pyramid, params: KCFParams, filters: Sequence[TargetFilter]
 ) -> list[np.ndarray]:
-    """Per filter, its (S, D) stack of scale samples around the current centre and size."""
+    """Per filter, its (S, D) stack of scale samples around the current centre and size.
+
+    FHOG and gray only, as DSST: the mean colour of a few cells hardly changes with size, and
+    leaving it out saves a resize and a Lab conversion of every sample (UAV123 AUC unchanged).
+    """
     if not filters:
         return []
     side = params.scale_cells * params.cell_size
@@ -230,7 +234,7 @@ def _scale_samples(
         sample_patches(image, f.center, np.outer(f.scale_filter.factors, f.size), (side, side))
         for f in filters
     ]
-    feats = extract_features(np.concatenate(patches), params.cell_size, params.colour)
+    feats = extract_features(np.concatenate(patches), params.cell_size, colour=False)
     return list(feats.reshape(len(filters), params.n_scales, -1))
 
 
