@@ -393,9 +393,10 @@ class MissionEngine:
             d_true = float(np.hypot(*(np.array(real.position_m) - drone))) if real else None
             if (d_true if d_true is not None else d_est) > radius:
                 continue
+            # A visited target stays tracked: its track is what keeps another target that
+            # crosses it from taking its place (the tracker freezes tracks that overlap).
             target.state, target.visited_at = TargetState.VISITED, self._t
             self._visited.append(target_id)
-            self.observer.remove(target_id)
             data = {"estimate_distance_m": d_est, "truth_distance_m": d_true}
             self._event("target-visited", f"target {target_id} visited", target_id, **data)
             self._reasons.append(f"target {target_id} visited")

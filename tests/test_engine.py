@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gcs.experiments import fly
+from gcs.experiments import fly, paper_config
 from pipeline.engine import (
     AddTarget,
     MissionEngine,
@@ -20,9 +20,9 @@ from pipeline.engine import (
 from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError
 from pipeline.mission import run_mission, truth_boxes
-from pipeline.observe import TruthObserver
+from pipeline.observe import TrackerObserver, TruthObserver
 from pipeline.types import Box, Telemetry
-from pipeline.vehicle import KinematicVehicle
+from pipeline.vehicle import KinematicLimits, KinematicVehicle
 from replay.scenario import ScenarioSpec, TargetGroup, load_scenario
 from replay.synthetic import SyntheticScene
 
@@ -45,6 +45,22 @@ def test_full_mission_on_paper_multi_with_the_tracker_is_deterministic():
     again = fly(SyntheticScene(spec, seed=0), CONFIG)
     assert again.summary == s
     assert again.path == first.path
+
+
+def test_visited_targets_stay_tracked_so_a_target_crossing_one_keeps_its_identity():
+    # paper-multi seed 2: target 3 later crosses the path of target 2, visited at 26 s. When
+    # visited targets left the tracker, nothing stopped track 3 from learning target 2 as they
+    # crossed: it followed target 2 from then on, and the drone chased it until the video ended.
+    spec = load_scenario("paper-multi")
+    config = paper_config(spec, CONFIG)
+    engine = MissionEngine(config, observer=TrackerObserver())
+    vehicle = KinematicVehicle(KinematicLimits(max_speed=config.drone_speed))
+    result = run_mission(SyntheticScene(spec, seed=2), engine, vehicle)
+    assert result.summary.completed, result.summary.not_visited
+    assert result.summary.mission_time_s is not None
+    assert result.summary.mission_time_s < 60.0
+    assert isinstance(engine.observer, TrackerObserver)
+    assert {t.track_id for t in engine.observer.tracker.tracks} == set(range(1, 7))
 
 
 def test_same_seed_same_mission_exactly_on_ground_truth():
