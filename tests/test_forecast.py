@@ -47,9 +47,44 @@ def test_polyline_intercept_matches_time_stepping() -> None:
 
 def test_kalman_forecast_holds_the_velocity_or_stands_still() -> None:
     pred = Prediction(np.zeros(2), np.array([10.0, 0.0]), np.eye(4), 2.0, False)
-    assert KalmanForecast().motion(2.0, pred, None).at(100.0) == pytest.approx([980.0, 0.0])
-    still = KalmanForecast(use_velocity=False).motion(2.0, pred, None)
+    assert KalmanForecast().motion(2.0, pred, None, None).at(100.0) == pytest.approx([980.0, 0.0])
+    still = KalmanForecast(use_velocity=False).motion(2.0, pred, None, None)
     assert still.at(100.0) == pytest.approx([0.0, 0.0])
+    assert still.knots.shape == (1, 5)  # where it is now, even with a view to keep it in
+    held = KalmanForecast(use_velocity=False).motion(2.0, pred, None, VIEW)
+    assert held.at(100.0) == pytest.approx([0.0, 0.0])
+
+
+# A 160 m x 120 m footprint (the paper scenes' frame), corners listed clockwise as `footprint`
+# maps them from the image.
+VIEW = np.array([[-80.0, 110.0], [80.0, 110.0], [80.0, -10.0], [-80.0, -10.0]])
+
+
+def test_in_view_forecast_is_the_held_velocity_until_the_edge_then_slides_along_it() -> None:
+    pred = Prediction(np.array([60.0, 50.0]), np.array([4.0, 3.0]), np.eye(4), 1.0, False)
+    motion = KalmanForecast().motion(1.0, pred, None, VIEW)
+    assert motion.at(1.0) == pytest.approx([60.0, 50.0])
+    assert motion.at(4.0) == pytest.approx([72.0, 59.0])  # p + v (u - t) well inside
+    # it reaches x = 80 at u = 6 (y = 65), then runs north along the edge at its full 5 m/s
+    assert motion.at(6.0)[0] == pytest.approx(80.0, abs=0.2)
+    assert motion.at(10.0) == pytest.approx([80.0, 65.0 + 5.0 * 4.0], abs=1.0)
+    # ... to the corner (80, 110) at about u = 15, then west along the top edge (a corner costs
+    # up to one step of 0.25 s: it is cut where that step ends outside)
+    assert motion.at(20.0) == pytest.approx([80.0 - 5.0 * 5.0, 110.0], abs=1.5)
+    samples = np.array([motion.at(u) for u in np.arange(1.0, 90.0, 0.5)])
+    assert np.all(np.abs(samples[:, 0]) <= 80.0 + 1e-9)
+    assert np.all(np.abs(samples[:, 1] - 50.0) <= 60.0 + 1e-9)
+    speeds = np.hypot(*np.diff(samples, axis=0).T) / 0.5
+    # the speed is kept along the way, but for chords across the edge and the corners
+    assert np.all(speeds <= 5.0 + 1e-9)
+    assert np.mean(np.abs(speeds[:120] - 5.0) < 1e-6) > 0.95
+
+
+def test_a_target_heading_straight_at_an_edge_turns_towards_the_centre() -> None:
+    pred = Prediction(np.array([60.0, 100.0]), np.array([0.0, 6.0]), np.eye(4), 0.0, False)
+    motion = KalmanForecast().motion(0.0, pred, None, VIEW)
+    assert motion.at(10.0)[1] == pytest.approx(110.0)
+    assert motion.at(10.0)[0] < 60.0 - 30.0  # west, the side the centre (0, 50) is on
 
 
 def test_clairvoyant_forecast_is_the_scenes_truth_at_future_frames() -> None:
@@ -59,15 +94,15 @@ def test_clairvoyant_forecast_is_the_scenes_truth_at_future_frames() -> None:
     pred = Prediction(np.zeros(2), np.zeros(2), np.eye(4), scene.times[now], False)
     for i in (now, now + 1, now + 47, now + 900, len(scene) - 1):
         for truth in scene.truth(i):
-            motion = forecast.motion(scene.times[now], pred, truth.target_id)
+            motion = forecast.motion(scene.times[now], pred, truth.target_id, None)
             assert motion.at(scene.times[i]) == pytest.approx(truth.position_m, abs=1e-9)
     # between frames it moves on the straight line joining them
     k, t = 2, 0.5 * (scene.times[now] + scene.times[now + 1])
-    mid = forecast.motion(t, pred, k).at(t)
+    mid = forecast.motion(t, pred, k, None).at(t)
     ends = scene.trajectories()[now : now + 2, k]
     assert mid == pytest.approx(ends.mean(axis=0))
     with pytest.raises(ConfigError):
-        forecast.motion(0.0, pred, None)
+        forecast.motion(0.0, pred, None, None)
 
 
 def test_truth_frames_carry_the_rendered_frames_truth() -> None:
@@ -98,4 +133,5 @@ def test_the_oracle_beats_the_predictive_drone_on_fixed_seeds() -> None:
     assert np.all(np.isfinite(times["oracle"]))
     assert np.all(np.isfinite(times["predictive"]))
     assert times["oracle"].mean() < 0.95 * times["predictive"].mean(), times
-    assert np.sum(times["oracle"] <= times["predictive"]) >= 4, times
+    # the in-view forecast brings predictive close enough to tie the oracle scene for scene
+    assert np.sum(times["oracle"] <= times["predictive"]) >= 3, times
