@@ -16,6 +16,7 @@ from pipeline.engine import (
     RemoveTarget,
     ReturnHome,
     StartMission,
+    footprint,
 )
 from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError
@@ -239,3 +240,24 @@ def test_prediction_visits_sooner_than_current_position():
 def test_shipped_mission_toml_is_the_defaults():
     shipped = Path(__file__).resolve().parents[1] / "data" / "mission.toml"
     assert EngineConfig.from_toml(shipped) == EngineConfig()
+
+
+def test_planned_intercepts_stay_on_the_ground_the_camera_sees():
+    """The forecast keeps tracked targets inside the footprint, so the tour never plans to meet
+    one where the camera could not see it (a constant velocity held past the edge would)."""
+    scene = SyntheticScene(load_scenario("paper-multi"), seed=2)
+    engine = MissionEngine(CONFIG, observer=TruthObserver())
+    points: list[np.ndarray] = []
+
+    def collect(frame, snap):
+        if snap.plan is not None:
+            points.extend(snap.plan.intercept_points)
+
+    result = run_mission(scene.truth_frames(), engine, KinematicVehicle(), on_step=collect)
+    assert result.summary.completed
+    view = footprint(scene.frame(0))
+    lo, hi = view.min(axis=0), view.max(axis=0)
+    pts = np.array(points)
+    assert len(pts) > 100
+    assert np.all(pts >= lo - 1e-6)
+    assert np.all(pts <= hi + 1e-6)
