@@ -264,7 +264,10 @@ class MissionEngine:
         if target_id not in self._motions:
             target = self._targets[target_id]
             self._motions[target_id] = self.forecast.motion(
-                self._t, self._prediction(target_id), target.truth_id, self._footprint
+                self._t,
+                self._prediction(target_id),
+                target.truth_id,
+                self._footprint if self.config.forecast_in_view else None,
             )
         return self._motions[target_id]
 

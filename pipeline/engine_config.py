@@ -22,6 +22,10 @@ class EngineConfig:
     home_radius: float = 3.0  # the mission ends when the drone is back this close to home, m
     final_approach: float = 30.0  # below this distance to the intercept, fly a velocity setpoint
     use_prediction: bool = True  # False: plan and fly on current positions (the paper's comparison)
+    # Targets stay on the ground the camera sees (a fixed camera over a bounded area, the paper's
+    # setup): forecasts slide along the footprint's edge instead of leaving it. False when the
+    # camera rides on the pursuing drone and targets may walk out of its view.
+    forecast_in_view: bool = True
     # The vehicle's horizontal acceleration limit, m/s^2: the planner charges every turn of theta
     # the s (1 - cos theta) / a seconds it loses (inf: turns are free, the point model).
     drone_accel: float = 6.0

@@ -258,11 +258,10 @@ def test_shipped_mission_toml_is_the_defaults():
     assert EngineConfig.from_toml(shipped) == EngineConfig()
 
 
-def test_planned_intercepts_stay_on_the_ground_the_camera_sees():
-    """The forecast keeps tracked targets inside the footprint, so the tour never plans to meet
-    one where the camera could not see it (a constant velocity held past the edge would)."""
+def _planned_intercepts(config: EngineConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Every intercept point planned over paper-multi seed 2 (ground truth), and the view's box."""
     scene = SyntheticScene(load_scenario("paper-multi"), seed=2)
-    engine = MissionEngine(CONFIG, observer=TruthObserver())
+    engine = MissionEngine(config, observer=TruthObserver())
     points: list[np.ndarray] = []
 
     def collect(frame, snap):
@@ -272,8 +271,16 @@ def test_planned_intercepts_stay_on_the_ground_the_camera_sees():
     result = run_mission(scene.truth_frames(), engine, KinematicVehicle(), on_step=collect)
     assert result.summary.completed
     view = footprint(scene.frame(0))
-    lo, hi = view.min(axis=0), view.max(axis=0)
-    pts = np.array(points)
+    return np.array(points), np.stack([view.min(axis=0), view.max(axis=0)])
+
+
+def test_planned_intercepts_stay_on_the_ground_the_camera_sees():
+    """The forecast keeps tracked targets inside the footprint, so the tour never plans to meet
+    one where the camera could not see it; without `forecast_in_view` the velocity is held past
+    the edge and some planned meetings lie outside."""
+    pts, (lo, hi) = _planned_intercepts(CONFIG)
     assert len(pts) > 100
     assert np.all(pts >= lo - 1e-6)
     assert np.all(pts <= hi + 1e-6)
+    pts, (lo, hi) = _planned_intercepts(CONFIG.replace(forecast_in_view=False))
+    assert np.any((pts < lo - 1.0) | (pts > hi + 1.0))
