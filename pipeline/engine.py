@@ -21,6 +21,7 @@ import numpy as np
 from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError
 from pipeline.forecast import Forecast, KalmanForecast
+from pipeline.forecast import compile_kernels as compile_forecast_kernels
 from pipeline.heldkarp import MAX_NODES
 from pipeline.motion import Motion
 from pipeline.observe import Observation, Observer, TrackerObserver, match_truth
@@ -206,6 +207,7 @@ class MissionEngine:
         self.observer = observer or TrackerObserver()
         self.predictor_config = predictor or PredictorConfig()
         self.forecast = forecast or KalmanForecast(self.config.use_prediction)
+        compile_forecast_kernels()  # as the planner and the tracker do, before a live clock runs
         exact_max = MAX_NODES if self.config.planner == "exact" else 9
         self.planner = MovingTargetPlanner(seed=self.config.seed, exact_max=exact_max)
         self.state = MissionState.IDLE

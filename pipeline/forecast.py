@@ -134,3 +134,9 @@ def roll_out(
         knots[k, 3] = (knots[k + 1, 1] - knots[k, 1]) / step
         knots[k, 4] = (knots[k + 1, 2] - knots[k, 2]) / step
     return knots
+
+
+def compile_kernels() -> None:
+    """Compile (or load from numba's cache) `roll_out` before any live run times a plan."""
+    square = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]])
+    roll_out(0.0, 5.0, 5.0, 1.0, 0.0, square, 1.0, 8)

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from pipeline.errors import ConfigError
-from pipeline.tracking import MultiTargetTracker, TrackState
+from pipeline.tracking import MultiTargetTracker, TrackState, compile_kernels
 from pipeline.types import Box, Frame, TruthTarget
 
 
@@ -37,6 +37,7 @@ class TrackerObserver:
     """The project's multi-target KCF tracker."""
 
     def __init__(self, tracker: MultiTargetTracker | None = None) -> None:
+        compile_kernels()  # before any live clock runs: see `compile_kernels`
         self.tracker = tracker or MultiTargetTracker()
 
     def add(self, frame: Frame, box: Box) -> int:

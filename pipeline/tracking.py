@@ -123,3 +123,16 @@ def _visible_share(box: Box, shape: tuple[int, ...]) -> float:
     ix = max(0.0, min(box.x + box.w, w) - max(box.x, 0.0))
     iy = max(0.0, min(box.y + box.h, h) - max(box.y, 0.0))
     return ix * iy / (box.w * box.h)
+
+
+def compile_kernels() -> None:
+    """Compile (or load from numba's cache) the tracker's kernels by tracking a tiny target.
+
+    The first compile takes seconds; a live run (console, `fly`) calls this before its clock
+    starts, so a fresh install does not skip video while numba works (and lose the targets).
+    """
+    rng = np.random.default_rng(0)
+    image = (rng.random((64, 64, 3)) * 255).astype(np.uint8)
+    tracker = MultiTargetTracker()
+    tracker.add(image, Box(24.0, 24.0, 16.0, 16.0))
+    tracker.update(image)
