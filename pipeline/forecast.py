@@ -8,6 +8,7 @@ velocity, held (the paper's constant-velocity prediction), but kept on the groun
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Protocol
@@ -53,7 +54,8 @@ class KalmanForecast:
         steps = max(1, math.ceil(self.horizon_s / self.step_s))
         p = np.asarray(prediction.position, dtype=np.float64)
         poly = np.ascontiguousarray(area, dtype=np.float64)
-        return Motion(roll_out(t, p[0], p[1], v[0], v[1], poly, self.step_s, steps))
+        points = roll_out(p[0], p[1], v[0], v[1], poly, self.step_s, steps)
+        return Motion.through(t + self.step_s * np.arange(steps + 1), points)
 
 
 class ClairvoyantForecast:
@@ -76,7 +78,6 @@ class ClairvoyantForecast:
 
 @nb.njit(cache=True)
 def roll_out(
-    t0: float,
     x: float,
     y: float,
     vx: float,
@@ -85,13 +86,13 @@ def roll_out(
     step: float,
     steps: int,
 ) -> np.ndarray:
-    """Knots (t, x, y, vx, vy) of a target held at velocity v that slides along the edges of the
-    convex polygon `area` instead of leaving it, `steps` steps of `step` seconds from t0.
+    """Positions (steps + 1, 2), `step` seconds apart, of a target held at velocity v that slides
+    along the edges of the convex polygon `area` instead of leaving it.
 
     Each step moves p += v h. A point that ends outside edge (a, b), with outward unit normal n
     and unit direction d, is put back on it (p -= (n.(p - a)) n) and the velocity turned along
     the edge at the same speed, v = sign(v.d) |v| d; nearly head-on (|v.d| < |v| / 10) it turns
-    the way towards the polygon's centre. The last knot stands still, like `Motion.through`.
+    the way towards the polygon's centre.
     """
     m = area.shape[0]
     cx, cy = 0.0, 0.0
@@ -108,8 +109,8 @@ def roll_out(
         if nx[i] * (cx - area[i, 0]) + ny[i] * (cy - area[i, 1]) > 0.0:
             nx[i], ny[i] = -nx[i], -ny[i]
     speed = math.hypot(vx, vy)
-    knots = np.zeros((steps + 1, 5))
-    knots[0, 0], knots[0, 1], knots[0, 2] = t0, x, y
+    points = np.empty((steps + 1, 2))
+    points[0, 0], points[0, 1] = x, y
     for k in range(1, steps + 1):
         x += vx * step
         y += vy * step
@@ -129,14 +130,12 @@ def roll_out(
                 along = dx * (cx - x) + dy * (cy - y)
             sign = 1.0 if along >= 0.0 else -1.0
             vx, vy = sign * speed * dx, sign * speed * dy
-        knots[k, 0], knots[k, 1], knots[k, 2] = t0 + k * step, x, y
-    for k in range(steps):  # each segment's velocity: v_k = (p_{k+1} - p_k) / h
-        knots[k, 3] = (knots[k + 1, 1] - knots[k, 1]) / step
-        knots[k, 4] = (knots[k + 1, 2] - knots[k, 2]) / step
-    return knots
+        points[k, 0], points[k, 1] = x, y
+    return points
 
 
+@functools.cache
 def compile_kernels() -> None:
     """Compile (or load from numba's cache) `roll_out` before any live run times a plan."""
     square = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]])
-    roll_out(0.0, 5.0, 5.0, 1.0, 0.0, square, 1.0, 8)
+    roll_out(5.0, 5.0, 1.0, 0.0, square, 1.0, 8)

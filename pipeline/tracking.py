@@ -8,6 +8,7 @@ and one batched FFT per stage.
 from __future__ import annotations
 
 import enum
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -125,6 +126,7 @@ def _visible_share(box: Box, shape: tuple[int, ...]) -> float:
     return ix * iy / (box.w * box.h)
 
 
+@functools.cache
 def compile_kernels() -> None:
     """Compile (or load from numba's cache) the tracker's kernels by tracking a tiny target.
 
