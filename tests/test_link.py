@@ -150,3 +150,37 @@ def test_a_resent_take_off_is_obeyed_once_and_a_late_one_refused(tmp_path: Path)
         time.sleep(3.0)  # past the window: a take-off while flying is a real, refused one
         take_off_again(v)
         assert wait_until(lambda: refusals(v) == ["vehicle: takeoff refused: already flying"], 5)
+
+
+def test_a_resent_landing_after_touchdown_is_acked_and_a_late_one_refused(tmp_path: Path) -> None:
+    """At a sped-up clock the vehicle can land and disarm before MAVSDK's resends of a LAND whose
+    ack was lost are over: the copy must not turn a finished landing into a refusal."""
+
+    def land_again(v: MavsdkVehicle) -> None:  # the raw command, as MAVSDK would resend it
+        v._run(v._action("land", lambda a: a.land()), 10.0)
+
+    with running_sim(tmp_path, speedup=8.0) as sim, link_to(sim) as v:
+        v.start(3.0)
+        v.command(Command(CommandKind.LAND))
+        assert v.wait_for(lambda t: not t.armed and not t.in_air, 10) is not None
+        land_again(v)  # still within the resend window of the LAND obeyed: accepted
+        assert not [e for e in v.events() if "refused" in e]
+        time.sleep(3.0)  # past the window: landing a vehicle on the ground is refused
+        with pytest.raises(VehicleError, match="land refused by the vehicle"):
+            land_again(v)
+
+
+def test_until_a_landing_is_acked_the_stream_brakes_where_the_vehicle_is(tmp_path: Path) -> None:
+    """The setpoints streamed while LAND waits for its ack (or MAVSDK's resends of it) hold the
+    vehicle where it was when the landing was ordered, not at an earlier hold point."""
+    with running_sim(tmp_path, speedup=4.0) as sim, link_to(sim) as v:
+        v.start(3.0)
+        fly_to(v, (15.0, 0.0), speed=10.0, timeout=20)
+        v.command(Command(CommandKind.HOLD))  # a hold here...
+        fly_to(v, (45.0, 0.0), speed=10.0, timeout=20)  # ...long before the landing there
+        here = v.telemetry().position
+        v._land_or_landed = lambda: None  # the LAND is on its way: no ack yet
+        v.command(Command(CommandKind.LAND))
+        sp = v._current_setpoint()
+        assert sp.position is not None
+        assert math.dist(sp.position[:2], here) < 1.0

@@ -126,16 +126,19 @@ class MavsdkVehicle:
         self._run(self._take_off(altitude), 3 * self.config.ready_timeout_s)
 
     def command(self, cmd: Command) -> None:
+        stops = (CommandKind.HOLD, CommandKind.LAND)
         with self._lock:
             previous, self._cmd = self._cmd.kind, cmd
-            if cmd.kind is CommandKind.HOLD and previous is not CommandKind.HOLD:
+            # Until the autopilot's LAND is acked (MAVSDK may resend it), the stream must brake
+            # here, not steer to where some earlier hold was.
+            if cmd.kind in stops and previous not in stops:
                 self._hold_at = self._stopping_point()
         if (
             cmd.kind is CommandKind.LAND
             and previous is not CommandKind.LAND
             and self._override is None
         ):
-            self._run(self._action("land", lambda a: a.land()), self.config.ready_timeout_s)
+            self._land_or_landed()
             self._flying = False
             self._control = "autopilot"
         elif self._wake is not None:
@@ -202,7 +205,7 @@ class MavsdkVehicle:
         self._control = "autopilot"
         self._flying = False
         self._event("operator: land")
-        self._land_or_landed()
+        self._land_or_landed(on_ground_ok=False)
 
     def abort(self) -> None:
         """End the mission now: land where the vehicle is; nothing but this link's close after."""
@@ -212,20 +215,23 @@ class MavsdkVehicle:
         self._event("operator: abort, landing in place")
         self._land_or_landed()
 
-    def _land_or_landed(self) -> None:
-        """Command LAND; once flying, a refusal from a vehicle already landing or down is success.
+    def _land_or_landed(self, on_ground_ok: bool = True) -> None:
+        """Command LAND; a refusal from a vehicle already landing or on the ground is success.
 
         On a lossy link the first LAND can be obeyed but its ack lost: MAVSDK resends it and the
-        vehicle, by then landing or on the ground, refuses the copy."""
+        vehicle, by then landing or down (a sped-up simulator lands within the resends), refuses
+        the copy. The engine's LAND at home, the operator's and an abort's all go through here;
+        only the operator's, on a vehicle that was already down, is told the vehicle's refusal."""
         was_flying = self.telemetry().in_air
         try:
-            self._run(self._action("land", lambda a: a.land()), 10.0)
+            self._run(self._action("land", lambda a: a.land()), self.config.ready_timeout_s)
         except VehicleError:
             now = self.telemetry()
             obeyed = not now.in_air or now.flight_mode.upper() in ("LAND", "LANDING")
-            if not (was_flying and obeyed):
+            if not obeyed or not (was_flying or on_ground_ok):
                 raise
-            self._event(f"land refused but the vehicle is already {now.flight_mode.lower()}")
+            where = "landing" if now.in_air else "on the ground"
+            self._event(f"land refused but the vehicle is already {where}")
 
     def _take_back(self) -> None:
         """From an autopilot action back to link control: offboard if flying, else take off."""

@@ -68,7 +68,12 @@ from pipeline.errors import ConfigError
 from pipeline.types import HomePoint
 
 _G = 9.80665
-TAKEOFF_RESEND_S = 3.0  # a take-off this soon after one obeyed is its resent copy (wall s)
+# MAVSDK resends a command whose ack it missed, for about 1.5 s (3 retries of 0.5 s), with
+# `confirmation` left at 0: on a lossy link a copy can arrive after the take-off, landing or return
+# it repeats is done, and the vehicle would refuse it. A copy this soon after one obeyed is acked
+# as accepted (wall s).
+RESEND_S = 3.0
+_ONCE_COMMANDS = (MAV_CMD_NAV_TAKEOFF, MAV_CMD_NAV_LAND, MAV_CMD_NAV_RETURN_TO_LAUNCH)
 
 _MODE_TO_MAVSDK = {
     Mode.READY: FlightMode.READY,
@@ -179,7 +184,7 @@ class SimVehicle:
         self.restarts = 0
         self._setpoint_times: list[float] = []
         self._reposition_speed: float | None = None
-        self._takeoff_accepted_at = -math.inf  # monotonic time of the last take-off obeyed
+        self._obeyed_at: dict[tuple, float] = {}  # a command's fields -> monotonic time obeyed
         self._relay: FaultyRelay | None = None
         self._t0 = time.monotonic()
         self._armed_at: float | None = None  # the fault plan's clock starts at the first arming
@@ -394,13 +399,7 @@ class SimVehicle:
                 rel = alt - home_amsl if alt > home_amsl else alt
                 if rel > 0:
                     self.autopilot.takeoff_alt = rel
-            # MAVSDK resends a command whose ack it missed, for about 1.5 s (3 retries of
-            # 0.5 s): on a lossy link a copy can arrive after the take-off it repeats is done.
-            if time.monotonic() - self._takeoff_accepted_at < TAKEOFF_RESEND_S:
-                return
-            why = self.autopilot.takeoff()
-            if why is None:
-                self._takeoff_accepted_at = time.monotonic()
+            why = self._once(f, self.autopilot.takeoff)
         if why:
             self._refused("takeoff", why)
 
@@ -420,12 +419,26 @@ class SimVehicle:
         cmd = int(f["command"])
         with self._lock:
             try:
-                why = self._run_command(cmd, msg.message_name, f)
+                why = self._once(f, lambda: self._run_command(cmd, msg.message_name, f))
             except BadMessageError as exc:
                 why = str(exc)
         self._send("COMMAND_ACK", msg, command_ack(cmd, msg.system_id, msg.component_id, bool(why)))
         if why:
             self._refused(f"command {cmd}", why)
+
+    def _once(self, f: dict, run: Callable[[], str | None]) -> str | None:
+        """Run a command; a take-off, landing or return refused only because its first copy was
+        obeyed moments ago (the ack was lost) is accepted again."""
+        why = run()
+        if int(f["command"]) not in _ONCE_COMMANDS:
+            return why
+        key = (int(f["command"]), *sorted((k, v) for k, v in f.items() if k.startswith("param")))
+        now = time.monotonic()
+        if why is None:
+            self._obeyed_at[key] = now
+        elif now - self._obeyed_at.get(key, -math.inf) < RESEND_S:
+            return None
+        return why
 
     def _run_command(self, cmd: int, message_name: str, f: dict) -> str | None:
         if cmd == MAV_CMD_DO_REPOSITION:
