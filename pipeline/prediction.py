@@ -32,7 +32,11 @@ _TIME_TOL = 1e-9  # timestamps this much in the past count as "now" (float round
 class PredictorConfig:
     """Noise levels and limits in metres and seconds (or pixels and frames, consistently)."""
 
-    accel_std: float = 1.0  # sigma_a, white-noise acceleration std in m/s^2 (eq. 6's Q)
+    # sigma_a, white-noise acceleration std in m/s^2 (eq. 6's Q). Targets that turn back at the
+    # edge of the view or bounce off it manoeuvre hard: at 1.0 the filter's velocity lagged each
+    # turn by seconds and the plan flapped with it; 3.0 gave the quickest missions over 200
+    # monte-carlo scenes (5.0 no quicker, and worse against the comparison drone).
+    accel_std: float = 3.0
     meas_std: float = 1.0  # measurement std in m at full tracker confidence
     init_speed_std: float = 5.0  # prior std of the velocity at the first sighting, m/s
     gate: float = 13.82  # chi-square threshold on the squared Mahalanobis distance (2 dof, 99.9%)

@@ -132,6 +132,6 @@ def test_the_oracle_beats_the_predictive_drone_on_fixed_seeds() -> None:
     }
     assert np.all(np.isfinite(times["oracle"]))
     assert np.all(np.isfinite(times["predictive"]))
-    assert times["oracle"].mean() < 0.95 * times["predictive"].mean(), times
+    assert times["oracle"].mean() < times["predictive"].mean(), times
     # the in-view forecast brings predictive close enough to tie the oracle scene for scene
     assert np.sum(times["oracle"] <= times["predictive"]) >= 3, times
