@@ -132,23 +132,25 @@ def test_restart_without_recovery_fails_with_a_clear_error(tmp_path: Path) -> No
         assert "the autopilot restarted and is disarmed on the ground" in errors[0]
 
 
+def resend(v: MavsdkVehicle, what: str, call) -> None:
+    """The raw action, as MAVSDK would resend it (none of the link's own handling around it)."""
+    v._run(v._action(what, call), 10.0)
+
+
 def test_a_resent_take_off_is_obeyed_once_and_a_late_one_refused(tmp_path: Path) -> None:
     """MAVSDK resends a command whose ack was lost; the copy may land after the climb is done."""
-
-    def take_off_again(v: MavsdkVehicle) -> None:  # the raw command, as MAVSDK would resend it
-        v._run(v._action("take-off", lambda a: a.takeoff()), 10.0)
 
     def refusals(v: MavsdkVehicle) -> list[str]:
         return [e for e in v.events() if "takeoff refused" in e]
 
     with running_sim(tmp_path) as sim, link_to(sim) as v:
         v.start(3.0)  # a short climb: the copy below comes well within the resend window
-        take_off_again(v)
+        resend(v, "take-off", lambda a: a.takeoff())
         time.sleep(0.5)
         assert refusals(v) == []
         assert v.telemetry().flight_mode == "OFFBOARD"  # not thrown back into a take-off
         time.sleep(3.0)  # past the window: a take-off while flying is a real, refused one
-        take_off_again(v)
+        resend(v, "take-off", lambda a: a.takeoff())
         assert wait_until(lambda: refusals(v) == ["vehicle: takeoff refused: already flying"], 5)
 
 
@@ -156,18 +158,15 @@ def test_a_resent_landing_after_touchdown_is_acked_and_a_late_one_refused(tmp_pa
     """At a sped-up clock the vehicle can land and disarm before MAVSDK's resends of a LAND whose
     ack was lost are over: the copy must not turn a finished landing into a refusal."""
 
-    def land_again(v: MavsdkVehicle) -> None:  # the raw command, as MAVSDK would resend it
-        v._run(v._action("land", lambda a: a.land()), 10.0)
-
     with running_sim(tmp_path, speedup=8.0) as sim, link_to(sim) as v:
         v.start(3.0)
         v.command(Command(CommandKind.LAND))
         assert v.wait_for(lambda t: not t.armed and not t.in_air, 10) is not None
-        land_again(v)  # still within the resend window of the LAND obeyed: accepted
+        resend(v, "land", lambda a: a.land())  # within the resend window of the LAND obeyed
         assert not [e for e in v.events() if "refused" in e]
         time.sleep(3.0)  # past the window: landing a vehicle on the ground is refused
         with pytest.raises(VehicleError, match="land refused by the vehicle"):
-            land_again(v)
+            resend(v, "land", lambda a: a.land())
 
 
 def test_until_a_landing_is_acked_the_stream_brakes_where_the_vehicle_is(tmp_path: Path) -> None:

@@ -34,6 +34,8 @@ from gcs.link.setpoints import Setpoint, SetpointLimits, setpoint_for, stopping_
 from pipeline.errors import VehicleError
 from pipeline.types import Command, CommandKind, HomePoint, Telemetry
 
+_STOPS = (CommandKind.HOLD, CommandKind.LAND)  # commands the stream flies as a hold in place
+
 
 @dataclass(frozen=True)
 class LinkConfig:
@@ -126,12 +128,11 @@ class MavsdkVehicle:
         self._run(self._take_off(altitude), 3 * self.config.ready_timeout_s)
 
     def command(self, cmd: Command) -> None:
-        stops = (CommandKind.HOLD, CommandKind.LAND)
         with self._lock:
             previous, self._cmd = self._cmd.kind, cmd
             # Until the autopilot's LAND is acked (MAVSDK may resend it), the stream must brake
             # here, not steer to where some earlier hold was.
-            if cmd.kind in stops and previous not in stops:
+            if cmd.kind in _STOPS and previous not in _STOPS:
                 self._hold_at = self._stopping_point()
         if (
             cmd.kind is CommandKind.LAND

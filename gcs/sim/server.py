@@ -430,9 +430,10 @@ class SimVehicle:
         """Run a command; a take-off, landing or return refused only because its first copy was
         obeyed moments ago (the ack was lost) is accepted again."""
         why = run()
-        if int(f["command"]) not in _ONCE_COMMANDS:
+        cmd = int(f["command"])
+        if cmd not in _ONCE_COMMANDS:
             return why
-        key = (int(f["command"]), *sorted((k, v) for k, v in f.items() if k.startswith("param")))
+        key = (cmd, *sorted((k, v) for k, v in f.items() if k.startswith("param")))
         now = time.monotonic()
         if why is None:
             self._obeyed_at[key] = now
