@@ -13,14 +13,14 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
 from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError
-from pipeline.forecast import Forecast, KalmanForecast
+from pipeline.forecast import EdgeModel, Forecast, KalmanForecast
 from pipeline.forecast import compile_kernels as compile_forecast_kernels
 from pipeline.heldkarp import MAX_NODES
 from pipeline.motion import Motion
@@ -28,6 +28,7 @@ from pipeline.observe import Observation, Observer, TrackerObserver, match_truth
 from pipeline.planner import Flight, MovingTargetPlanner, Plan, Target
 from pipeline.prediction import Prediction, PredictorConfig, TargetPredictor
 from pipeline.tracking import TrackState
+from pipeline.turning import TurnRate
 from pipeline.types import Box, Command, CommandKind, Frame, Telemetry
 
 HOME = (0.0, 0.0)
@@ -183,6 +184,7 @@ class MissionSummary:
 @dataclass
 class _Target:
     predictor: TargetPredictor
+    turning: TurnRate
     box: Box
     confidence: float
     state: TargetState
@@ -206,7 +208,9 @@ class MissionEngine:
         self.config = config or EngineConfig()
         self.observer = observer or TrackerObserver()
         self.predictor_config = predictor or PredictorConfig()
-        self.forecast = forecast or KalmanForecast(self.config.use_prediction)
+        cfg = self.config
+        self.edge = EdgeModel(cfg.edge_margin, cfg.edge_look_ahead_s, cfg.edge_turn_rate_deg_s)
+        self.forecast = forecast or KalmanForecast(cfg.use_prediction, edge=self.edge)
         compile_forecast_kernels()  # as the planner and the tracker do, before a live clock runs
         exact_max = MAX_NODES if self.config.planner == "exact" else 9
         self.planner = MovingTargetPlanner(seed=self.config.seed, exact_max=exact_max)
@@ -255,11 +259,18 @@ class MissionEngine:
         return command, self._snapshot(command, telemetry)
 
     def _prediction(self, target_id: int) -> Prediction:
-        """Each target's prediction for this step's time, computed once per step."""
+        """Each target's prediction for this step's time, with its turn rate, once per step."""
         if target_id not in self._predictions:
-            predictor = self._targets[target_id].predictor
-            self._predictions[target_id] = predictor.predict(self._t)
+            target = self._targets[target_id]
+            belief = target.predictor.predict(self._t)
+            self._predictions[target_id] = replace(belief, turn_rate=target.turning.rate)
         return self._predictions[target_id]
+
+    def _watch_turn(self, target: _Target) -> None:
+        """Feed the target's turn-rate estimate its fresh velocity (left out near the edge)."""
+        cfg, belief = self.config, target.predictor.predict(self._t)
+        edge = cfg.forecast_in_view and self.edge.heads_in(belief, self._footprint, cfg.turn_edge_s)
+        target.turning.observe(self._t, belief.velocity, steady=not edge)
 
     def _motion(self, target_id: int) -> Motion:
         """Each target's forecast motion from this step's time, computed once per step."""
@@ -288,6 +299,7 @@ class MissionEngine:
             ground = frame.georef.to_ground(np.array(obs.box.center))
             if np.all(np.isfinite(ground)) and target.predictor.update(t, ground, obs.confidence):
                 target.box, target.confidence, target.last_seen = obs.box, obs.confidence, t
+                self._watch_turn(target)
             if was in (TargetState.LOST, TargetState.LEFT_FRAME, TargetState.STALE):
                 self._event(
                     "target-reacquired", f"target {obs.target_id} re-acquired", obs.target_id
@@ -356,6 +368,7 @@ class MissionEngine:
         truth = match_truth(frame, box)
         self._targets[target_id] = _Target(
             predictor=TargetPredictor(self.predictor_config, frame.timestamp, ground),
+            turning=TurnRate(self.config.turn_window_s, self.config.max_turn_rate_deg_s),
             box=box,
             confidence=1.0,
             state=TargetState.TRACKING,

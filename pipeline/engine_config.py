@@ -26,6 +26,19 @@ class EngineConfig:
     # setup): forecasts slide along the footprint's edge instead of leaving it. False when the
     # camera rides on the pursuing drone and targets may walk out of its view.
     forecast_in_view: bool = True
+    # ... and turn back in near its edge: once a target's heading would take it within
+    # `edge_margin` m of the edge in `edge_look_ahead_s`, its forecast steers towards the middle at
+    # up to `edge_turn_rate_deg_s` (0: it slides along the edge). The defaults are how the
+    # synthetic scenes' targets keep to the frame; for a real site they are an assumption.
+    edge_margin: float = 4.5
+    edge_look_ahead_s: float = 1.0
+    edge_turn_rate_deg_s: float = 90.0
+    # A target's own turn rate is the slope of its filtered heading over `turn_window_s`, capped
+    # at `max_turn_rate_deg_s` (sharper is a manoeuvre, not a turn to hold); headings within
+    # `turn_edge_s` of the edge zone are left out, as those turns are the edge model's.
+    turn_window_s: float = 2.0
+    max_turn_rate_deg_s: float = 15.0
+    turn_edge_s: float = 2.0
     # The vehicle's horizontal acceleration limit, m/s^2: the planner charges every turn of theta
     # the s (1 - cos theta) / a seconds it loses (inf: turns are free, the point model).
     drone_accel: float = 6.0
@@ -47,7 +60,7 @@ class EngineConfig:
     def __post_init__(self) -> None:
         positive = (
             "drone_speed", "drone_accel", "capture_radius", "home_radius", "replan_period",
-            "land_speed",
+            "land_speed", "turn_window_s",
         )  # fmt: skip
         for name in positive:
             value = getattr(self, name)
@@ -55,6 +68,14 @@ class EngineConfig:
                 raise ConfigError(f"{name} must be a positive number, got {value!r}")
         if self.planner not in ("aco", "exact", "greedy"):
             raise ConfigError(f"planner must be aco, exact or greedy, got {self.planner!r}")
+        at_least_zero = (
+            "edge_margin", "edge_look_ahead_s", "edge_turn_rate_deg_s", "turn_edge_s",
+            "max_turn_rate_deg_s",
+        )  # fmt: skip
+        for name in at_least_zero:
+            value = getattr(self, name)
+            if not (isinstance(value, int | float) and value >= 0 and math.isfinite(value)):
+                raise ConfigError(f"{name} must be a number >= 0, got {value!r}")
         if self.planner_time_limit <= 0 or self.altitude < 0:
             raise ConfigError("planner_time_limit must be > 0 and altitude >= 0")
 

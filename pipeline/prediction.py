@@ -77,6 +77,7 @@ class Prediction:
     covariance: np.ndarray  # (4, 4) over (east, north, v_east, v_north)
     time: float
     stale: bool  # no accepted fix for longer than stale_after_s before `time`
+    turn_rate: float = 0.0  # rad/s, counter-clockwise: the target's own turn (`pipeline.turning`)
 
     @property
     def position_std(self) -> float:

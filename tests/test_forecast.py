@@ -8,7 +8,7 @@ import pytest
 
 from gcs.experiments import fly_method, paper_config
 from pipeline.errors import ConfigError
-from pipeline.forecast import ClairvoyantForecast, KalmanForecast
+from pipeline.forecast import ClairvoyantForecast, EdgeModel, KalmanForecast
 from pipeline.motion import Motion
 from pipeline.prediction import Prediction
 from replay.scenario import load_scenario
@@ -58,11 +58,12 @@ def test_kalman_forecast_holds_the_velocity_or_stands_still() -> None:
 # A 160 m x 120 m footprint (the paper scenes' frame), corners listed clockwise as `footprint`
 # maps them from the image.
 VIEW = np.array([[-80.0, 110.0], [80.0, 110.0], [80.0, -10.0], [-80.0, -10.0]])
+WALL = EdgeModel(margin_m=0.0, look_ahead_s=0.0, turn_rate_deg_s=0.0)  # slides, never turns back
 
 
 def test_in_view_forecast_is_the_held_velocity_until_the_edge_then_slides_along_it() -> None:
     pred = Prediction(np.array([60.0, 50.0]), np.array([4.0, 3.0]), np.eye(4), 1.0, False)
-    motion = KalmanForecast().motion(1.0, pred, None, VIEW)
+    motion = KalmanForecast(edge=WALL).motion(1.0, pred, None, VIEW)
     assert motion.at(1.0) == pytest.approx([60.0, 50.0])
     assert motion.at(4.0) == pytest.approx([72.0, 59.0])  # p + v (u - t) well inside
     # it reaches x = 80 at u = 6 (y = 65), then runs north along the edge at its full 5 m/s
@@ -80,9 +81,9 @@ def test_in_view_forecast_is_the_held_velocity_until_the_edge_then_slides_along_
     assert np.mean(np.abs(speeds[:120] - 5.0) < 1e-6) > 0.95
 
 
-def test_a_target_heading_straight_at_an_edge_turns_towards_the_centre() -> None:
+def test_a_target_heading_straight_at_a_wall_slides_towards_the_centre() -> None:
     pred = Prediction(np.array([60.0, 100.0]), np.array([0.0, 6.0]), np.eye(4), 0.0, False)
-    motion = KalmanForecast().motion(0.0, pred, None, VIEW)
+    motion = KalmanForecast(edge=WALL).motion(0.0, pred, None, VIEW)
     assert motion.at(10.0)[1] == pytest.approx(110.0)
     assert motion.at(10.0)[0] < 60.0 - 30.0  # west, the side the centre (0, 50) is on
 
