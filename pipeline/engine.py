@@ -268,9 +268,11 @@ class MissionEngine:
 
     def _watch_turn(self, target: _Target) -> None:
         """Feed the target's turn-rate estimate its fresh velocity (left out near the edge)."""
-        cfg, belief = self.config, target.predictor.predict(self._t)
-        edge = cfg.forecast_in_view and self.edge.heads_in(belief, self._footprint, cfg.turn_edge_s)
-        target.turning.observe(self._t, belief.velocity, steady=not edge)
+        cfg, (position, velocity) = self.config, target.predictor.estimate
+        edge = cfg.forecast_in_view and self.edge.heads_in(
+            position, velocity, self._footprint, cfg.turn_edge_s
+        )
+        target.turning.observe(self._t, velocity, steady=not edge)
 
     def _motion(self, target_id: int) -> Motion:
         """Each target's forecast motion from this step's time, computed once per step."""

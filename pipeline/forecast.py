@@ -52,10 +52,12 @@ class EdgeModel:
             if not (value >= 0 and math.isfinite(value)):
                 raise ConfigError(f"edge {name} must be a finite number >= 0, got {value}")
 
-    def heads_in(self, prediction: Prediction, area: np.ndarray, ahead_s: float) -> bool:
-        """True when the target is bound for the edge zone within `ahead_s`: where its turns are
-        this model's, not its own."""
-        p, v = prediction.position, prediction.velocity
+    def heads_in(
+        self, position: np.ndarray, velocity: np.ndarray, area: np.ndarray, ahead_s: float
+    ) -> bool:
+        """True when a target here at this velocity is bound for the edge zone within `ahead_s`:
+        where its turns are this model's, not its own."""
+        p, v = position, velocity
         poly = np.ascontiguousarray(area, dtype=np.float64)
         return beyond(p[0] + v[0] * ahead_s, p[1] + v[1] * ahead_s, poly, self.margin_m)[0] >= 0
 

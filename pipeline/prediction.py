@@ -193,16 +193,18 @@ class TargetPredictor:
         if dt < -_TIME_TOL:
             raise ConfigError(f"cannot predict back to {t}: the filter is at {self._t}")
         F = transition(max(dt, 0.0))
-        weights = self._imm.mu if self._imm is not None else np.ones(1)
         xs, Ps = [], []
         for kf, a in zip(self._filters, self.config.mode_accel_stds, strict=True):
             xs.append(F @ kf.x.reshape(4))
             Ps.append(F @ kf.P @ F.T + process_noise(max(dt, 0.0), a))
-        # moment-matched mixture of the modes' predictions (a single filter: just its own)
-        x = sum(w * xi for w, xi in zip(weights, xs, strict=True))
-        P = sum(
-            w * (Pi + np.outer(xi - x, xi - x)) for w, xi, Pi in zip(weights, xs, Ps, strict=True)
-        )
+        x, P = xs[0], Ps[0]
+        if self._imm is not None:  # moment-matched mixture of the modes' predictions
+            weights = self._imm.mu
+            x = sum(w * xi for w, xi in zip(weights, xs, strict=True))
+            P = sum(
+                w * (Pi + np.outer(xi - x, xi - x))
+                for w, xi, Pi in zip(weights, xs, Ps, strict=True)
+            )
         return Prediction(
             x[:2].copy(),
             x[2:].copy(),
@@ -214,6 +216,12 @@ class TargetPredictor:
     @property
     def time(self) -> float:
         return self._t
+
+    @property
+    def estimate(self) -> tuple[np.ndarray, np.ndarray]:
+        """Position and velocity at the filter's own time: `predict(time)` without its cost."""
+        x = self._x
+        return x[:2].copy(), x[2:].copy()
 
     @property
     def last_update_time(self) -> float:

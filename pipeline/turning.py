@@ -24,7 +24,11 @@ MIN_SPAN = 0.5  # ... spread over at least this share of the window
 
 
 class TurnRate:
-    """Turn rate in rad/s, counter-clockwise (east towards north) positive; 0 until known."""
+    """Turn rate in rad/s, counter-clockwise (east towards north) positive; 0 until known.
+
+    Runs once per fix for every target, so the least-squares line is kept as running sums over
+    the window (headings unwrapped as they come) rather than refitted from the samples.
+    """
 
     def __init__(self, window_s: float, max_rate_deg_s: float, min_speed: float = 0.5) -> None:
         if not (window_s > 0 and math.isfinite(window_s)):
@@ -34,35 +38,44 @@ class TurnRate:
         self.window_s = float(window_s)
         self.max_rate = math.radians(max_rate_deg_s)
         self.min_speed = float(min_speed)
-        self._samples: deque[tuple[float, float]] = deque()
-        self._rate: float | None = 0.0
+        self._samples: deque[tuple[float, float]] = deque()  # (t - t0, unwrapped heading)
+        self._clear()
+
+    def _clear(self) -> None:
+        self._samples.clear()
+        self._t0: float | None = None
+        self._sums = [0.0] * 5  # n, sum u, sum h, sum u^2, sum u h
+
+    def _add(self, u: float, h: float, sign: float) -> None:
+        for i, value in enumerate((1.0, u, h, u * u, u * h)):
+            self._sums[i] += sign * value
 
     def observe(self, t: float, velocity: np.ndarray, steady: bool = True) -> None:
         """Note the filter's velocity at time t; `steady=False` (turning back at an edge) forgets
         what was gathered so far."""
-        self._rate = None
         if not steady:
-            self._samples.clear()
+            self._clear()
             return
         vx, vy = float(velocity[0]), float(velocity[1])
         if math.hypot(vx, vy) >= self.min_speed:
-            self._samples.append((float(t), math.atan2(vy, vx)))
-        while self._samples and self._samples[0][0] < t - self.window_s:
-            self._samples.popleft()
+            if self._t0 is None:
+                self._t0 = float(t)
+            h = math.atan2(vy, vx)
+            if self._samples:  # unwrap: the step from the last heading, taken in (-pi, pi]
+                last = self._samples[-1][1]
+                h = last + math.remainder(h - last, math.tau)
+            u = float(t) - self._t0
+            self._samples.append((u, h))
+            self._add(u, h, 1.0)
+        while self._samples and self._samples[0][0] < t - self._t0 - self.window_s:
+            self._add(*self._samples.popleft(), -1.0)
 
     @property
     def rate(self) -> float:
-        if self._rate is None:
-            self._rate = self._fit()
-        return self._rate
-
-    def _fit(self) -> float:
         s = self._samples
         if len(s) < MIN_SAMPLES or s[-1][0] - s[0][0] < MIN_SPAN * self.window_s:
             return 0.0
-        t = np.fromiter((a for a, _ in s), np.float64, len(s))
-        heading = np.unwrap(np.fromiter((b for _, b in s), np.float64, len(s)))
-        dt = t - t.mean()
+        n, su, sh, suu, suh = self._sums
         # the slope of the least-squares line heading = a + rate t
-        slope = float(dt @ (heading - heading.mean()) / (dt @ dt))
+        slope = (n * suh - su * sh) / (n * suu - su * su)
         return max(-self.max_rate, min(self.max_rate, slope))

@@ -39,7 +39,7 @@ def _estimate(rate_deg_s: float, seconds: float = 6.0) -> float:
     turning = TurnRate(window_s=2.0, max_rate_deg_s=15.0)
     for ti, pi in zip(t[1:], p[1:], strict=True):
         kf.update(ti, pi)
-        turning.observe(ti, kf.predict(ti).velocity)
+        turning.observe(ti, kf.estimate[1])
     return math.degrees(turning.rate)
 
 
@@ -97,7 +97,7 @@ def test_a_target_bound_for_the_edge_turns_back_in_before_it() -> None:
     assert np.all(speeds <= 6.0 + 1e-9)
     assert np.median(speeds) == pytest.approx(6.0)
     # the edge zone: bound for it within 2 s from 70 m east at 6 m/s, not from the middle
-    assert edge.heads_in(_pred([70.0, 50.0], [6.0, 0.0]), VIEW, 2.0)
-    assert not edge.heads_in(_pred([0.0, 50.0], [6.0, 0.0]), VIEW, 2.0)
+    assert edge.heads_in(np.array([70.0, 50.0]), np.array([6.0, 0.0]), VIEW, 2.0)
+    assert not edge.heads_in(np.array([0.0, 50.0]), np.array([6.0, 0.0]), VIEW, 2.0)
     with pytest.raises(ConfigError):
         EdgeModel(margin_m=-1.0)
