@@ -586,9 +586,17 @@ class MissionEngine:
             return Command(
                 CommandKind.GOTO, position=point, speed=cfg.drone_speed, altitude=cfg.altitude
             )
-        # Final approach: full speed along the line of sight to the aim point, no braking.
+        # Final approach: full speed along the line of sight to the aim point, no braking ...
         direction = delta / distance if distance > 1e-9 else np.zeros(2)
         velocity = direction * cfg.drone_speed
+        if cfg.use_prediction and cfg.approach_time > 0:
+            # ... but once the drone can, it flies the target's velocity plus the gap r closed in
+            # approach_time T, v = v_target + r / T (r shrinks as e^(-t / T)): slower than flat
+            # out, so at the acceleration limit it turns tighter, does not sweep past a target it
+            # passes close by, and leaves for the next one from the target's own speed.
+            match = motion.velocity_at(self._t) + (here - drone) / cfg.approach_time
+            if float(np.hypot(*match)) <= cfg.drone_speed:
+                velocity = match
         return Command(
             CommandKind.VELOCITY,
             position=point,

@@ -21,6 +21,9 @@ class EngineConfig:
     capture_radius: float = 4.0  # a target is visited when the drone is this close, m
     home_radius: float = 3.0  # the mission ends when the drone is back this close to home, m
     final_approach: float = 30.0  # below this distance to the intercept, fly a velocity setpoint
+    # ... and, where the drone knows the target's velocity (use_prediction), match it and close
+    # the gap in about this long once that is within its speed (0: always flat out at the aim).
+    approach_time: float = 1.0
     use_prediction: bool = True  # False: plan and fly on current positions (the paper's comparison)
     # Targets stay on the ground the camera sees (a fixed camera over a bounded area, the paper's
     # setup): forecasts slide along the footprint's edge instead of leaving it. False when the
@@ -70,7 +73,7 @@ class EngineConfig:
             raise ConfigError(f"planner must be aco, exact or greedy, got {self.planner!r}")
         at_least_zero = (
             "edge_margin", "edge_look_ahead_s", "edge_turn_rate_deg_s", "turn_edge_s",
-            "max_turn_rate_deg_s",
+            "max_turn_rate_deg_s", "approach_time",
         )  # fmt: skip
         for name in at_least_zero:
             value = getattr(self, name)

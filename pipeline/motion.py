@@ -55,6 +55,10 @@ class Motion:
         """Position at time t."""
         return np.array(position_at(self.knots, self._first, 0, float(t)))
 
+    def velocity_at(self, t: float) -> np.ndarray:
+        """Velocity at time t: that of the segment holding t."""
+        return self.knots[segment_at(self.knots, self._first, 0, float(t)), 3:5].copy()
+
     def max_speed(self, t: float) -> float:
         """The fastest this target moves from time t on (the planner leaves out those the drone
         cannot outpace)."""

@@ -284,3 +284,39 @@ def test_planned_intercepts_stay_on_the_ground_the_camera_sees():
     assert np.all(pts <= hi + 1e-6)
     pts, (lo, hi) = _planned_intercepts(CONFIG.replace(forecast_in_view=False))
     assert np.any((pts < lo - 1.0) | (pts > hi + 1.0))
+
+
+def _approach_commands(config: EngineConfig) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """(commanded velocity, target velocity, target - drone) of every velocity setpoint flown at
+    the one constant-velocity target of paper-single (ground truth)."""
+    engine = MissionEngine(config, observer=TruthObserver())
+    out = []
+
+    def collect(frame, snap):
+        if snap.command.kind.value == "velocity" and snap.plan and snap.plan.order:
+            target = next(t for t in snap.targets if t.target_id == snap.plan.order[0])
+            gap = np.array(target.position) - np.array(snap.telemetry.position)
+            out.append((np.array(snap.command.velocity), np.array(target.velocity), gap))
+
+    scene = SyntheticScene(load_scenario("paper-single"), seed=0)
+    assert run_mission(
+        scene.truth_frames(), engine, KinematicVehicle(), on_step=collect
+    ).summary.completed
+    return out
+
+
+def test_final_approach_matches_the_targets_velocity_once_the_drone_can():
+    """Within reach the drone flies v_target + gap / approach_time, slower than flat out; before
+    that, and always for the comparison drone that knows no velocity, full speed at the aim."""
+    cfg = CONFIG.replace(approach_time=1.0)
+    commands = _approach_commands(cfg)
+    speeds = np.array([np.hypot(*v) for v, _, _ in commands])
+    matched = speeds < cfg.drone_speed - 1e-6
+    assert matched.sum() >= 5
+    assert (~matched).sum() >= 5
+    for (v, vt, gap), m in zip(commands, matched, strict=True):
+        if m:
+            assert v == pytest.approx(vt + gap / cfg.approach_time, abs=0.05)
+    current = _approach_commands(cfg.replace(use_prediction=False))
+    assert current
+    assert all(np.hypot(*v) == pytest.approx(cfg.drone_speed) for v, _, _ in current)
