@@ -592,8 +592,8 @@ class MissionEngine:
         if cfg.use_prediction and cfg.approach_time > 0:
             # ... but once the drone can, it flies the target's velocity plus the gap r closed in
             # approach_time T, v = v_target + r / T (r shrinks as e^(-t / T)): slower than flat
-            # out, so at the acceleration limit it turns tighter, does not sweep past a target it
-            # passes close by, and leaves for the next one from the target's own speed.
+            # out, so at the acceleration limit it turns tighter and sweeps past fewer targets it
+            # passes close by, and it meets each one near its velocity, not across it.
             match = motion.velocity_at(self._t) + (here - drone) / cfg.approach_time
             if float(np.hypot(*match)) <= cfg.drone_speed:
                 velocity = match

@@ -26,8 +26,8 @@ class EngineConfig:
     approach_time: float = 1.0
     use_prediction: bool = True  # False: plan and fly on current positions (the paper's comparison)
     # Targets stay on the ground the camera sees (a fixed camera over a bounded area, the paper's
-    # setup): forecasts slide along the footprint's edge instead of leaving it. False when the
-    # camera rides on the pursuing drone and targets may walk out of its view.
+    # setup): forecasts keep to the footprint instead of leaving it. False when the camera rides
+    # on the pursuing drone and targets may walk out of its view.
     forecast_in_view: bool = True
     # ... and turn back in near its edge: once a target's heading would take it within
     # `edge_margin` m of the edge in `edge_look_ahead_s`, its forecast steers towards the middle at

@@ -221,5 +221,6 @@ def roll_out(
 def compile_kernels() -> None:
     """Compile (or load from numba's cache) `roll_out` before any live run times a plan."""
     square = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]])
-    roll_out(5.0, 5.0, 1.0, 0.0, 0.1, square, 1.0, 1.0, 1.5, 1.0, 8)
+    points = roll_out(5.0, 5.0, 1.0, 0.0, 0.1, square, 1.0, 1.0, 1.5, 1.0, 8)
     beyond(5.0, 5.0, square, 1.0)
+    Motion.through(np.arange(9.0), points)

@@ -7,9 +7,11 @@ constant velocity (one knot); a synthetic scene's ground truth is a knot per fra
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 from pipeline.errors import ConfigError
@@ -25,10 +27,16 @@ class Motion:
 
     def __post_init__(self) -> None:
         k = self.knots
-        if k.ndim != 2 or k.shape[1] != 5 or len(k) == 0 or not np.all(np.isfinite(k)):
+        if k.dtype != np.float64:
+            k = np.asarray(k, dtype=np.float64)
+            object.__setattr__(self, "knots", k)
+        if k.ndim != 2 or k.shape[1] != 5 or len(k) == 0:
             raise ConfigError("motion knots must be a finite (K, 5) array with K >= 1")
-        if np.any(np.diff(k[:, 0]) <= 0):
+        fault = _knot_fault(k)  # a forecast builds one per target per frame: checked in one pass
+        if fault == _UNORDERED:
             raise ConfigError("motion knot times must increase")
+        if fault == _NOT_FINITE:
+            raise ConfigError("motion knots must be a finite (K, 5) array with K >= 1")
 
     @classmethod
     def constant_velocity(
@@ -47,9 +55,7 @@ class Motion:
         """The polyline through (times[k], points[k]), standing still after the last point."""
         t = np.asarray(times, dtype=np.float64)
         p = np.asarray(points, dtype=np.float64).reshape(len(t), 2)
-        v = np.zeros_like(p)
-        v[:-1] = np.diff(p, axis=0) / np.diff(t)[:, None]  # v_k = (p_{k+1} - p_k) / (t_{k+1} - t_k)
-        return cls(np.column_stack([t, p, v]))
+        return cls(_polyline(t, p))
 
     def at(self, t: float) -> np.ndarray:
         """Position at time t."""
@@ -73,6 +79,36 @@ class Motion:
     @property
     def _first(self) -> np.ndarray:
         return np.array([0, len(self.knots)], dtype=np.int64)
+
+
+_UNORDERED, _NOT_FINITE = 1, 2
+
+
+@nb.njit(cache=True)
+def _knot_fault(knots: np.ndarray) -> int:
+    """0 for well-formed knots, else what is wrong: times not increasing, or a value not finite."""
+    for i in range(1, knots.shape[0]):
+        if knots[i, 0] <= knots[i - 1, 0]:
+            return _UNORDERED
+    for i in range(knots.shape[0]):
+        for j in range(5):
+            if not math.isfinite(knots[i, j]):
+                return _NOT_FINITE
+    return 0
+
+
+@nb.njit(cache=True, error_model="numpy")  # equal times give inf, which the check reports
+def _polyline(t: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Knots through (t_k, p_k): v_k = (p_{k+1} - p_k) / (t_{k+1} - t_k), the last one at rest."""
+    n = t.shape[0]
+    knots = np.zeros((n, 5))
+    for k in range(n):
+        knots[k, 0], knots[k, 1], knots[k, 2] = t[k], p[k, 0], p[k, 1]
+        if k + 1 < n:
+            dt = t[k + 1] - t[k]
+            knots[k, 3] = (p[k + 1, 0] - p[k, 0]) / dt
+            knots[k, 4] = (p[k + 1, 1] - p[k, 1]) / dt
+    return knots
 
 
 def pack(motions: Sequence[Motion], t0: float) -> tuple[np.ndarray, np.ndarray]:

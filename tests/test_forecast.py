@@ -136,3 +136,14 @@ def test_the_oracle_beats_the_predictive_drone_on_fixed_seeds() -> None:
     assert times["oracle"].mean() < times["predictive"].mean(), times
     # the in-view forecast brings predictive close enough to tie the oracle scene for scene
     assert np.sum(times["oracle"] <= times["predictive"]) >= 3, times
+
+
+def test_malformed_motions_are_clear_errors() -> None:
+    with pytest.raises(ConfigError, match="must increase"):
+        Motion.through(np.array([0.0, 1.0, 1.0]), np.zeros((3, 2)))  # a repeated time
+    with pytest.raises(ConfigError, match="finite"):
+        Motion.through(np.array([0.0, 1.0]), np.array([[0.0, 0.0], [np.nan, 1.0]]))
+    with pytest.raises(ConfigError, match=r"\(K, 5\)"):
+        Motion(np.zeros((0, 5)))
+    ints = Motion(np.array([[0, 1, 2, 3, 4]]))  # whole numbers are taken as floats
+    assert ints.at(2.0) == pytest.approx([7.0, 10.0])
