@@ -158,6 +158,12 @@ def beyond(x: float, y: float, area: np.ndarray, margin: float) -> tuple[int, fl
     return _beyond(x, y, area, nx, ny, margin)
 
 
+@nb.njit(cache=True, inline="always")
+def _rotate(vx: float, vy: float, c: float, s: float) -> tuple[float, float]:
+    """v turned counter-clockwise by the angle whose cosine and sine are c and s."""
+    return c * vx - s * vy, s * vx + c * vy
+
+
 @nb.njit(cache=True)
 def roll_out(
     x: float,
@@ -190,17 +196,16 @@ def roll_out(
     points = np.empty((steps + 1, 2))
     points[0, 0], points[0, 1] = x, y
     for k in range(1, steps + 1):
-        vx, vy = ct * vx - st * vy, st * vx + ct * vy
+        vx, vy = _rotate(vx, vy, ct, st)
         if m > 0 and steer > 0.0 and _beyond(x + vx * look_ahead, y + vy * look_ahead, area, nx,
                                              ny, margin)[0] >= 0:  # fmt: skip
             tx, ty = cx - x, cy - y
             angle = math.atan2(vx * ty - vy * tx, vx * tx + vy * ty)
             a = min(max(angle, -steer * step), steer * step)
-            ca, sa = math.cos(a), math.sin(a)
-            vx, vy = ca * vx - sa * vy, sa * vx + ca * vy
+            vx, vy = _rotate(vx, vy, math.cos(a), math.sin(a))
         x += vx * step
         y += vy * step
-        vx, vy = ct * vx - st * vy, st * vx + ct * vy
+        vx, vy = _rotate(vx, vy, ct, st)
         for _ in range(m):  # a corner may take one projection per edge it violates
             worst, out = _beyond(x, y, area, nx, ny, margin)
             if worst < 0:

@@ -30,9 +30,8 @@ class Motion:
         if k.dtype != np.float64:
             k = np.asarray(k, dtype=np.float64)
             object.__setattr__(self, "knots", k)
-        if k.ndim != 2 or k.shape[1] != 5 or len(k) == 0:
-            raise ConfigError("motion knots must be a finite (K, 5) array with K >= 1")
-        fault = _knot_fault(k)  # a forecast builds one per target per frame: checked in one pass
+        # a forecast builds one per target per frame: checked in one pass
+        fault = _knot_fault(k) if k.ndim == 2 and k.shape[1] == 5 and len(k) else _NOT_FINITE
         if fault == _UNORDERED:
             raise ConfigError("motion knot times must increase")
         if fault == _NOT_FINITE:
