@@ -9,6 +9,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from pipeline.errors import GcsError
+from replay.output_files import replacing, write_text
 from replay.plots import plot_paths
 
 if TYPE_CHECKING:
@@ -44,7 +45,7 @@ def write_report(folder: Path, outcome: ReplayOutcome) -> Path:
         _plot_errors(folder / TRACKING_ERROR, outcome.tracking_errors)
         figures.append(("Tracking error", TRACKING_ERROR))
     path = folder / "report.md"
-    path.write_text(_markdown(s, figures), encoding="utf-8")
+    write_text(path, _markdown(s, figures))
     return path
 
 
@@ -105,4 +106,5 @@ def _plot_errors(out: Path, errors: dict[int, list[tuple[float, float]]]) -> Non
     ax.set_title("Tracker box centre against ground truth", fontsize=10)
     ax.legend(fontsize=8, ncol=4)
     fig.tight_layout()
-    fig.savefig(out)
+    with replacing(out) as temp:
+        fig.savefig(temp)

@@ -11,7 +11,7 @@ import json
 import math
 import tomllib
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -39,6 +39,7 @@ from pipeline.vehicle import KinematicLimits, KinematicVehicle
 from replay.mcap_source import McapFrameSource
 from replay.mcap_steps import StepRecorder
 from replay.mcap_writer import MissionRecorder
+from replay.output_files import check_outputs
 
 
 def load_targets(path: Path) -> list[Box]:
@@ -171,14 +172,11 @@ def run_replay(
         if steps is not None:
             steps.record(frame, snap)
 
-    try:
-        with _progress(progress, source, max_frames) as advance:
-            result = run_mission(
-                advance(frames), engine, vehicle, targets=targets, pace=pace, on_step=on_step
-            )
-    finally:
-        if recorder is not None:
-            recorder.close()
+    # a run that raised keeps its recording under the partial name (MissionRecorder)
+    with recorder or nullcontext(), _progress(progress, source, max_frames) as advance:
+        result = run_mission(
+            advance(frames), engine, vehicle, targets=targets, pace=pace, on_step=on_step
+        )
     outcome = ReplayOutcome(source, result, first[0] if first else None, tracks, scorer.errors)
     if scorer.boxes:
         outcome.precision20, outcome.success_auc, _ = accuracy(scorer.boxes, scorer.truth)
@@ -190,8 +188,7 @@ def _open_recorder(
 ) -> MissionRecorder | None:
     if out is None:
         return None
-    if out.resolve() == source.path.resolve():
-        raise ConfigError(f"--out {out} would overwrite the recording being replayed")
+    check_outputs({"out": out}, [source.path])
     meta = {"replay_of": str(source.path), "topic": source.topic, "config": config.as_dict()}
     meta.update({k: v for k, v in source.info.metadata.get("uavgcs", {}).items() if k in _KEPT})
     # the original clock, so the result lines up with the source recording in Foxglove

@@ -7,6 +7,7 @@ PNG (lossless, deterministic) so the same seed gives byte-identical files; the C
 from __future__ import annotations
 
 import csv
+import io
 import json
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -16,6 +17,7 @@ import cv2
 
 from pipeline.errors import SourceError
 from pipeline.types import Frame
+from replay.output_files import write_bytes, write_text
 
 TRUTH_COLUMNS = (
     "frame", "id", "x", "y", "w", "h", "time_s", "vx_px_s", "vy_px_s",
@@ -32,29 +34,32 @@ def write_frame_dir(frames: Iterable[Frame], out: Path, meta: Mapping[str, Any])
         raise SourceError(f"cannot create output folder {out}: {exc.strerror}") from exc
     count = 0
     georefs = []
-    with (out / "truth.csv").open("w", newline="") as fh:
-        writer = csv.writer(fh, lineterminator="\n")
-        writer.writerow(TRUTH_COLUMNS)
-        for frame in frames:
-            if not cv2.imwrite(str(img_dir / f"{frame.index:06d}.png"), frame.image):
-                raise SourceError(f"could not write frame {frame.index} to {img_dir}")
-            georefs.append(frame.georef.as_list())
-            for t in frame.truth or ():
-                motion = (*t.velocity_px, *t.position_m, *t.velocity_m)
-                writer.writerow(
-                    [
-                        frame.index,
-                        t.target_id,
-                        *(f"{v:.3f}" for v in t.box.as_tuple()),
-                        f"{frame.timestamp:.6f}",
-                        *(f"{v:.4f}" for v in motion),
-                        int(t.in_frame),
-                        f"{t.occluded:.3f}",
-                    ]
-                )
-            count += 1
+    truth = io.StringIO()
+    writer = csv.writer(truth, lineterminator="\n")
+    writer.writerow(TRUTH_COLUMNS)
+    for frame in frames:
+        ok, png = cv2.imencode(".png", frame.image)
+        if not ok:
+            raise SourceError(f"frame {frame.index} does not encode as PNG")
+        write_bytes(img_dir / f"{frame.index:06d}.png", png.tobytes())
+        georefs.append(frame.georef.as_list())
+        for t in frame.truth or ():
+            motion = (*t.velocity_px, *t.position_m, *t.velocity_m)
+            writer.writerow(
+                [
+                    frame.index,
+                    t.target_id,
+                    *(f"{v:.3f}" for v in t.box.as_tuple()),
+                    f"{frame.timestamp:.6f}",
+                    *(f"{v:.4f}" for v in motion),
+                    int(t.in_frame),
+                    f"{t.occluded:.3f}",
+                ]
+            )
+        count += 1
     scene = {**meta, "frames": count, "pixel_to_ground": georefs[0] if georefs else None}
     if len({json.dumps(g) for g in georefs}) > 1:  # a drifting camera: one homography per frame
         scene["pixel_to_ground_per_frame"] = georefs
-    (out / "scene.json").write_text(json.dumps(scene, indent=1, sort_keys=True) + "\n")
+    write_text(out / "truth.csv", truth.getvalue())
+    write_text(out / "scene.json", json.dumps(scene, indent=1, sort_keys=True) + "\n")
     return count

@@ -8,6 +8,14 @@ as FileDescriptorSets by mcap-protobuf-support. Plan, events, telemetry, ground 
 georeference are JSON with JSON schemas (`replay.mcap_channels`), and a metadata record keeps the
 software version with the caller's configuration, scenario and seed. Chunks are zstd-compressed and
 CRC'd; everything is indexed, so readers seek by time.
+
+A recording survives its process being killed: it is written to `run.partial.mcap` beside
+`run.mcap` and renamed only when finished. Chunks are closed every `flush_s` seconds of recording
+time (and at 1 MiB), and each closed chunk is followed by a footer with no summary and the closing
+magic, which the next chunk overwrites. Between writes the partial file is therefore a valid MCAP
+without an index, which `mcap`'s `make_reader` and `@mcap/core` read front to back up to the last
+closed chunk. Chunk boundaries follow the recording's clock, not the wall clock, so the same input
+still gives the same bytes.
 """
 
 from __future__ import annotations
@@ -46,7 +54,9 @@ from foxglove_schemas_protobuf.TextPrimitive_pb2 import TextPrimitive
 from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from google.protobuf.message import Message as ProtoMessage
 from google.protobuf.timestamp_pb2 import Timestamp
-from mcap.writer import CompressionType, Writer
+from mcap.data_stream import RecordBuilder
+from mcap.records import Footer
+from mcap.writer import MCAP0_MAGIC, CompressionType, Writer
 from mcap_protobuf.schema import register_schema
 
 from pipeline.errors import ConfigError, GcsError
@@ -69,6 +79,7 @@ from replay.mcap_channels import (
     schema_for,
     truth_to_json,
 )
+from replay.output_files import partial_path
 
 Point = tuple[float, float]
 
@@ -92,11 +103,24 @@ def geodetic(home: HomePoint, east: float, north: float, up: float = 0.0) -> tup
     return float(lat), float(lon)
 
 
+def _seal() -> bytes:
+    """A footer saying "no summary" (summary_start 0) and the closing magic: what makes a file
+    cut after its last closed chunk a complete, unindexed MCAP."""
+    builder = RecordBuilder()
+    Footer(summary_start=0, summary_offset_start=0, summary_crc=0).write(builder)
+    return builder.end() + MCAP0_MAGIC
+
+
+_SEAL = _seal()
+
+
 class MissionRecorder:
     """A context manager that writes one MCAP recording; times `t` are seconds from `start_ns`.
 
-    The file is finished (index and footer written) on exit, also when the body raised, so a run
-    that fails half-way still leaves a valid recording of what happened before.
+    The recording streams into `partial` (see the module docstring) and becomes `path` when
+    closed cleanly. When the body raises, the file is finished (index and footer written) but
+    keeps its partial name: a run that failed half-way leaves a valid recording of what happened
+    before without replacing an earlier, complete `path`.
     """
 
     def __init__(
@@ -107,16 +131,23 @@ class MissionRecorder:
         start_ns: int = 0,
         jpeg_quality: int = 80,
         chunk_size: int = 1 << 20,
+        flush_s: float = 1.0,
     ) -> None:
         if not 1 <= jpeg_quality <= 100:
             raise ConfigError(f"JPEG quality must be 1..100, got {jpeg_quality}")
+        if not (math.isfinite(flush_s) and flush_s > 0):
+            raise ConfigError(f"flush_s must be a positive number of seconds, got {flush_s}")
         self.path = Path(path)
+        self.partial = partial_path(self.path)
         try:
-            self._file = self.path.open("wb")
+            self._file = self.partial.open("wb")
         except OSError as exc:
-            raise GcsError(f"cannot write {self.path}: {exc.strerror}") from exc
+            raise GcsError(f"cannot write {self.partial}: {exc.strerror}") from exc
         self._writer = Writer(self._file, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self._writer.start(profile="", library=f"uavgcs/{software_version()}")
+        self._flush_ns = round(flush_s * 1e9)
+        self._chunk_due_ns: int | None = None  # log time at which the open chunk is closed
+        self._sealed_at = -1  # file offset of the last seal
         self._start_ns = int(start_ns)
         self._jpeg = [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)]
         self._channels: dict[str, tuple[int, str]] = {}  # topic -> (channel id, schema name)
@@ -127,6 +158,7 @@ class MissionRecorder:
         for key, value in (metadata or {}).items():
             record[str(key)] = value if isinstance(value, str) else encode_json(value).decode()
         self._writer.add_metadata(METADATA_NAME, record)
+        self._seal()
 
     def __enter__(self) -> MissionRecorder:
         return self
@@ -137,13 +169,33 @@ class MissionRecorder:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
-        self.close()
+        self.close(complete=exc_type is None)
 
-    def close(self) -> None:
-        if not self._closed:
-            self._closed = True
+    def close(self, *, complete: bool = True) -> None:
+        """Finish the file (index, summary, footer); `complete` names it `path`, else it stays
+        `partial`. Closing twice does nothing."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
             self._writer.finish()
+            self._file.truncate()  # the finished file ends where its footer does
             self._file.close()
+            if complete:
+                self.partial.replace(self.path)
+        except OSError as exc:
+            raise GcsError(f"cannot finish the recording {self.partial}: {exc.strerror}") from exc
+
+    def _seal(self) -> None:
+        """Write what the file still needs to be complete (see `_SEAL`) after everything written
+        so far, and seek back over it: the next write replaces it."""
+        end = self._file.tell()
+        if end == self._sealed_at:
+            return
+        self._file.write(_SEAL)
+        self._file.flush()
+        self._file.seek(end)
+        self._sealed_at = end
 
     # -- camera -------------------------------------------------------------------------------
 
@@ -391,7 +443,14 @@ class MissionRecorder:
         if self._closed:
             raise GcsError(f"{self.path} is already closed")
         ns = self._log_time(t)
+        if self._chunk_due_ns is None:
+            self._chunk_due_ns = ns + self._flush_ns
+        elif ns >= self._chunk_due_ns:
+            self._writer.flush()  # closes the chunk: a kill now loses at most `flush_s`
+            self._chunk_due_ns = ns + self._flush_ns
         self._writer.add_message(channel_id, log_time=ns, data=data, publish_time=ns)
+        if self._file.tell() != self._sealed_at:  # a chunk was written (by time or by size)
+            self._seal()
 
 
 def _pose(x: float, y: float, z: float) -> Pose:

@@ -9,6 +9,7 @@ import numpy as np
 from matplotlib.figure import Figure  # the object API: no pyplot state, no GUI backend
 
 from pipeline.types import Frame
+from replay.output_files import replacing
 
 _COLOURS = ("tab:red", "tab:blue", "tab:green", "tab:purple", "tab:orange")
 
@@ -51,4 +52,5 @@ def plot_paths(
     ax.set_xlabel("x (px)")
     ax.set_ylabel("y (px)")
     fig.tight_layout()
-    fig.savefig(out)
+    with replacing(out) as temp:
+        fig.savefig(temp)

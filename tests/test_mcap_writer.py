@@ -130,7 +130,9 @@ def test_same_input_gives_byte_identical_files(tmp_path: Path, mission: Path) ->
 
 
 def test_file_is_finished_when_the_body_raises(tmp_path: Path) -> None:
+    """...under its partial name: an earlier complete recording at the path stays as it was."""
     path = tmp_path / "crash.mcap"
+    path.write_bytes(b"an earlier recording")
     frames = list(small_scene(frames=3))
 
     def crash() -> MissionRecorder:
@@ -141,7 +143,8 @@ def test_file_is_finished_when_the_body_raises(tmp_path: Path) -> None:
 
     with pytest.raises(RuntimeError, match="engine failed"):
         crash()
-    with path.open("rb") as f:
+    assert path.read_bytes() == b"an earlier recording"
+    with (tmp_path / "crash.partial.mcap").open("rb") as f:
         reader = make_reader(f, validate_crcs=True)
         topics = [ch.topic for _, ch, _ in reader.iter_messages()]
     assert topics.count("/camera/image") == 2

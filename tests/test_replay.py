@@ -163,5 +163,5 @@ def test_bad_options_are_one_line_errors(recording, capsys, extra, message) -> N
 
 def test_out_may_not_overwrite_the_input(recording: Path, capsys) -> None:
     assert main(["replay", str(recording), "--no-progress", "--out", str(recording)]) == 2
-    assert "would overwrite the recording" in capsys.readouterr().err
+    assert "is the input" in capsys.readouterr().err
     assert inspect_mcap(recording).message_count > 0

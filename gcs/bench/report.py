@@ -13,6 +13,7 @@ from rich.console import Console
 from rich.table import Table
 
 from gcs import __version__
+from replay.output_files import write_text
 
 
 def print_table(title: str, columns: Sequence[str], rows: Sequence[Sequence[Any]]) -> None:
@@ -42,7 +43,7 @@ def write_json(path: str | Path | None, figures: Mapping[str, Any]) -> None:
         "_meta",
         {"uavgcs": __version__, "python": platform.python_version(), "machine": platform.machine()},
     )
-    Path(path).write_text(json.dumps(body, indent=2, default=_jsonable) + "\n")
+    write_text(path, json.dumps(body, indent=2, default=_jsonable) + "\n")
 
 
 def _jsonable(value: Any) -> Any:

@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
+from collections.abc import Callable
+
+from replay.output_files import check_outputs
 
 BENCHES = (
     "gcs.bench.synth",
@@ -22,3 +26,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     kinds = parser.add_subparsers(dest="bench", metavar="KIND", title="benchmarks", required=True)
     for name in BENCHES:
         importlib.import_module(name).register(kinds)
+    for parser in kinds.choices.values():
+        parser.set_defaults(func=_json_checked_first(parser.get_default("func")))
+
+
+def _json_checked_first(run: Callable[[argparse.Namespace], int]) -> Callable:
+    """A benchmark that finds its `--json` unwritable before measuring, not after."""
+
+    @functools.wraps(run)
+    def checked(args: argparse.Namespace) -> int:
+        check_outputs({"--json": getattr(args, "json", None)})
+        return run(args)
+
+    return checked

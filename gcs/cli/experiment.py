@@ -14,6 +14,7 @@ from gcs.experiments import METHODS, compare, monte_carlo, paper_config, reach
 from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError
 from pipeline.mission import MissionResult
+from replay.output_files import check_outputs
 from replay.plots import plot_paths
 from replay.scenario import load_scenario
 from replay.synthetic import SyntheticScene
@@ -53,6 +54,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_outputs(
+        {"--json": args.json, "--png": getattr(args, "png", None)}, [getattr(args, "config", None)]
+    )
     if args.experiment == "monte-carlo":
         return _monte_carlo(args)
     spec = load_scenario(args.experiment)

@@ -22,6 +22,7 @@ from pipeline.mission import run_mission
 from pipeline.observe import TrackerObserver, TruthObserver
 from pipeline.types import Frame
 from pipeline.vehicle import KinematicVehicle, Vehicle
+from replay.output_files import check_outputs, write_text
 from replay.scenario import load_scenario
 
 
@@ -58,6 +59,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_outputs({"--json": args.json}, [args.config])
     if not 0.1 <= args.time_scale <= 20.0:
         raise ConfigError(f"--time-scale must be 0.1..20, got {args.time_scale:g}")
     if args.frames is None:
@@ -101,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
     summary["vehicle_events"] = progress.vehicle_events
     _print_summary(summary)
     if args.json:
-        args.json.write_text(json.dumps(summary, indent=2, default=str) + "\n")
+        write_text(args.json, json.dumps(summary, indent=2, default=str) + "\n")
     ok = summary["completed"] and summary["landed"] and error is None
     return 0 if ok else 1
 

@@ -11,6 +11,7 @@ from rich.table import Table
 
 from gcs.bench.report import write_json
 from replay.mcap_info import RecordingInfo, inspect_mcap
+from replay.output_files import check_outputs
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -26,6 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_outputs({"--json": args.json}, [args.file])
     info = inspect_mcap(args.file, validate=args.validate)
     show(info, Console(highlight=False, soft_wrap=True, width=140))
     if args.json:

@@ -14,6 +14,7 @@ from pathlib import Path
 from pipeline.errors import ConfigError
 from pipeline.types import Georeference, HomePoint
 from replay.mcap_writer import MissionRecorder
+from replay.output_files import check_outputs
 from replay.sequence import load_sequence
 
 
@@ -56,6 +57,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_outputs({"--out": args.out}, [args.folder])
     if not (math.isfinite(args.fps) and args.fps > 0):
         raise ConfigError(f"--fps must be positive, got {args.fps}")
     if args.max_frames is not None and args.max_frames <= 0:

@@ -21,6 +21,7 @@ from gcs.replay_run import ReplayOutcome, load_targets, run_replay
 from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError
 from replay.mcap_source import McapFrameSource
+from replay.output_files import check_outputs
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -50,6 +51,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_outputs(
+        {"--out": args.out, "--json": args.json, "--report": args.report},
+        [args.file, args.config, args.targets],
+        folders=["--report"],
+    )
     if args.pace is not None and not (math.isfinite(args.pace) and args.pace > 0):
         raise ConfigError(f"--pace must be a positive multiple of real time, got {args.pace}")
     if args.max_frames is not None and args.max_frames <= 0:

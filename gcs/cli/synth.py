@@ -12,6 +12,7 @@ from gcs import __version__
 from pipeline.errors import ConfigError
 from replay.frame_dir import write_frame_dir
 from replay.mcap_writer import record_frames
+from replay.output_files import check_outputs, write_bytes
 from replay.preview import draw_truth
 from replay.scenario import ScenarioSpec, load_scenario, scenario_names
 from replay.synthetic import SyntheticScene
@@ -60,19 +61,24 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    recording = args.out.suffix == ".mcap"
+    check_outputs(
+        {"--out": args.out, "--preview": args.preview}, folders=() if recording else ["--out"]
+    )
+    if args.preview and not cv2.haveImageWriter(str(args.preview)):
+        raise ConfigError(f"--preview {args.preview}: not an image type OpenCV writes (use .png)")
     scene = scene_from_args(args)
     meta = {
         "software": f"uavgcs {__version__}",
         "scenario": dataclasses.asdict(scene.spec),
         "seed": scene.seed,
     }
-    if (
-        args.preview
-        and len(scene)
-        and not cv2.imwrite(str(args.preview), draw_truth(scene.frame(0)))
-    ):
-        raise ConfigError(f"cannot write the preview image {args.preview}")
-    write = record_frames if args.out.suffix == ".mcap" else write_frame_dir
+    if args.preview and len(scene):
+        ok, image = cv2.imencode(args.preview.suffix, draw_truth(scene.frame(0)))
+        if not ok:
+            raise ConfigError(f"cannot encode the preview image {args.preview}")
+        write_bytes(args.preview, image.tobytes())
+    write = record_frames if recording else write_frame_dir
     n = write(scene, args.out, meta)
     spec = scene.spec
     print(
