@@ -97,7 +97,7 @@ class MovingTargetPlanner:
         self._tau: np.ndarray | None = None
         self._tau_ids: tuple[int, ...] = ()  # ids of pheromone nodes 1..n (node 0: the start)
         self._calls = 0
-        _compile_kernels()
+        compile_kernels()
 
     def reset(self) -> None:
         """Forget the previous tour and pheromone (the next plan starts cold)."""
@@ -279,7 +279,7 @@ class MovingTargetPlanner:
 
 
 @functools.cache
-def _compile_kernels() -> None:
+def compile_kernels() -> None:
     """Compile (or load from numba's cache) the kernels once, before any plan is timed."""
     rng = np.random.default_rng(0)
     prob = MovingTargets.build(np.zeros(2), 10.0, rng.uniform(-9, 9, (5, 2)), np.zeros((5, 2)))

@@ -1,8 +1,11 @@
 """The `uavgcs` command: one parser, a subcommand per module in `SUBCOMMANDS`.
 
-Each subcommand module has `register(subparsers)`, which adds its parser and sets `func` to a
-handler taking the parsed arguments and returning an exit code. Handlers only translate options
-into calls of the library; no mission logic lives here.
+Each subcommand module has `HELP` (its one line in `uavgcs --help`) and `register(subparsers)`,
+which adds its parser and sets `func` to a handler taking the parsed arguments and returning an
+exit code. Handlers only translate options into calls of the library; no mission logic lives here.
+The modules import only the standard library and light project modules at the top; the numba
+kernels, OpenCV, MAVSDK, matplotlib and filterpy are imported inside the handlers, so `--help`,
+a mistyped option and a one-line error come back at once (`time uavgcs --help`).
 """
 
 from __future__ import annotations
@@ -30,10 +33,10 @@ SUBCOMMANDS = (
 
 
 def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
-    """The parser; when `argv` names a subcommand, only that one's module is imported.
+    """The parser; when `argv` names a subcommand, only that one is registered.
 
-    Each subcommand pulls in its own stack (numba kernels, MAVSDK, Textual), so running one need
-    not pay for all; `--help` and unknown commands still get the full list.
+    Without one (`--help`, an unknown command) every subcommand is listed by its `HELP` line
+    alone: registering `bench` would import every benchmark.
     """
     parser = argparse.ArgumentParser(
         prog="uavgcs",
@@ -45,8 +48,12 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", title="commands")
     wanted = _named_module(argv)
-    for name in (wanted,) if wanted else SUBCOMMANDS:
-        importlib.import_module(name).register(sub)
+    if wanted:
+        importlib.import_module(wanted).register(sub)
+        return parser
+    for name in SUBCOMMANDS:
+        command = name.rsplit(".", 1)[1].replace("_", "-")
+        sub.add_parser(command, help=importlib.import_module(name).HELP)
     return parser
 
 

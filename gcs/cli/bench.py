@@ -20,9 +20,11 @@ BENCHES = (
     "gcs.console.bench",
 )
 
+HELP = "run a benchmark and print a table (--json to save it)"
+
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("bench", help="run a benchmark and print a table (--json to save it)")
+    parser = sub.add_parser("bench", help=HELP)
     kinds = parser.add_subparsers(dest="bench", metavar="KIND", title="benchmarks", required=True)
     for name in BENCHES:
         importlib.import_module(name).register(kinds)

@@ -12,6 +12,8 @@ if TYPE_CHECKING:
     from gcs.console.app import ConsoleApp
     from gcs.console.launch import Launch
 
+HELP = "the operator console: video, map, targets, plan; mark targets and fly the mission"
+
 
 def add_console_options(p: argparse.ArgumentParser, vehicle_default: str) -> None:
     """Options `console` and `demo` share."""
@@ -43,7 +45,7 @@ def add_console_options(p: argparse.ArgumentParser, vehicle_default: str) -> Non
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "console",
-        help="the operator console: video, map, targets, plan; mark targets and fly the mission",
+        help=HELP,
         description="A terminal ground station. Drag a box on the video (or press m) to mark a "
         "target, s to start the mission, ? for every key.",
     )
@@ -81,6 +83,9 @@ def console_app(args: argparse.Namespace, started: Launch, **kwargs) -> ConsoleA
 
 
 def run(args: argparse.Namespace) -> int:
+    from gcs.kernels import prepare_kernels
+
+    prepare_kernels(tracker=args.observer == "tracker")
     from gcs.console.launch import launch
 
     started = launch(

@@ -15,11 +15,13 @@ from gcs.cli.console import add_console_options, config_from, console_app
 DEMO_SCENARIO = "paper-multi"
 DEMO_DURATION_S = 90.0  # long enough for take-off, the whole tour, home and landing
 
+HELP = "watch a whole mission: the console on the built-in scene with the simulated drone"
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "demo",
-        help="watch a whole mission: the console on the built-in scene with the simulated drone",
+        help=HELP,
         description="Starts the simulated vehicle, marks the scene's targets and starts the "
         "mission after a short delay. q quits and stops the simulator.",
     )
@@ -38,6 +40,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from gcs.kernels import prepare_kernels
+
+    prepare_kernels(tracker=args.observer == "tracker")
     from gcs.console.launch import launch
 
     started = launch(

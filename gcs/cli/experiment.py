@@ -5,28 +5,27 @@ from __future__ import annotations
 import argparse
 import dataclasses
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
-from rich.progress import Progress
-
-from gcs.bench.report import print_table, write_json
-from gcs.experiments import METHODS, compare, monte_carlo, paper_config, reach
 from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError
-from pipeline.mission import MissionResult
 from replay.output_files import check_outputs
-from replay.plots import plot_paths
 from replay.scenario import load_scenario
-from replay.synthetic import SyntheticScene
+
+if TYPE_CHECKING:
+    from pipeline.mission import MissionResult
+    from replay.synthetic import SyntheticScene
 
 LABELS = {
     "predictive": "experimental (predicted intercept)",
     "current_position": "comparison (current position)",
 }
 
+HELP = "reproduce the paper's experiments and measure them"
+
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("experiment", help="reproduce the paper's experiments and measure them")
+    parser = sub.add_parser("experiment", help=HELP)
     kinds = parser.add_subparsers(dest="experiment", metavar="NAME", required=True)
     for name, text in (
         ("paper-single", "one moving target: predicted intercept against current position"),
@@ -57,8 +56,18 @@ def run(args: argparse.Namespace) -> int:
     check_outputs(
         {"--json": args.json, "--png": getattr(args, "png", None)}, [getattr(args, "config", None)]
     )
+    from gcs.kernels import prepare_kernels
+
     if args.experiment == "monte-carlo":
+        if args.seeds < 1:
+            raise ConfigError(f"--seeds must be at least 1, got {args.seeds}")
+        prepare_kernels(tracker=not args.truth)
         return _monte_carlo(args)
+    prepare_kernels(tracker=not args.truth)
+    from gcs.bench.report import print_table, write_json
+    from gcs.experiments import compare, paper_config, reach
+    from replay.synthetic import SyntheticScene
+
     spec = load_scenario(args.experiment)
     results = compare(lambda: SyntheticScene(spec, args.seed), paper_config(spec), args.truth)
     scene = SyntheticScene(spec, args.seed)
@@ -128,6 +137,10 @@ def _pending(previous: tuple[int, ...], order: tuple[int, ...]) -> bool:
 
 
 def _draw(png: Path, scene: SyntheticScene, results: dict[str, MissionResult], title: str) -> None:
+    import numpy as np
+
+    from replay.plots import plot_paths
+
     last = min(len(scene) - 1, max(r.frames for r in results.values()))
     tracks = {}
     if scene.spec.target_count:
@@ -141,8 +154,11 @@ def _draw(png: Path, scene: SyntheticScene, results: dict[str, MissionResult], t
 
 
 def _monte_carlo(args: argparse.Namespace) -> int:
-    if args.seeds < 1:
-        raise ConfigError(f"--seeds must be at least 1, got {args.seeds}")
+    from rich.progress import Progress
+
+    from gcs.bench.report import print_table, write_json
+    from gcs.experiments import METHODS, monte_carlo
+
     spec = load_scenario(args.scenario).with_target_count(args.targets)
     spec = spec.replace(duration_s=max(spec.duration_s, 60.0))  # long enough to get home
     seeds = range(args.seed, args.seed + args.seeds)

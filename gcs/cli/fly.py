@@ -12,24 +12,26 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from gcs.cli.synth import add_scene_options, scene_from_args
-from gcs.link.mavsdk_vehicle import LinkConfig, MavsdkVehicle
-from pipeline.engine import MissionEngine, Snapshot
 from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError, VehicleError
-from pipeline.mission import run_mission
-from pipeline.observe import TrackerObserver, TruthObserver
-from pipeline.types import Frame
-from pipeline.vehicle import KinematicVehicle, Vehicle
 from replay.output_files import check_outputs, write_text
 from replay.scenario import load_scenario
+
+if TYPE_CHECKING:
+    from pipeline.engine import MissionEngine, Snapshot
+    from pipeline.types import Frame
+    from pipeline.vehicle import Vehicle
+
+HELP = "fly a scripted mission on a synthetic scene against a MAVLink vehicle"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "fly",
-        help="fly a scripted mission on a synthetic scene against a MAVLink vehicle",
+        help=HELP,
         description="Run the mission engine headless on a synthetic scene and fly the tour with "
         "the vehicle at --vehicle (PX4 SITL listens on udpin://0.0.0.0:14540).",
     )
@@ -70,6 +72,15 @@ def run(args: argparse.Namespace) -> int:
     config = EngineConfig.from_toml(args.config) if args.config else EngineConfig()
     if args.altitude is not None:
         config = config.replace(altitude=args.altitude)
+    from gcs.kernels import prepare_kernels  # the engine's stack, once the inputs are known good
+
+    prepare_kernels(tracker=args.observer == "tracker")
+    from gcs.link.mavsdk_vehicle import MavsdkVehicle
+    from pipeline.engine import MissionEngine
+    from pipeline.mission import run_mission
+    from pipeline.observe import TrackerObserver, TruthObserver
+    from pipeline.vehicle import KinematicVehicle
+
     observer = TruthObserver() if args.observer == "truth" else TrackerObserver()
     engine = MissionEngine(config, observer=observer)
     vehicle = _vehicle(args)
@@ -109,6 +120,9 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _vehicle(args: argparse.Namespace) -> Vehicle:
+    from gcs.link.mavsdk_vehicle import LinkConfig, MavsdkVehicle
+    from pipeline.vehicle import KinematicVehicle
+
     if args.vehicle == "kinematic":
         return KinematicVehicle()
     return MavsdkVehicle(LinkConfig(url=args.vehicle, connect_timeout_s=args.connect_timeout))
@@ -146,6 +160,8 @@ class _Progress:
 
 def _aborted(engine: MissionEngine, vehicle: Vehicle, error: str) -> dict:
     """The summary of a mission the vehicle broke off; the vehicle is told to land if it can."""
+    from gcs.link.mavsdk_vehicle import MavsdkVehicle
+
     if isinstance(vehicle, MavsdkVehicle):
         try:
             vehicle.abort()

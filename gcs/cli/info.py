@@ -5,17 +5,20 @@ from __future__ import annotations
 import argparse
 import dataclasses
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from rich.console import Console
-from rich.table import Table
-
-from gcs.bench.report import write_json
-from replay.mcap_info import RecordingInfo, inspect_mcap
 from replay.output_files import check_outputs
+
+if TYPE_CHECKING:
+    from rich.console import Console
+
+    from replay.mcap_info import RecordingInfo
+
+HELP = "profile an MCAP recording: duration, channels, video"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("info", help="profile an MCAP recording: duration, channels, video")
+    parser = sub.add_parser("info", help=HELP)
     parser.add_argument("file", type=Path, help="the .mcap recording")
     parser.add_argument(
         "--validate",
@@ -28,6 +31,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     check_outputs({"--json": args.json}, [args.file])
+    from rich.console import Console
+
+    from gcs.bench.report import write_json
+    from replay.mcap_info import inspect_mcap
+
     info = inspect_mcap(args.file, validate=args.validate)
     show(info, Console(highlight=False, soft_wrap=True, width=140))
     if args.json:
@@ -38,6 +46,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def show(info: RecordingInfo, console: Console) -> None:
+    from rich.table import Table
+
     layout = "indexed" if info.indexed else "not indexed (read front to back)"
     if not info.message_count and not info.damaged:
         layout = "no messages"

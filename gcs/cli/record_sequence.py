@@ -10,12 +10,15 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from pipeline.errors import ConfigError
-from pipeline.types import Georeference, HomePoint
-from replay.mcap_writer import MissionRecorder
 from replay.output_files import check_outputs
-from replay.sequence import load_sequence
+
+if TYPE_CHECKING:
+    from pipeline.types import HomePoint
+
+HELP = "turn an OTB/UAV123 image sequence into an MCAP recording"
 
 
 def add_georef_options(parser: argparse.ArgumentParser) -> None:
@@ -31,6 +34,8 @@ def add_georef_options(parser: argparse.ArgumentParser) -> None:
 
 
 def home_from_args(args: argparse.Namespace) -> HomePoint | None:
+    from pipeline.types import HomePoint
+
     if args.home_lat is None and args.home_lon is None:
         return None
     if args.home_lat is None or args.home_lon is None:
@@ -42,7 +47,7 @@ def home_from_args(args: argparse.Namespace) -> HomePoint | None:
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser(
-        "record-sequence", help="turn an OTB/UAV123 image sequence into an MCAP recording"
+        "record-sequence", help=HELP
     )
     parser.add_argument(
         "folder", type=Path, help="sequence folder: img/*.jpg, groundtruth_rect.txt"
@@ -58,6 +63,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     check_outputs({"--out": args.out}, [args.folder])
+    from pipeline.types import Georeference
+    from replay.mcap_writer import MissionRecorder
+    from replay.sequence import load_sequence
+
     if not (math.isfinite(args.fps) and args.fps > 0):
         raise ConfigError(f"--fps must be positive, got {args.fps}")
     if args.max_frames is not None and args.max_frames <= 0:

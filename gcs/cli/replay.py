@@ -12,20 +12,23 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from rich.console import Console
-
-from gcs.bench.report import write_json
 from gcs.cli.record_sequence import add_georef_options, home_from_args
-from gcs.replay_run import ReplayOutcome, load_targets, run_replay
 from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError
-from replay.mcap_source import McapFrameSource
 from replay.output_files import check_outputs
+
+if TYPE_CHECKING:
+    from rich.console import Console
+
+    from gcs.replay_run import ReplayOutcome
+
+HELP = "run the mission engine over an MCAP recording"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("replay", help="run the mission engine over an MCAP recording")
+    parser = sub.add_parser("replay", help=HELP)
     parser.add_argument("file", type=Path, help="the .mcap recording")
     parser.add_argument("--topic", help="image topic (default: the recording's only one)")
     parser.add_argument("--start", type=float, default=0.0, metavar="S", help="seek to S seconds")
@@ -56,6 +59,10 @@ def run(args: argparse.Namespace) -> int:
         [args.file, args.config, args.targets],
         folders=["--report"],
     )
+    from rich.console import Console
+
+    from replay.mcap_source import McapFrameSource
+
     if args.pace is not None and not (math.isfinite(args.pace) and args.pace > 0):
         raise ConfigError(f"--pace must be a positive multiple of real time, got {args.pace}")
     if args.max_frames is not None and args.max_frames <= 0:
@@ -68,6 +75,12 @@ def run(args: argparse.Namespace) -> int:
         start=args.start,
     )
     config = EngineConfig.from_toml(args.config) if args.config else EngineConfig()
+    from gcs.kernels import prepare_kernels  # the engine's stack, once the inputs are known good
+
+    prepare_kernels(tracker=not args.truth_observer)
+    from gcs.bench.report import write_json
+    from gcs.replay_run import load_targets, run_replay
+
     targets = load_targets(args.targets) if args.targets else None
     console = Console(stderr=True, highlight=False)
     outcome = run_replay(

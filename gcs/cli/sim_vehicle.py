@@ -6,15 +6,20 @@ import argparse
 import signal
 import sys
 import threading
+from typing import TYPE_CHECKING
 
 from gcs.sim.faults import FaultPlan, parse_outage
-from gcs.sim.server import SimConfig, SimStatus, SimVehicle
+
+if TYPE_CHECKING:
+    from gcs.sim.server import SimStatus
+
+HELP = "run a simulated PX4-like multicopter that speaks MAVLink (for fly/console/tests)"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "sim-vehicle",
-        help="run a simulated PX4-like multicopter that speaks MAVLink (for fly/console/tests)",
+        help=HELP,
         description="A MAVLink autopilot built on MAVSDK's server plugins. A ground station on "
         "udpin://0.0.0.0:14540 finds it as it would find PX4 SITL.",
     )
@@ -52,6 +57,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from gcs.sim.server import SimConfig, SimVehicle
+
     faults = FaultPlan(
         packet_loss=args.packet_loss / 100.0,
         latency_s=args.latency_ms / 1000.0,

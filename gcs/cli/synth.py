@@ -5,17 +5,17 @@ from __future__ import annotations
 import argparse
 import dataclasses
 from pathlib import Path
-
-import cv2
+from typing import TYPE_CHECKING
 
 from gcs import __version__
 from pipeline.errors import ConfigError
-from replay.frame_dir import write_frame_dir
-from replay.mcap_writer import record_frames
 from replay.output_files import check_outputs, write_bytes
-from replay.preview import draw_truth
 from replay.scenario import ScenarioSpec, load_scenario, scenario_names
-from replay.synthetic import SyntheticScene
+
+if TYPE_CHECKING:
+    from replay.synthetic import SyntheticScene
+
+HELP = "render a synthetic scene with ground truth to files"
 
 
 def add_scene_options(parser: argparse.ArgumentParser, default: str = "paper-multi") -> None:
@@ -31,6 +31,8 @@ def add_scene_options(parser: argparse.ArgumentParser, default: str = "paper-mul
 
 def scene_from_args(args: argparse.Namespace) -> SyntheticScene:
     """The scenario named by the options, with the overrides applied and validated."""
+    from replay.synthetic import SyntheticScene
+
     spec: ScenarioSpec = load_scenario(args.scenario)
     changes = {k: getattr(args, k) for k in ("width", "height", "fps") if getattr(args, k)}
     if args.fps is not None and args.fps <= 0:
@@ -46,7 +48,7 @@ def scene_from_args(args: argparse.Namespace) -> SyntheticScene:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("synth", help="render a synthetic scene with ground truth to files")
+    parser = sub.add_parser("synth", help=HELP)
     add_scene_options(parser)
     parser.add_argument(
         "--out",
@@ -65,6 +67,12 @@ def run(args: argparse.Namespace) -> int:
     check_outputs(
         {"--out": args.out, "--preview": args.preview}, folders=() if recording else ["--out"]
     )
+    import cv2
+
+    from replay.frame_dir import write_frame_dir
+    from replay.mcap_writer import record_frames
+    from replay.preview import draw_truth
+
     if args.preview and not cv2.haveImageWriter(str(args.preview)):
         raise ConfigError(f"--preview {args.preview}: not an image type OpenCV writes (use .png)")
     scene = scene_from_args(args)
