@@ -18,8 +18,20 @@ from typing import Any
 
 import numpy as np
 
+from pipeline.actions import (
+    Action,
+    AddTarget,
+    HoldMission,
+    Refusal,
+    RefusedAction,
+    RemoveTarget,
+    ReplanNow,
+    ResumeMission,
+    ReturnHome,
+    StartMission,
+)
 from pipeline.engine_config import EngineConfig
-from pipeline.errors import ConfigError
+from pipeline.errors import ConfigError, GcsError
 from pipeline.forecast import EdgeModel, Forecast, KalmanForecast
 from pipeline.forecast import compile_kernels as compile_forecast_kernels
 from pipeline.heldkarp import MAX_NODES
@@ -52,49 +64,6 @@ class TargetState(enum.Enum):
     STALE = "stale"  # lost for longer than `stale_after`: left out of the plan
     UNREACHABLE = "unreachable"  # faster than the drone: no intercept exists
     VISITED = "visited"
-
-
-# -- operator actions ----------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class AddTarget:
-    box: Box
-
-
-@dataclass(frozen=True)
-class RemoveTarget:
-    target_id: int
-
-
-@dataclass(frozen=True)
-class StartMission:
-    pass
-
-
-@dataclass(frozen=True)
-class HoldMission:
-    pass
-
-
-@dataclass(frozen=True)
-class ResumeMission:
-    pass
-
-
-@dataclass(frozen=True)
-class ReturnHome:
-    pass
-
-
-@dataclass(frozen=True)
-class ReplanNow:
-    pass
-
-
-Action = (
-    AddTarget | RemoveTarget | StartMission | HoldMission | ResumeMission | ReturnHome | ReplanNow
-)
 
 
 # -- what the engine reports ---------------------------------------------------------------------
@@ -157,6 +126,7 @@ class Snapshot:
     last_replan: Replan | None
     visited: tuple[int, ...]
     events: tuple[Event, ...]  # raised during this step
+    refused: tuple[RefusedAction, ...] = ()  # the step's operator actions that were not taken
 
     @property
     def order(self) -> tuple[int, ...]:
@@ -236,27 +206,36 @@ class MissionEngine:
     def step(
         self, frame: Frame, telemetry: Telemetry, actions: Iterable[Action] = ()
     ) -> tuple[Command, Snapshot]:
-        """Advance the mission to `frame`; return the vehicle command and the state snapshot."""
+        """Advance the mission to `frame`; return the vehicle command and the state snapshot.
+
+        The step is one transaction per frame: the operator's actions are checked and applied
+        first, each on its own (a refused one is reported in `Snapshot.refused` and as an
+        `action-refused` event, and changes nothing), then the frame is observed exactly once,
+        predicted, planned on and commanded from. A target marked on this frame is not observed
+        again in it: its box is its observation.
+        """
         self._t, self._frame, self._step_events = frame.timestamp, frame.index, []
         self._footprint = footprint(frame)
         self._predictions: dict[int, Prediction] = {}
         self._motions: dict[int, Motion] = {}
-        for obs in self.observer.update(frame):
+        marked: list[int] = []
+        refused = tuple(
+            r for action in actions if (r := self._apply(action, frame, marked)) is not None
+        )
+        for obs in self.observer.update(frame, skip=marked):
             self._observe(obs, frame)
-        for action in actions:
-            self._apply(action, frame)
         if self._auto_start_due():
-            self._apply(StartMission(), frame)
+            self._start()
         self._age_lost_targets()
         if not self._link(telemetry):
             command = Command(CommandKind.HOLD)
-            return command, self._snapshot(command, telemetry)
+            return command, self._snapshot(command, telemetry, refused)
         drone = np.array(telemetry.position, dtype=np.float64)
         if self.state is MissionState.ACTIVE:
             self._check_visits(drone, frame)
         self._plan_if_needed(drone, Flight(telemetry.velocity, HOME, self.config.drone_accel))
         command = self._command(drone, telemetry)
-        return command, self._snapshot(command, telemetry)
+        return command, self._snapshot(command, telemetry, refused)
 
     def _prediction(self, target_id: int) -> Prediction:
         """Each target's prediction for this step's time, with its turn rate, once per step."""
@@ -330,46 +309,74 @@ class MissionEngine:
                 )
                 self._reasons.append(f"target {target_id} stale")
 
-    def _apply(self, action: Action, frame: Frame) -> None:
-        if isinstance(action, AddTarget):
-            self.add_target(frame, action.box)
-        elif isinstance(action, RemoveTarget):
-            self.remove_target(action.target_id)
+    def _apply(self, action: Action, frame: Frame, marked: list[int]) -> RefusedAction | None:
+        """Take one operator action, or say why not (then nothing changed)."""
+        refusal = self._refusal(action)
+        if refusal is None and isinstance(action, AddTarget):
+            try:
+                marked.append(self._add_target(frame, action.box))
+            except GcsError as exc:  # the box cannot start a track: nothing was added
+                refusal = Refusal.BAD_BOX, str(exc)
+        if refusal is not None:
+            reason, message = refusal
+            self._event("action-refused", message, reason=reason.value)
+            return RefusedAction(action, reason, message)
+        if isinstance(action, RemoveTarget):
+            self._remove_target(action.target_id)
         elif isinstance(action, StartMission):
-            if not self._plannable():
-                self._event("notice", "nothing to visit: mark a target first")
-            elif self.state is MissionState.IDLE:
-                self.state, self._started_at = MissionState.ACTIVE, self._t
-                self._event(
-                    "mission-started", f"mission started with {len(self._active())} targets"
-                )
-                self._reasons.append("mission started")
-        elif isinstance(action, HoldMission) and self.state is MissionState.ACTIVE:
+            self._start()
+        elif isinstance(action, HoldMission):
             self.state = MissionState.HELD
             self._event("mission-held", "mission held by the operator")
-        elif isinstance(action, ResumeMission) and self.state is MissionState.HELD:
+        elif isinstance(action, ResumeMission):
             self.state = MissionState.ACTIVE
             self._event("mission-resumed", "mission resumed")
             self._reasons.append("resumed")
-        elif isinstance(action, ReturnHome) and self.state in (
-            MissionState.ACTIVE,
-            MissionState.HELD,
-            MissionState.IDLE,
-        ):
+        elif isinstance(action, ReturnHome):
             self._abort_reason = "mission ended early by the operator"
             self._go_home("returning home on the operator's order")
         elif isinstance(action, ReplanNow):
             self._reasons.append("operator asked")
+        return None
 
-    def add_target(self, frame: Frame, box: Box) -> int:
-        """Start tracking an operator's box on `frame`; returns the new target id."""
+    def _refusal(self, action: Action) -> tuple[Refusal, str] | None:
+        """Why the mission cannot take `action` now (the box of an AddTarget is checked on use)."""
+        state = self.state
+        if isinstance(action, RemoveTarget) and action.target_id not in self._targets:
+            return Refusal.NO_SUCH_TARGET, f"no target {action.target_id} to remove"
+        if isinstance(action, StartMission):
+            if not self._plannable():
+                return Refusal.NOTHING_TO_VISIT, "nothing to visit: mark a target first"
+            if state is not MissionState.IDLE:
+                return Refusal.NOT_IDLE, f"the mission is already {state.value}"
+        if isinstance(action, HoldMission) and state is not MissionState.ACTIVE:
+            return Refusal.NOT_ACTIVE, f"cannot hold: the mission is {state.value}"
+        if isinstance(action, ResumeMission) and state is not MissionState.HELD:
+            return Refusal.NOT_HELD, f"cannot resume: the mission is {state.value}"
+        underway = (MissionState.ACTIVE, MissionState.HELD, MissionState.IDLE)
+        if isinstance(action, ReturnHome) and state not in underway:
+            return Refusal.NOT_UNDERWAY, f"cannot return home: the mission is {state.value}"
+        return None
+
+    def _start(self) -> None:
+        self.state, self._started_at = MissionState.ACTIVE, self._t
+        self._event("mission-started", f"mission started with {len(self._active())} targets")
+        self._reasons.append("mission started")
+
+    def _add_target(self, frame: Frame, box: Box) -> int:
+        """Start tracking an operator's box on `frame`; returns the new target id.
+
+        Everything that can refuse the box runs before the observer takes it, so a refused box
+        leaves no track behind.
+        """
         if not box.is_valid():
             raise ConfigError(f"a target box needs a positive size, got {box.as_tuple()}")
-        target_id = self.observer.add(frame, box)
         ground = frame.georef.to_ground(np.array(box.center))
+        predictor = TargetPredictor(self.predictor_config, frame.timestamp, ground)
+        target_id = self.observer.add(frame, box)
         truth = match_truth(frame, box)
         self._targets[target_id] = _Target(
-            predictor=TargetPredictor(self.predictor_config, frame.timestamp, ground),
+            predictor=predictor,
             turning=TurnRate(self.config.turn_window_s, self.config.max_turn_rate_deg_s),
             box=box,
             confidence=1.0,
@@ -382,10 +389,8 @@ class MissionEngine:
         self._reasons.append(f"target {target_id} added")
         return target_id
 
-    def remove_target(self, target_id: int) -> None:
-        if self._targets.pop(target_id, None) is None:
-            self._event("notice", f"no target {target_id} to remove")
-            return
+    def _remove_target(self, target_id: int) -> None:
+        del self._targets[target_id]
         self.observer.remove(target_id)
         self._event("target-removed", f"target {target_id} removed", target_id)
         self._reasons.append(f"target {target_id} removed")
@@ -620,7 +625,9 @@ class MissionEngine:
             return None
         return self._home_at - self._started_at
 
-    def _snapshot(self, command: Command, telemetry: Telemetry) -> Snapshot:
+    def _snapshot(
+        self, command: Command, telemetry: Telemetry, refused: tuple[RefusedAction, ...]
+    ) -> Snapshot:
         plan = self._plan
         order = {tid: k for k, tid in enumerate(plan.order)} if plan else {}
         statuses = []
@@ -655,6 +662,7 @@ class MissionEngine:
             last_replan=self.replans[-1] if self.replans else None,
             visited=tuple(self._visited),
             events=tuple(self._step_events),
+            refused=refused,
         )
 
     def summary(self) -> MissionSummary:

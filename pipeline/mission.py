@@ -9,10 +9,10 @@ read ahead in a thread (decoding the next frames on the second core while this o
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
+from pipeline.clock import MissionClock
 from pipeline.engine import (
     Action,
     AddTarget,
@@ -59,22 +59,40 @@ class MissionResult:
         }
 
 
-class Pacer:
-    """Sleeps so that source time runs at `rate` x the wall clock (None: as fast as possible)."""
+@dataclass(frozen=True)
+class Step:
+    """One frame of a mission: the telemetry it started from, the command and the snapshot."""
 
-    def __init__(self, rate: float | None) -> None:
-        self.rate = rate
-        self._origin: tuple[float, float] | None = None
+    telemetry: Telemetry
+    command: Command
+    snapshot: Snapshot
 
-    def wait(self, t: float) -> None:
-        if not self.rate:
-            return
-        now = time.monotonic()
-        if self._origin is None:
-            self._origin = (now, t)
-        due = self._origin[0] + (t - self._origin[1]) / self.rate
-        if due > now:
-            time.sleep(due - now)
+
+def step_mission(
+    frame: Frame,
+    engine: MissionEngine,
+    vehicle: Vehicle,
+    actions: Iterable[Action] = (),
+    *,
+    send: Callable[[Command, Snapshot], None] | None = None,
+    link_assumed: bool = False,
+) -> Step:
+    """The mission step every loop runs: the vehicle to the frame's time, the engine (actions
+    first, then the frame observed once), the command out.
+
+    `send` replaces `vehicle.command` where a loop decides what reaches the vehicle (the console
+    while the vehicle is busy taking off); `link_assumed` reports the link up to the engine before
+    a live vehicle was ever connected (not connected yet is not a lost link).
+    """
+    telemetry = vehicle.advance(frame.timestamp)
+    if link_assumed:
+        telemetry = replace(telemetry, link_ok=True)
+    command, snapshot = engine.step(frame, telemetry, actions)
+    if send is None:
+        vehicle.command(command)
+    else:
+        send(command, snapshot)
+    return Step(telemetry, command, snapshot)
 
 
 def truth_boxes(frame: Frame) -> list[Box]:
@@ -92,7 +110,7 @@ def run_mission(
     landing_timeout_s: float = 120.0,
 ) -> MissionResult:
     """Fly one mission. `targets` are marked on the first frame (default: its ground truth)."""
-    pacer = Pacer(pace)
+    clock = MissionClock(pace)
     engine.auto_start = True  # no operator here: start once the marked targets are observed
     vehicle.start(engine.config.altitude)
     pending: list[Action] = []
@@ -107,14 +125,12 @@ def run_mission(
             if count == 0:
                 boxes = truth_boxes(frame) if targets is None else targets
                 pending += [AddTarget(b) for b in boxes]
-            pacer.wait(frame.timestamp)
-            telemetry = vehicle.advance(frame.timestamp)
+            clock.wait(frame.timestamp)
+            step = step_mission(frame, engine, vehicle, pending)
+            telemetry, snap, pending = step.telemetry, step.snapshot, []
             if path:
                 distance += math.dist(path[-1][1:], telemetry.position)
             path.append((frame.timestamp, *telemetry.position))
-            command, snap = engine.step(frame, telemetry, pending)
-            pending = []
-            vehicle.command(command)
             count += 1
             if snap.mission is MissionState.ACTIVE and snap.order != last_order:  # while flying
                 order_changes.append((frame.index, snap.order))
@@ -128,19 +144,19 @@ def run_mission(
         ahead.close()  # the source has stopped (its report, its file) once this returns
     landed = False
     if telemetry is not None and engine.state in (MissionState.LANDING, MissionState.COMPLETE):
-        landed = _land(vehicle, telemetry, landing_timeout_s, pacer)
+        landed = _land(vehicle, telemetry, landing_timeout_s, clock)
         ended_by = "complete" if landed else "home"
     return MissionResult(engine.summary(), distance, landed, count, ended_by, path, order_changes)
 
 
-def _land(vehicle: Vehicle, telemetry: Telemetry, timeout_s: float, pacer: Pacer) -> bool:
+def _land(vehicle: Vehicle, telemetry: Telemetry, timeout_s: float, clock: MissionClock) -> bool:
     """Command LAND and let the vehicle come down; True once it reports on the ground."""
     vehicle.command(Command(CommandKind.LAND))
     t = telemetry.time
     deadline = t + timeout_s
     while t < deadline:
         t += 0.1
-        pacer.wait(t)
+        clock.wait(t)
         telemetry = vehicle.advance(t)
         if not telemetry.in_air:
             return True

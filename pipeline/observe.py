@@ -7,6 +7,7 @@ planning error in experiments, on the synthetic scene's ground truth.
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -26,11 +27,15 @@ class Observation:
 
 
 class Observer(Protocol):
-    def add(self, frame: Frame, box: Box) -> int: ...
+    def add(self, frame: Frame, box: Box) -> int:
+        """Bind the operator's box on `frame` to a new target; returns its id."""
+        ...
 
     def remove(self, target_id: int) -> None: ...
 
-    def update(self, frame: Frame) -> tuple[Observation, ...]: ...
+    def update(self, frame: Frame, skip: Collection[int] = ()) -> tuple[Observation, ...]:
+        """Observe every target in `frame` but those in `skip` (marked on this very frame)."""
+        ...
 
 
 class TrackerObserver:
@@ -46,10 +51,11 @@ class TrackerObserver:
     def remove(self, target_id: int) -> None:
         self.tracker.remove(target_id)
 
-    def update(self, frame: Frame) -> tuple[Observation, ...]:
+    def update(self, frame: Frame, skip: Collection[int] = ()) -> tuple[Observation, ...]:
         return tuple(
             Observation(t.track_id, t.box, t.state, float(t.confidence))
-            for t in self.tracker.update(frame.image)
+            for t in self.tracker.update(frame.image, skip)
+            if t.track_id not in skip
         )
 
 
@@ -75,10 +81,12 @@ class TruthObserver:
     def remove(self, target_id: int) -> None:
         self._bound.pop(target_id, None)
 
-    def update(self, frame: Frame) -> tuple[Observation, ...]:
+    def update(self, frame: Frame, skip: Collection[int] = ()) -> tuple[Observation, ...]:
         truth = {t.target_id: t for t in frame.truth or ()}
         out = []
         for target_id, truth_id in self._bound.items():
+            if target_id in skip:
+                continue
             t = truth.get(truth_id)
             if t is None or not t.in_frame:
                 state = TrackState.LEFT_FRAME

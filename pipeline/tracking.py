@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import enum
 import functools
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -86,10 +86,11 @@ class MultiTargetTracker:
             raise ConfigError(f"no track with id {track_id}; tracked: {sorted(self._filters)}")
         del self._filters[track_id], self._ages[track_id], self._tracks[track_id]
 
-    def update(self, image: np.ndarray) -> tuple[Track, ...]:
-        """Track every target into this frame; frames of another size are handled as they come."""
+    def update(self, image: np.ndarray, skip: Collection[int] = ()) -> tuple[Track, ...]:
+        """Track every target but those in `skip` (just marked on this image) into this frame;
+        frames of another size are handled as they come."""
         frame = check_frame(image)
-        ids = sorted(self._filters)
+        ids = sorted(i for i in self._filters if i not in skip)
         track_frame(frame, [self._filters[i] for i in ids])
         for i in ids:
             self._ages[i] += 1

@@ -18,11 +18,13 @@ from gcs.console.feed import SceneFeed
 from gcs.console.session import MissionSession
 from gcs.console.vehicles import KinematicLink, VehicleLink, open_link
 from gcs.console.video import VideoPane
-from pipeline.engine import MissionEngine, MissionState, StartMission, TargetState
+from pipeline.actions import Refusal
+from pipeline.clock import MissionClock
+from pipeline.engine import AddTarget, MissionEngine, MissionState, StartMission, TargetState
 from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError
 from pipeline.observe import TruthObserver
-from pipeline.types import Telemetry
+from pipeline.types import Box, Telemetry
 from pipeline.vehicle import KinematicLimits
 from replay.scenario import load_scenario
 from replay.synthetic import SyntheticScene
@@ -226,6 +228,31 @@ def test_take_off_and_start_without_a_link_are_refused() -> None:
     marked.tick()
     assert marked.latest().snapshot.targets
     assert marked.refusal("start") == "no vehicle link: connect first (c)"
+
+
+def test_a_refused_action_is_reported_and_the_frame_is_observed_once() -> None:
+    # The console used to step a frame again when an action in it failed: the tracker learnt the
+    # frame twice and every Kalman filter took its fix twice. Beside a session that never saw the
+    # bad box, each filter must hold exactly the same belief, and the refusal must be told.
+    refusing, reference = (make_session(playing=True, mark_truth=True) for _ in range(2))
+    for _ in range(10):
+        refusing.tick()
+        reference.tick()
+    refusing.act(AddTarget(Box(10.0, 10.0, 0.0, 5.0)))
+    refusing.tick()
+    reference.tick()
+    got, want = refusing.latest().snapshot, reference.latest().snapshot
+    assert got.time == want.time
+    assert len(got.targets) == len(want.targets) == 2
+    for a, b in zip(got.targets, want.targets, strict=True):
+        assert (a.target_id, a.box) == (b.target_id, b.box)
+        assert a.position == b.position
+        assert a.velocity == b.velocity
+        np.testing.assert_array_equal(a.position_cov, b.position_cov)
+    assert [r.reason for r in got.refused] == [Refusal.BAD_BOX]
+    warnings = [line for line in refusing.drain() if line.severity == "warning"]
+    assert [line.kind for line in warnings] == ["action-refused"]
+    assert "positive size" in warnings[0].text
 
 
 def test_seeking_moves_the_video_but_never_the_clock_backwards() -> None:
@@ -444,20 +471,29 @@ class _LiveLink(KinematicLink):
 
 
 def test_a_live_vehicle_loop_that_falls_behind_skips_video_to_keep_up() -> None:
+    wall = [0.0]  # the wall clock, moved by hand
+
+    def clock() -> MissionClock:
+        return MissionClock(1.0, now=lambda: wall[0])
+
     session = make_session(link=_LiveLink(), playing=True, truth=True)
     session._connected_once = True
+    session.clock = clock()
     for _ in range(5):
         session.tick()
     before = session.latest()
-    session._origin = (time.monotonic() - 3.0, before.snapshot.time)  # 3 s behind the clock
+    session.clock.anchor(before.snapshot.time)
+    wall[0] += 3.0  # 3 s behind the clock
     session.tick()
     after = session.latest()
     assert after.video_s == pytest.approx(before.video_s + 3.0, abs=0.1)
     assert after.snapshot.time == pytest.approx(before.snapshot.time + 3.0, abs=0.1)
     assert any("skipping video" in line.text for line in session.drain())
     replay = make_session(playing=True, truth=True)  # the in-process drone waits for the loop
+    replay.clock = clock()
     replay.tick()
-    replay._origin = (time.monotonic() - 3.0, replay.latest().snapshot.time)
+    replay.clock.anchor(replay.latest().snapshot.time)
+    wall[0] += 3.0
     replay.tick()
     assert replay.latest().video_s == pytest.approx(1 / 30)
 

@@ -9,8 +9,10 @@ import numpy as np
 import pytest
 
 from gcs.experiments import fly, paper_config
+from pipeline.actions import Refusal
 from pipeline.engine import (
     AddTarget,
+    HoldMission,
     MissionEngine,
     MissionState,
     RemoveTarget,
@@ -198,14 +200,39 @@ def test_a_drone_that_never_hovers_still_lands_after_settling_time():
     assert 30 * 5 <= len(kinds) <= 30 * 5 + 2  # HOME_SETTLE_S
 
 
-def test_zero_targets_holds_and_start_is_refused_with_a_notice():
+def test_zero_targets_holds_and_start_is_refused():
     scene = SyntheticScene(load_scenario("paper-multi").with_target_count(0), seed=0)
     engine = MissionEngine(EngineConfig())
     frame = scene.frame(0)
     command, snap = engine.step(frame, Telemetry(0.0, (0.0, 0.0)), [StartMission()])
     assert command.kind.value == "hold"
     assert snap.mission is MissionState.IDLE
-    assert snap.events[-1].kind == "notice"
+    assert [r.reason for r in snap.refused] == [Refusal.NOTHING_TO_VISIT]
+    assert snap.events[-1].kind == "action-refused"
+    assert snap.events[-1].message == "nothing to visit: mark a target first"
+
+
+def test_a_refused_action_is_reported_and_the_others_of_the_step_still_apply():
+    scene = SyntheticScene(load_scenario("crossing"), seed=0)
+    engine = MissionEngine(EngineConfig())
+    frame = scene.frame(0)
+    good = truth_boxes(frame)[0]
+    actions = [AddTarget(Box(10, 10, 0, 5)), AddTarget(good), HoldMission(), RemoveTarget(9)]
+    _, snap = engine.step(frame, Telemetry(0.0, (0.0, 0.0)), actions)
+    assert [(r.action, r.reason) for r in snap.refused] == [
+        (actions[0], Refusal.BAD_BOX),
+        (actions[2], Refusal.NOT_ACTIVE),
+        (actions[3], Refusal.NO_SUCH_TARGET),
+    ]
+    assert "positive size" in snap.refused[0].message
+    refused = [e for e in snap.events if e.kind == "action-refused"]
+    assert [e.data["reason"] for e in refused] == ["bad-box", "not-active", "no-such-target"]
+    assert [t.target_id for t in snap.targets] == [1]  # the good box was marked all the same
+    # ... on this very frame, which is its observation: the tracker did not track it again here.
+    assert isinstance(engine.observer, TrackerObserver)
+    assert [t.age for t in engine.observer.tracker.tracks] == [0]
+    engine.step(scene.frame(1), Telemetry(1 / 30, (0.0, 0.0)))
+    assert [t.age for t in engine.observer.tracker.tracks] == [1]
 
 
 def test_one_target_mission():
@@ -229,8 +256,9 @@ def test_order_does_not_flap():
 def test_invalid_box_and_config_are_clear_errors(tmp_path: Path):
     engine = MissionEngine(EngineConfig())
     frame = SyntheticScene(load_scenario("crossing"), seed=0).frame(0)
-    with pytest.raises(ConfigError, match="positive size"):
-        engine.add_target(frame, Box(10, 10, 0, 5))
+    _, snap = engine.step(frame, Telemetry(0.0, (0.0, 0.0)), [AddTarget(Box(10, 10, 0, 5))])
+    assert "positive size" in snap.refused[0].message
+    assert not snap.targets
     with pytest.raises(ConfigError, match="drone_speed"):
         EngineConfig(drone_speed=0)
     with pytest.raises(ConfigError, match="unknown mission settings"):

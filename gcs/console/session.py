@@ -17,7 +17,6 @@ from __future__ import annotations
 import math
 import queue
 import threading
-import time
 from collections import deque
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -25,6 +24,7 @@ from dataclasses import dataclass, replace
 
 from gcs.console.feed import FrameFeed
 from gcs.console.vehicles import VehicleLink
+from pipeline.clock import MissionClock
 from pipeline.engine import (
     Action,
     AddTarget,
@@ -38,7 +38,7 @@ from pipeline.engine import (
     TargetState,
 )
 from pipeline.errors import GcsError
-from pipeline.mission import truth_boxes
+from pipeline.mission import step_mission, truth_boxes
 from pipeline.types import Command, CommandKind, Frame
 
 SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
@@ -46,6 +46,7 @@ TRAIL_POINTS = 400
 TRAIL_SPACING_S = 0.2
 CATCH_UP_S = 0.5  # a live vehicle's loop this far behind the wall clock skips video to catch up
 FLYING_STATES = (MissionState.ACTIVE, MissionState.HELD, MissionState.RETURNING)
+WARNING_EVENTS = ("link-lost", "action-refused")  # engine events the operator is warned of
 
 
 @dataclass(frozen=True)
@@ -95,7 +96,7 @@ class MissionSession:
         mark_truth: bool = False,
     ) -> None:
         self.feed, self.engine, self.link = feed, engine, link
-        self.speed = speed
+        self.clock = MissionClock(speed)
         self.playing = playing
         self.mark_truth = mark_truth  # mark every ground-truth target of the first frame
         self._queue: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
@@ -116,7 +117,6 @@ class MissionSession:
         self._ended = False
         self._step_once = not playing  # a paused session still shows its first frame
         self._landing_override = False
-        self._origin: tuple[float, float] | None = None  # (wall, mission) at the last (re)start
         self._ops = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vehicle-op")
         self._busy: tuple[str, Future] | None = None
         self._connected_once = not link.live
@@ -160,6 +160,15 @@ class MissionSession:
     def stop(self) -> None:
         self._stop.set()
         self._wake.set()
+
+    @property
+    def speed(self) -> float:
+        """The replay speed: mission time per wall-clock second."""
+        return self.clock.rate or math.inf
+
+    @speed.setter
+    def speed(self, speed: float) -> None:
+        self.clock.rate = speed
 
     # -- what the UI reads (any thread) ----------------------------------------------------------
 
@@ -271,22 +280,16 @@ class MissionSession:
             return
         if self._last_t is None:
             return
-        next_t = self._last_t + self._frame_interval()
-        now = time.monotonic()
-        if self._origin is None:
-            self._origin = (now, self._last_t)
-        due = self._origin[0] + (next_t - self._origin[1]) / self.speed
-        if due > now and not self._step_once:
-            self._wake.wait(due - now)
-            self._wake.clear()
+        self.clock.anchor(self._last_t)  # a (re)start paces from the frame on the screen
+        if not self._step_once:
+            self.clock.wait(self._last_t + self._frame_interval(), self._wake)
 
     def _catch_up(self) -> None:
         """A live vehicle flies on the wall clock whatever the loop does: when tracking cannot keep
         up, skip video (and mission time with it) rather than fall ever further behind."""
-        if not self.link.live or self._origin is None or self._last_t is None or self._ended:
+        if not self.link.live or self._last_t is None or self._ended:
             return
-        wall0, mission0 = self._origin
-        behind = (time.monotonic() - wall0) * self.speed - (self._last_t - mission0)
+        behind = self.clock.behind(self._last_t)
         if behind < CATCH_UP_S or self._frame is None:
             return
         self.feed.seek(self._frame.timestamp + behind)  # not a seek: the clock jumps with it
@@ -331,9 +334,6 @@ class MissionSession:
             self._say("source", "end of the video", "information")
 
     def _step(self, frame: Frame) -> None:
-        tel = self.link.vehicle.advance(frame.timestamp)
-        if not self._connected_once:
-            tel = replace(tel, link_ok=True)  # not connected yet is not a lost link
         if self._latest is None and self.mark_truth:
             boxes = truth_boxes(frame)
             self._pending[:0] = [AddTarget(b) for b in boxes]
@@ -342,14 +342,17 @@ class MissionSession:
                     "source", "the source has no ground truth to mark targets from", "warning"
                 )
         actions, self._pending = self._pending, []
-        try:
-            command, snap = self.engine.step(frame, tel, actions)
-        except GcsError as exc:
-            self._say("refused", str(exc), "warning")
-            command, snap = self.engine.step(frame, tel, ())
-        self._command(command, snap)
+        step = step_mission(
+            frame,
+            self.engine,
+            self.link.vehicle,
+            actions,
+            send=self._command,
+            link_assumed=not self._connected_once,
+        )
+        snap, tel = step.snapshot, step.telemetry
         for event in snap.events:
-            severity = "warning" if event.kind in ("link-lost", "notice") else "information"
+            severity = "warning" if event.kind in WARNING_EVENTS else "information"
             self._say(event.kind, event.message, severity, event.time)
         for text in self.link.messages():
             self._say("vehicle", text)
@@ -422,7 +425,8 @@ class MissionSession:
         if playing and self._ended and not self._flying():
             self._say("source", "the video has ended; seek back to replay it", "warning")
             return
-        self.playing, self._origin = playing, None
+        self.playing = playing
+        self.clock.restart()
         if not playing and self.link.live and self._flying():
             self._say("source", "video paused: the drone holds where it is", "warning")
             self.link.vehicle.command(Command(CommandKind.HOLD))
@@ -438,7 +442,8 @@ class MissionSession:
         duration = self.feed.duration_s or math.inf
         target = min(max(0.0, self._frame.timestamp + delta_s), duration)
         self.feed.seek(target)
-        self._ended, self._seeked, self._origin = False, True, None
+        self._ended, self._seeked = False, True
+        self.clock.restart()
         if not self.playing:
             self._step_once = True  # show the new picture
         self._say("source", f"seek to {target:.1f} s")
@@ -446,7 +451,7 @@ class MissionSession:
     def _set_speed(self, speed: float) -> None:
         if self.link.fixed_speed is not None:
             return
-        self.speed, self._origin = speed, None
+        self.speed = speed
         self._republish()
 
     def _vehicle_op(self, name: str, fn: Callable[[], None]) -> None:
