@@ -150,7 +150,8 @@ def test_a_resent_take_off_is_obeyed_once_and_a_late_one_refused(tmp_path: Path)
         assert refusals(v) == []
         assert v.telemetry().flight_mode == "OFFBOARD"  # not thrown back into a take-off
         time.sleep(3.0)  # past the window: a take-off while flying is a real, refused one
-        resend(v, "take-off", lambda a: a.takeoff())
+        with pytest.raises(VehicleError, match="COMMAND_DENIED"):
+            resend(v, "take-off", lambda a: a.takeoff())
         assert wait_until(lambda: refusals(v) == ["vehicle: takeoff refused: already flying"], 5)
 
 

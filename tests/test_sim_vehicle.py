@@ -221,4 +221,4 @@ def test_cli_rejects_bad_settings_with_one_line(capsys: pytest.CaptureFixture[st
     with pytest.raises(SystemExit):
         main(["sim-vehicle", "--outage", "soon"])
     assert main(["sim-vehicle", "--connect", "serial:///dev/null", "--packet-loss", "5"]) == 2
-    assert "need a udpin://" in capsys.readouterr().err
+    assert "expected udpin://" in capsys.readouterr().err

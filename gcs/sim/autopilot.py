@@ -100,13 +100,17 @@ class Autopilot:
 
     # ---- commands from the ground station -------------------------------------------------
 
-    def arm(self) -> str | None:
-        if self.armed:
-            return None
-        if self.battery <= self.config.battery_critical:
+    def arm_refusal(self) -> str | None:
+        """Why the vehicle would not arm now (None: it would)."""
+        if not self.armed and self.battery <= self.config.battery_critical:
             return "battery critical"
-        self.armed = True
         return None
+
+    def arm(self) -> str | None:
+        why = self.arm_refusal()
+        if why is None:
+            self.armed = True
+        return why
 
     def disarm(self) -> str | None:
         if self._last.in_air:
@@ -144,6 +148,8 @@ class Autopilot:
             return self.land()
         if mode is Mode.HOLD:
             return self.hold()
+        if mode is Mode.TAKEOFF:
+            return self.takeoff()
         return f"mode {mode.value} not supported"
 
     def hold(self) -> str | None:

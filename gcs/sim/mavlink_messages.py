@@ -12,14 +12,63 @@ from typing import Any
 
 from gcs.geodesy import LocalFrame
 from gcs.link.setpoints import Setpoint
+from gcs.sim.autopilot import Mode
 
 MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
 MAV_CMD_NAV_LAND = 21
 MAV_CMD_NAV_TAKEOFF = 22
 MAV_CMD_DO_CHANGE_SPEED = 178
 MAV_CMD_DO_REPOSITION = 192
+MAV_CMD_DO_SET_MODE = 176
+MAV_CMD_COMPONENT_ARM_DISARM = 400
+MAV_CMD_SET_MESSAGE_INTERVAL = 511
+MAV_CMD_REQUEST_MESSAGE = 512
+MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
+# The commands the simulator obeys (or refuses) and acks itself.
+SIM_COMMANDS = (
+    MAV_CMD_COMPONENT_ARM_DISARM,
+    MAV_CMD_NAV_TAKEOFF,
+    MAV_CMD_DO_SET_MODE,
+    MAV_CMD_DO_REPOSITION,
+    MAV_CMD_NAV_LAND,
+    MAV_CMD_NAV_RETURN_TO_LAUNCH,
+    MAV_CMD_DO_CHANGE_SPEED,
+)
+# How the status text of a refusal names them.
+COMMAND_NAMES = {
+    MAV_CMD_COMPONENT_ARM_DISARM: "arm",
+    MAV_CMD_NAV_TAKEOFF: "takeoff",
+    MAV_CMD_DO_SET_MODE: "mode change",
+    MAV_CMD_DO_REPOSITION: "reposition",
+    MAV_CMD_NAV_LAND: "land",
+    MAV_CMD_NAV_RETURN_TO_LAUNCH: "return to launch",
+    MAV_CMD_DO_CHANGE_SPEED: "change speed",
+}
+# Those and what MAVSDK's server component answers by itself (intervals, message requests):
+# anything else is acked UNSUPPORTED.
+HANDLED_COMMANDS = frozenset(
+    (
+        *SIM_COMMANDS,
+        MAV_CMD_SET_MESSAGE_INTERVAL,
+        MAV_CMD_REQUEST_MESSAGE,
+        MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+    )
+)
+# PX4's custom modes (px4_custom_mode.h): main mode in bits 16-23, sub mode in bits 24-31.
+_PX4_AUTO, _PX4_OFFBOARD = 4, 6
+_PX4_MODES = {
+    Mode.READY: (_PX4_AUTO, 1),
+    Mode.TAKEOFF: (_PX4_AUTO, 2),
+    Mode.HOLD: (_PX4_AUTO, 3),  # AUTO.LOITER
+    Mode.RETURN_TO_LAUNCH: (_PX4_AUTO, 5),
+    Mode.LAND: (_PX4_AUTO, 6),
+    Mode.OFFBOARD: (_PX4_OFFBOARD, 0),
+}
+_FROM_PX4 = {v: k for k, v in _PX4_MODES.items()}
+_CUSTOM_MODE_ENABLED = 1
 MAV_RESULT_ACCEPTED = 0
 MAV_RESULT_DENIED = 2
+MAV_RESULT_UNSUPPORTED = 3
 MAV_FRAME_LOCAL_NED = 1
 MAV_FRAME_GLOBAL_INT = 5  # altitude above mean sea level
 MAV_FRAME_GLOBAL_RELATIVE_ALT_INT = 6  # altitude above home
@@ -99,10 +148,20 @@ def decode_reposition(
 
 def command_ack(command: int, target_system: int, target_component: int, refused: bool) -> str:
     """COMMAND_ACK fields: ACCEPTED, or DENIED (MAVSDK then reports COMMAND_DENIED)."""
+    result = MAV_RESULT_DENIED if refused else MAV_RESULT_ACCEPTED
+    return _ack(command, result, target_system, target_component)
+
+
+def unsupported_ack(command: int, target_system: int, target_component: int) -> str:
+    """COMMAND_ACK UNSUPPORTED: the command protocol's answer to a command nobody handles."""
+    return _ack(command, MAV_RESULT_UNSUPPORTED, target_system, target_component)
+
+
+def _ack(command: int, result: int, target_system: int, target_component: int) -> str:
     return json.dumps(
         {
             "command": command,
-            "result": MAV_RESULT_DENIED if refused else MAV_RESULT_ACCEPTED,
+            "result": result,
             "progress": 0,
             "result_param2": 0,
             "target_system": target_system,
@@ -130,3 +189,25 @@ def sys_status(battery: float, volts: float) -> str:
             "errors_count4": 0,
         }
     )
+
+
+def system_time(unix_s: float, since_boot_s: float) -> str:
+    """SYSTEM_TIME fields: wall time, and the time since this boot (it restarts at a reboot)."""
+    return json.dumps(
+        {"time_unix_usec": int(unix_s * 1e6), "time_boot_ms": int(since_boot_s * 1000) & 0xFFFFFFFF}
+    )
+
+
+def px4_custom_mode(mode: Mode) -> int:
+    """The heartbeat's custom_mode for `mode`, as PX4 encodes it."""
+    main, sub = _PX4_MODES[mode]
+    return (sub << 24) | (main << 16)
+
+
+def decode_mode(fields: dict[str, Any]) -> Mode | None:
+    """DO_SET_MODE (param1 base mode with the custom flag, param2 main, param3 sub mode) ->
+    the mode asked for; None for one the simulator does not fly (or not a PX4 custom mode)."""
+    base, main, sub = (number(fields.get(k)) or 0.0 for k in ("param1", "param2", "param3"))
+    if not int(base) & _CUSTOM_MODE_ENABLED:
+        return None
+    return _FROM_PX4.get((int(main), int(sub) if int(main) == _PX4_AUTO else 0))

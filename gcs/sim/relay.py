@@ -4,7 +4,8 @@ MAVSDK owns the MAVLink transport, so faults are injected where a real radio lin
 them: on the datagrams. The simulator's MAVSDK sends to the relay's inner socket; the relay
 forwards to the ground station's address (udpout) or to whoever last talked to its listening
 socket (udpin), and back. Each datagram is dropped with the plan's probability (seeded dice),
-held back by the added latency, or dropped while an outage or a reboot is in progress.
+held back by the added latency, or dropped while an outage or a reboot is in progress. What the
+simulator sends can be rewritten on its way out (`outgoing`: the heartbeat, see `heartbeat`).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import select
 import socket
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from urllib.parse import urlsplit
 
@@ -34,14 +36,17 @@ class UdpEndpoint:
 
     @classmethod
     def parse(cls, url: str) -> UdpEndpoint:
-        parts = urlsplit(url)
-        scheme = {"udp": "udpin"}.get(parts.scheme, parts.scheme)
-        if scheme not in ("udpin", "udpout"):
-            raise ConfigError(f"expected a udpin:// or udpout:// URL, got {url!r}")
         try:
+            parts = urlsplit(url)
             port = parts.port
         except ValueError:
-            port = None
+            parts, port = urlsplit(""), None
+        scheme = {"udp": "udpin"}.get(parts.scheme, parts.scheme)
+        if scheme not in ("udpin", "udpout"):
+            raise ConfigError(
+                "the simulator speaks MAVLink over UDP: expected udpin://HOST:PORT or "
+                f"udpout://HOST:PORT, got {url!r}"
+            )
         if not port:
             raise ConfigError(f"the URL {url!r} needs a port, e.g. udpout://127.0.0.1:14540")
         return cls(scheme, parts.hostname or "0.0.0.0", port)
@@ -58,7 +63,8 @@ class FaultyRelay:
 
     `fault_origin` (monotonic s) is when the fault plan's clock starts (the first arming); until
     it is set only packet loss and latency apply. `silent_until` (monotonic s) mutes the relay,
-    as a rebooting autopilot is silent.
+    as a rebooting autopilot is silent. `outgoing`, when set, rewrites each datagram the simulator
+    sends before it is forwarded.
     """
 
     def __init__(self, outer: UdpEndpoint, faults: FaultPlan) -> None:
@@ -81,6 +87,7 @@ class FaultyRelay:
         self._seq = 0
         self._stop = threading.Event()
         self.silent_until = -1.0
+        self.outgoing: Callable[[bytes], bytes] | None = None
         self._thread = threading.Thread(target=self._run, name="sim-relay", daemon=True)
 
     @property
@@ -118,6 +125,8 @@ class FaultyRelay:
             return
         if sock is self._inner:
             self._sim = addr
+            if self.outgoing is not None:
+                data = self.outgoing(data)
             dest, out = self._gcs, self._outer
         else:
             self._gcs = addr

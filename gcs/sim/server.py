@@ -1,12 +1,14 @@
 """The simulated vehicle on the network: MAVSDK server plugins around the autopilot logic.
 
-`SimVehicle` presents itself as a PX4 multicopter (autopilot component 1 of system 1): heartbeats
-with PX4 custom modes, home, global and local position, velocity, attitude, battery, GPS, landed
-state and SYS_STATUS with the pre-arm check bit, so a MAVSDK ground station finds it healthy and
-armable. Arming, takeoff and PX4 mode changes go through ActionServer; DO_REPOSITION, LAND,
-RETURN_TO_LAUNCH and DO_CHANGE_SPEED are taken from MavlinkDirectServer and acked here (with
-DENIED and a status text when the autopilot refuses); offboard setpoints arrive as
-SET_POSITION_TARGET_LOCAL_NED / GLOBAL_INT messages.
+`SimVehicle` presents itself as a PX4 quadrotor (autopilot component 1 of system 1): heartbeats
+of MAV_TYPE_QUADROTOR and MAV_AUTOPILOT_PX4 with PX4 custom modes (see `heartbeat`), home, global
+and local position, velocity, attitude, battery, GPS, landed state, SYS_STATUS with the pre-arm
+check bit and SYSTEM_TIME (time since this boot), so a MAVSDK ground station finds it healthy and
+armable and any other reads its modes. Arming, takeoff and PX4 mode changes go through
+ActionServer; DO_REPOSITION, LAND, RETURN_TO_LAUNCH and DO_CHANGE_SPEED are taken from
+MavlinkDirectServer and acked here. The command protocol holds for every command: a refused one is
+acked DENIED with a status text saying why, one nobody here handles UNSUPPORTED. Offboard
+setpoints arrive as SET_POSITION_TARGET_LOCAL_NED / GLOBAL_INT messages.
 """
 
 from __future__ import annotations
@@ -20,14 +22,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 from mavsdk import ComponentType, Configuration, Mavsdk
-from mavsdk.plugins.action_server import (
-    ActionServer,
-    ActionServerResult,
-    AllowableFlightModes,
-    FlightMode,
-)
 from mavsdk.plugins.mavlink_direct_server import MavlinkDirectServer, MavlinkMessage
-from mavsdk.plugins.param_server import ParamServer
+from mavsdk.plugins.param_server import ParamServer, ParamServerError
 from mavsdk.plugins.telemetry_server import (
     AngularVelocityBody,
     Battery,
@@ -50,18 +46,35 @@ from mavsdk.plugins.telemetry_server import (
 from gcs.geodesy import LocalFrame
 from gcs.sim.autopilot import Autopilot, AutopilotConfig, Mode, State
 from gcs.sim.faults import FaultPlan
+from gcs.sim.heartbeat import (
+    MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+    MAV_MODE_FLAG_SAFETY_ARMED,
+    MAV_STATE_ACTIVE,
+    MAV_STATE_CRITICAL,
+    MAV_STATE_STANDBY,
+    Identity,
+    rewrite_heartbeats,
+)
 from gcs.sim.mavlink_messages import (
-    MAV_CMD_DO_CHANGE_SPEED,
+    COMMAND_NAMES,
+    HANDLED_COMMANDS,
+    MAV_CMD_COMPONENT_ARM_DISARM,
     MAV_CMD_DO_REPOSITION,
+    MAV_CMD_DO_SET_MODE,
     MAV_CMD_NAV_LAND,
     MAV_CMD_NAV_RETURN_TO_LAUNCH,
     MAV_CMD_NAV_TAKEOFF,
+    SIM_COMMANDS,
     BadMessageError,
     command_ack,
+    decode_mode,
     decode_reposition,
     decode_setpoint,
     number,
+    px4_custom_mode,
     sys_status,
+    system_time,
+    unsupported_ack,
 )
 from gcs.sim.relay import FaultyRelay, UdpEndpoint
 from pipeline.errors import ConfigError
@@ -74,16 +87,6 @@ _G = 9.80665
 # as accepted (wall s).
 RESEND_S = 3.0
 _ONCE_COMMANDS = (MAV_CMD_NAV_TAKEOFF, MAV_CMD_NAV_LAND, MAV_CMD_NAV_RETURN_TO_LAUNCH)
-
-_MODE_TO_MAVSDK = {
-    Mode.READY: FlightMode.READY,
-    Mode.TAKEOFF: FlightMode.TAKEOFF,
-    Mode.HOLD: FlightMode.HOLD,
-    Mode.OFFBOARD: FlightMode.OFFBOARD,
-    Mode.RETURN_TO_LAUNCH: FlightMode.RETURN_TO_LAUNCH,
-    Mode.LAND: FlightMode.LAND,
-}
-_MAVSDK_TO_MODE = {v: k for k, v in _MODE_TO_MAVSDK.items()}
 
 
 @dataclass(frozen=True)
@@ -129,45 +132,30 @@ class SimStatus:
 
 
 class _MavlinkSide:
-    """One boot of the autopilot's MAVSDK instance and its server plugins."""
+    """One boot of the autopilot's MAVSDK instance and its server plugins.
+
+    No ActionServer: it acks arming, take-off and mode changes by rules of its own (it rejects
+    Hold, RTL and Land by DO_SET_MODE outright), so every command is taken here and acked with
+    what the autopilot decided."""
 
     def __init__(self, url: str, sim: SimVehicle) -> None:
-        self._sim = sim
         self.mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.AUTOPILOT))
-        self.mavsdk.add_any_connection(url)
         component = self.mavsdk.server_component()
         self.params = ParamServer(component)
         self.telemetry = TelemetryServer(component)
-        self.action = ActionServer(component)
         self.direct = MavlinkDirectServer(component)
         for name in ("CAL_ACC0_ID", "CAL_GYRO0_ID", "CAL_MAG0_ID"):
             self.params.provide_param_int(name, 1)
         self.params.provide_param_int("SYS_HITL", 0)
         self.params.provide_param_float("MIS_TAKEOFF_ALT", sim.autopilot.takeoff_alt)
         self.params.provide_param_float("MPC_XY_VEL_MAX", sim.config.autopilot.limits.max_speed)
-        offboard = sim.config.allow_offboard
-        self.action.set_allowable_flight_modes(
-            AllowableFlightModes(True, offboard, True, True, True, True, True)
-        )
-        self.action.set_allow_takeoff(True)
-        self.action.set_armable(True, True)
-        self.action.set_disarmable(True, True)
-        self.action.subscribe_arm_disarm(sim.on_arm_disarm)
-        # The takeoff altitude is only in the command itself (param7), so the takeoff is taken
-        # from the raw COMMAND_LONG; ActionServer has acked it already.
-        self.direct.subscribe_message("COMMAND_LONG", sim.on_command_long)
-        self.action.subscribe_flight_mode_change(sim.on_mode_change)
-        for cmd in (
-            MAV_CMD_DO_REPOSITION,
-            MAV_CMD_NAV_LAND,
-            MAV_CMD_NAV_RETURN_TO_LAUNCH,
-            MAV_CMD_DO_CHANGE_SPEED,
-        ):
+        for cmd in SIM_COMMANDS:
             self.direct.subscribe_command(cmd, sim.on_command)
+        self.direct.subscribe_message("COMMAND_LONG", sim.on_any_command)
+        self.direct.subscribe_message("COMMAND_INT", sim.on_any_command)
         self.direct.subscribe_message("SET_POSITION_TARGET_LOCAL_NED", sim.on_setpoint)
         self.direct.subscribe_message("SET_POSITION_TARGET_GLOBAL_INT", sim.on_setpoint)
-        self.published_mode: Mode | None = None
-        self.published_armed = False
+        self.mavsdk.add_any_connection(url)
 
     def destroy(self) -> None:
         self.mavsdk.destroy()
@@ -185,18 +173,17 @@ class SimVehicle:
         self._setpoint_times: list[float] = []
         self._reposition_speed: float | None = None
         self._obeyed_at: dict[tuple, float] = {}  # a command's fields -> monotonic time obeyed
-        self._relay: FaultyRelay | None = None
         self._t0 = time.monotonic()
         self._armed_at: float | None = None  # the fault plan's clock starts at the first arming
-        url = config.connect
-        if url.startswith(("udp://", "udpin://", "udpout://")):
-            self._relay = FaultyRelay(UdpEndpoint.parse(url), config.faults)
-            self._relay.start()
-            url = self._relay.inner_url
-        elif config.faults.network_faults:
-            raise ConfigError("packet loss, latency and outages need a udpin:// or udpout:// URL")
-        self._url = url
-        self._side: _MavlinkSide | None = _MavlinkSide(url, self)
+        self._booted_at = 0.0  # sim time of the last boot
+        self._identity = Identity()
+        # Every datagram goes through the relay: it injects the faults and writes the heartbeat.
+        relay = FaultyRelay(UdpEndpoint.parse(config.connect), config.faults)
+        relay.outgoing = lambda data: rewrite_heartbeats(data, self._identity)
+        relay.start()
+        self._relay: FaultyRelay | None = relay
+        self._url = relay.inner_url
+        self._side: _MavlinkSide | None = _MavlinkSide(self._url, self)
         self._prev_vel = (0.0, 0.0)
         self._slow_due = 0.0
 
@@ -252,6 +239,7 @@ class SimVehicle:
         with self._lock:
             state = self.autopilot.step(self.sim_time())
             messages, self.autopilot.messages = self.autopilot.messages, []
+        self._identity = self._heartbeat(state)
         if state.armed and self._armed_at is None:
             self._armed_at = time.monotonic()
             if self._relay is not None:
@@ -260,6 +248,16 @@ class SimVehicle:
         if side is not None:
             self._publish(side, state, messages)
         return state
+
+    def _heartbeat(self, s: State) -> Identity:
+        """What the heartbeat says: PX4's mode encoding, armed flag and MAV_STATE (standby on
+        the ground, active armed, critical while a critical battery flies it home)."""
+        base = MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (MAV_MODE_FLAG_SAFETY_ARMED if s.armed else 0)
+        status = MAV_STATE_STANDBY
+        if s.armed:
+            critical = s.in_air and s.battery <= self.autopilot.config.battery_critical
+            status = MAV_STATE_CRITICAL if critical else MAV_STATE_ACTIVE
+        return Identity(base_mode=base, custom_mode=px4_custom_mode(s.mode), system_status=status)
 
     def status(self) -> SimStatus:
         now = self.elapsed()
@@ -297,8 +295,9 @@ class SimVehicle:
         with self._lock:
             where = self.autopilot.state().position
             battery = self.autopilot.battery
+            self._booted_at = self.sim_time()
             self.autopilot = Autopilot(
-                self._autopilot_config(battery), position=where, t0=self.sim_time()
+                self._autopilot_config(battery), position=where, t0=self._booted_at
             )
         stop.wait(down)
         self._side = _MavlinkSide(self._url, self)
@@ -323,7 +322,6 @@ class SimVehicle:
             side.telemetry.publish_attitude(self._attitude(s), AngularVelocityBody(0, 0, 0))
             for text in messages:
                 side.telemetry.publish_status_text(StatusText(StatusTextType.WARNING, text))
-            self._publish_state(side, s)
             now = time.monotonic()
             if now >= self._slow_due:
                 self._slow_due = now + 0.5
@@ -340,16 +338,7 @@ class SimVehicle:
         right = -an * math.sin(yaw) + ae * math.cos(yaw)
         pitch = -math.degrees(math.atan2(fwd, _G))
         roll = math.degrees(math.atan2(right, _G))
-        return EulerAngle(roll, pitch, s.heading_deg, int(s.time * 1e6))
-
-    def _publish_state(self, side: _MavlinkSide, s: State) -> None:
-        if side.published_mode is not s.mode:
-            side.action.set_flight_mode_internal(_MODE_TO_MAVSDK[s.mode])
-            side.published_mode = s.mode
-        if side.published_armed != s.armed:
-            side.action.set_armed_state(s.armed)
-            side.action.set_disarmable(not s.in_air, False)
-            side.published_armed = s.armed
+        return EulerAngle(roll, pitch, s.heading_deg, int((s.time - self._booted_at) * 1e6))
 
     def _publish_slow(
         self, side: _MavlinkSide, s: State, lat: float, lon: float, amsl: float
@@ -374,45 +363,15 @@ class SimVehicle:
         )
         side.telemetry.publish_extended_sys_state(VtolState.MC, landed)
         self._send("SYS_STATUS", None, sys_status(s.battery, volts))
+        self._send("SYSTEM_TIME", None, system_time(time.time(), s.time - self._booted_at))
 
     # ---- MAVLink in (MAVSDK callback threads) -----------------------------------------------
 
-    def on_arm_disarm(self, result: ActionServerResult, arm_disarm, _user=None) -> None:
-        if result != ActionServerResult.SUCCESS:
-            return
-        with self._lock:
-            why = self.autopilot.arm() if arm_disarm.arm else self.autopilot.disarm()
-        if why:
-            self._refused("arm" if arm_disarm.arm else "disarm", why)
-            if self._side is not None:  # the heartbeat already changed: put it back
-                self._side.published_armed = not self.autopilot.armed
-
-    def on_command_long(self, msg: MavlinkMessage, _user=None) -> None:
-        f = json.loads(msg.fields_json)
-        if int(f["command"]) != MAV_CMD_NAV_TAKEOFF:
-            return
-        alt = number(f.get("param7"))
-        home_amsl = self.config.home.alt_m
-        with self._lock:
-            if alt is not None:
-                # PX4 reads AMSL, MAVSDK 4 sends metres above home: take both.
-                rel = alt - home_amsl if alt > home_amsl else alt
-                if rel > 0:
-                    self.autopilot.takeoff_alt = rel
-            why = self._once(f, self.autopilot.takeoff)
-        if why:
-            self._refused("takeoff", why)
-
-    def on_mode_change(self, result: ActionServerResult, mode: FlightMode, _user=None) -> None:
-        if self._side is not None:
-            self._side.published_mode = None  # MAVSDK set the heartbeat's mode: re-assert ours
-        if result != ActionServerResult.SUCCESS:
-            return
-        wanted = _MAVSDK_TO_MODE.get(mode)
-        with self._lock:
-            why = self.autopilot.request_mode(wanted) if wanted else f"mode {mode.name} unknown"
-        if why:
-            self._refused(f"mode {mode.name}", why)
+    def on_any_command(self, msg: MavlinkMessage, _user=None) -> None:
+        """A command nobody here handles is acked UNSUPPORTED, so its sender need not retry."""
+        cmd = int(json.loads(msg.fields_json)["command"])
+        if cmd not in HANDLED_COMMANDS:
+            self._send("COMMAND_ACK", msg, unsupported_ack(cmd, msg.system_id, msg.component_id))
 
     def on_command(self, msg: MavlinkMessage, _user=None) -> None:
         f = json.loads(msg.fields_json)
@@ -424,7 +383,7 @@ class SimVehicle:
                 why = str(exc)
         self._send("COMMAND_ACK", msg, command_ack(cmd, msg.system_id, msg.component_id, bool(why)))
         if why:
-            self._refused(f"command {cmd}", why)
+            self._refused(COMMAND_NAMES.get(cmd, f"command {cmd}"), why)
 
     def _once(self, f: dict, run: Callable[[], str | None]) -> str | None:
         """Run a command; a take-off, landing or return refused only because its first copy was
@@ -442,6 +401,17 @@ class SimVehicle:
         return why
 
     def _run_command(self, cmd: int, message_name: str, f: dict) -> str | None:
+        if cmd == MAV_CMD_COMPONENT_ARM_DISARM:  # param1 1 arms, 0 disarms
+            return self.autopilot.arm() if number(f.get("param1")) == 1 else self.autopilot.disarm()
+        if cmd == MAV_CMD_NAV_TAKEOFF:
+            return self._takeoff(number(f.get("param7")))
+        if cmd == MAV_CMD_DO_SET_MODE:
+            mode = decode_mode(f)
+            if mode is None:
+                return "mode not supported"
+            if mode is Mode.OFFBOARD and not self.config.allow_offboard:
+                return "offboard disabled on this vehicle"
+            return self.autopilot.request_mode(mode)
         if cmd == MAV_CMD_DO_REPOSITION:
             where, alt, speed = decode_reposition(message_name, f, self.frame)
             return self.autopilot.reposition(where, alt, speed or self._reposition_speed)
@@ -452,6 +422,20 @@ class SimVehicle:
         speed = number(f.get("param2"))  # DO_CHANGE_SPEED: param2 in m/s, -1 leaves it
         self._reposition_speed = speed if speed and speed > 0 else None
         return None
+
+    def _takeoff(self, alt: float | None) -> str | None:
+        """Take off to param7: PX4 reads it AMSL, older MAVSDK sends metres above home (take
+        both); without one (NaN), to MIS_TAKEOFF_ALT, which a ground station sets first."""
+        if self.autopilot.armed:
+            home_amsl = self.config.home.alt_m
+            rel = alt - home_amsl if alt is not None and alt > home_amsl else alt
+            side = self._side
+            if rel is None and side is not None:
+                with contextlib.suppress(ParamServerError):
+                    rel = side.params.retrieve_param_float("MIS_TAKEOFF_ALT")
+            if rel is not None and rel > 0:
+                self.autopilot.takeoff_alt = rel
+        return self.autopilot.takeoff()
 
     def on_setpoint(self, msg: MavlinkMessage, _user=None) -> None:
         try:
