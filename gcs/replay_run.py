@@ -36,9 +36,9 @@ from pipeline.mission import MissionResult, run_mission
 from pipeline.observe import TrackerObserver, TruthObserver, match_truth
 from pipeline.types import Box, Frame
 from pipeline.vehicle import KinematicLimits, KinematicVehicle
-from replay.mcap_source import McapFrameSource
 from replay.mcap_steps import StepRecorder
 from replay.mcap_writer import MissionRecorder
+from replay.open_source import FrameSource, georeference_of
 from replay.output_files import check_outputs
 
 
@@ -71,7 +71,7 @@ def load_targets(path: Path) -> list[Box]:
 class ReplayOutcome:
     """Everything a replay measured: the mission, the source's report, tracking against truth."""
 
-    source: McapFrameSource
+    source: FrameSource
     result: MissionResult
     first_frame: Frame | None
     target_tracks: dict[int, list[tuple[float, float, float]]] = field(default_factory=dict)
@@ -134,7 +134,7 @@ class _TruthScorer:
 
 
 def run_replay(
-    source: McapFrameSource,
+    source: FrameSource,
     config: EngineConfig,
     *,
     targets: Sequence[Box] | None = None,
@@ -175,7 +175,13 @@ def run_replay(
     # a run that raised keeps its recording under the partial name (MissionRecorder)
     with recorder or nullcontext(), _progress(progress, source, max_frames) as advance:
         result = run_mission(
-            advance(frames), engine, vehicle, targets=targets, pace=pace, on_step=on_step
+            advance(frames),
+            engine,
+            vehicle,
+            targets=targets,
+            pace=pace,
+            on_step=on_step,
+            georeference=georeference_of(source),
         )
     outcome = ReplayOutcome(source, result, first[0] if first else None, tracks, scorer.errors)
     if scorer.boxes:
@@ -184,13 +190,13 @@ def run_replay(
 
 
 def _open_recorder(
-    out: Path | None, source: McapFrameSource, config: EngineConfig
+    out: Path | None, source: FrameSource, config: EngineConfig
 ) -> MissionRecorder | None:
     if out is None:
         return None
     check_outputs({"out": out}, [source.path])
     meta = {"replay_of": str(source.path), "topic": source.topic, "config": config.as_dict()}
-    meta.update({k: v for k, v in source.info.metadata.get("uavgcs", {}).items() if k in _KEPT})
+    meta.update({k: v for k, v in source.metadata.items() if k in _KEPT})
     # the original clock, so the result lines up with the source recording in Foxglove
     return MissionRecorder(out, meta, start_ns=source.origin_ns)
 
@@ -213,7 +219,7 @@ class _FpsColumn(ProgressColumn):
 
 @contextmanager
 def _progress(
-    console: Console | None, source: McapFrameSource, max_frames: int | None
+    console: Console | None, source: FrameSource, max_frames: int | None
 ) -> Iterator[Callable[[Iterable[Frame]], Iterable[Frame]]]:
     """A rich progress bar over the frames (frames, rate, time left), or a pass-through."""
     if console is None:

@@ -12,6 +12,7 @@ import math
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field, replace
 
+from pipeline.camera import Georeferencer, georeferenced
 from pipeline.clock import MissionClock
 from pipeline.engine import (
     Action,
@@ -61,11 +62,13 @@ class MissionResult:
 
 @dataclass(frozen=True)
 class Step:
-    """One frame of a mission: the telemetry it started from, the command and the snapshot."""
+    """One frame of a mission: the telemetry it started from, the command and the snapshot,
+    and the frame as the engine saw it (with a live georeference, its map from the telemetry)."""
 
     telemetry: Telemetry
     command: Command
     snapshot: Snapshot
+    frame: Frame
 
 
 def step_mission(
@@ -76,15 +79,18 @@ def step_mission(
     *,
     send: Callable[[Command, Snapshot], None] | None = None,
     link_assumed: bool = False,
+    georeference: Georeferencer | None = None,
 ) -> Step:
     """The mission step every loop runs: the vehicle to the frame's time, the engine (actions
     first, then the frame observed once), the command out.
 
     `send` replaces `vehicle.command` where a loop decides what reaches the vehicle (the console
     while the vehicle is busy taking off); `link_assumed` reports the link up to the engine before
-    a live vehicle was ever connected (not connected yet is not a lost link).
+    a live vehicle was ever connected (not connected yet is not a lost link). A live
+    `georeference` (a camera on the vehicle) maps the frame from the telemetry at its time.
     """
     telemetry = vehicle.advance(frame.timestamp)
+    frame = georeferenced(frame, georeference, telemetry)
     if link_assumed:
         telemetry = replace(telemetry, link_ok=True)
     command, snapshot = engine.step(frame, telemetry, actions)
@@ -92,7 +98,7 @@ def step_mission(
         vehicle.command(command)
     else:
         send(command, snapshot)
-    return Step(telemetry, command, snapshot)
+    return Step(telemetry, command, snapshot, frame)
 
 
 def truth_boxes(frame: Frame) -> list[Box]:
@@ -108,8 +114,10 @@ def run_mission(
     pace: float | None = None,
     on_step: StepHook | None = None,
     landing_timeout_s: float = 120.0,
+    georeference: Georeferencer | None = None,
 ) -> MissionResult:
-    """Fly one mission. `targets` are marked on the first frame (default: its ground truth)."""
+    """Fly one mission. `targets` are marked on the first frame (default: its ground truth);
+    a live `georeference` maps each frame from the vehicle's telemetry (`step_mission`)."""
     clock = MissionClock(pace)
     engine.auto_start = True  # no operator here: start once the marked targets are observed
     vehicle.start(engine.config.altitude)
@@ -126,8 +134,8 @@ def run_mission(
                 boxes = truth_boxes(frame) if targets is None else targets
                 pending += [AddTarget(b) for b in boxes]
             clock.wait(frame.timestamp)
-            step = step_mission(frame, engine, vehicle, pending)
-            telemetry, snap, pending = step.telemetry, step.snapshot, []
+            step = step_mission(frame, engine, vehicle, pending, georeference=georeference)
+            telemetry, snap, frame, pending = step.telemetry, step.snapshot, step.frame, []
             if path:
                 distance += math.dist(path[-1][1:], telemetry.position)
             path.append((frame.timestamp, *telemetry.position))

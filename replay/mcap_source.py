@@ -30,7 +30,13 @@ from mcap.summary import Summary
 
 from pipeline.errors import ConfigError, SourceError
 from pipeline.types import Frame, Georeference, HomePoint, TruthTarget
-from replay.mcap_channels import GEOREF_TOPIC, TRUTH_TOPIC, georef_from_json, truth_from_json
+from replay.mcap_channels import (
+    GEOREF_TOPIC,
+    METADATA_NAME,
+    TRUTH_TOPIC,
+    georef_from_json,
+    truth_from_json,
+)
 from replay.mcap_images import IMAGE_SCHEMAS, ImageDecodeError, ImageDecoder
 from replay.mcap_info import (
     PARSE_ERRORS,
@@ -59,6 +65,8 @@ class SourceReport:
     frames: int = 0
     undecodable: int = 0  # image messages whose pixels did not decode (skipped)
     out_of_order: int = 0  # messages later than the reorder window allows (dropped)
+    dropped: int = 0  # live frames dropped from a full queue (the newest are kept)
+    stalls: int = 0  # times a live stream sent nothing for its stall time
     damage: str | None = None  # where reading stopped early, and why
     corrupt_chunks: list[CorruptChunk] = field(default_factory=list)  # skipped, reading went on
     notes: list[str] = field(default_factory=list)
@@ -113,6 +121,11 @@ class McapFrameSource:
     def start(self) -> float:
         """Where the next pass starts, seconds after the recording's first message."""
         return self._start
+
+    @property
+    def metadata(self) -> dict[str, str]:
+        """The project's own metadata record of the recording (scenario, seed, ...)."""
+        return self.info.metadata.get(METADATA_NAME, {})
 
     @property
     def georef_source(self) -> str:

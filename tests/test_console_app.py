@@ -375,7 +375,7 @@ def test_snapshot_lost_link(snap_compare) -> None:
     ("argv", "message"),
     [
         (["console", "--source", "synthetic:nope"], "unknown scenario 'nope'"),
-        (["console", "--source", "clip.avi"], "expected synthetic:SCENARIO[:SEED] or FILE.mcap"),
+        (["console", "--source", "clip.xyz"], "expected synthetic:SCENARIO[:SEED], FILE.mcap"),
         (["console", "--source", "synthetic:crossing", "--vehicle", "bogus"], "expected none"),
         (["console", "--source", "missing.mcap"], "missing.mcap"),
         (["console", "--source", "synthetic:crossing", "--speed", "0"], "--speed"),

@@ -5,8 +5,10 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING
 
+from gcs.cli.record_sequence import add_georef_options, georef_from_args
 from gcs.console.graphics import CHOICES
 from pipeline.engine_config import EngineConfig
+from replay.source_spec import SPEC_HELP
 
 if TYPE_CHECKING:
     from gcs.console.app import ConsoleApp
@@ -53,10 +55,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--source",
         required=True,
         metavar="SPEC",
-        help="synthetic:SCENARIO[:SEED] or FILE.mcap",
+        help="synthetic:SCENARIO[:SEED], " + SPEC_HELP,
     )
     p.add_argument("--topic", help="image topic of an .mcap source (default: the only one)")
     add_console_options(p, "none")
+    add_georef_options(p)
     p.add_argument("--paused", action="store_true", help="start with the video paused")
     p.add_argument(
         "--mark-truth",
@@ -88,11 +91,13 @@ def run(args: argparse.Namespace) -> int:
     prepare_kernels(tracker=args.observer == "tracker")
     from gcs.console.launch import launch
 
+    config = config_from(args)
     started = launch(
         args.source,
         args.vehicle,
         topic=args.topic,
-        config=config_from(args),
+        config=config,
+        georef=georef_from_args(args, config.altitude),
         observer=args.observer,
         speed=args.speed,
     )

@@ -16,6 +16,7 @@ from pipeline.errors import ConfigError
 from replay.output_files import check_outputs
 
 if TYPE_CHECKING:
+    from pipeline.camera import GeorefOptions
     from pipeline.types import HomePoint
 
 HELP = "turn an OTB/UAV123 image sequence into an MCAP recording"
@@ -43,6 +44,18 @@ def home_from_args(args: argparse.Namespace) -> HomePoint | None:
     if not (-90 <= args.home_lat <= 90 and -180 <= args.home_lon <= 180):
         raise ConfigError(f"home {args.home_lat}, {args.home_lon} is not a latitude/longitude")
     return HomePoint(args.home_lat, args.home_lon, HomePoint().alt_m)
+
+
+def georef_from_args(args: argparse.Namespace, altitude: float) -> GeorefOptions:
+    """A video's georeference: --metres-per-pixel, else the [camera] table of --config."""
+    from pipeline.camera import CameraConfig, GeorefOptions
+
+    return GeorefOptions(
+        metres_per_pixel=args.metres_per_pixel,
+        camera=CameraConfig.from_toml(getattr(args, "config", None)),
+        altitude=altitude,
+        home=home_from_args(args),
+    )
 
 
 def register(sub: argparse._SubParsersAction) -> None:

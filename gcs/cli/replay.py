@@ -1,4 +1,4 @@
-"""`uavgcs replay FILE.mcap`: run the whole mission engine over a recording, headless.
+"""`uavgcs replay SOURCE`: the whole mission engine over a recording, a video or a stream.
 
 Frames stream from the recording (bounded memory) through the same mission loop as `fly` and the
 console, with the kinematic drone, as fast as possible unless `--pace` asks for a multiple of real
@@ -14,22 +14,23 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from gcs.cli.record_sequence import add_georef_options, home_from_args
+from gcs.cli.record_sequence import add_georef_options, georef_from_args
 from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError
 from replay.output_files import check_outputs
+from replay.source_spec import SPEC_HELP, is_stream_url
 
 if TYPE_CHECKING:
     from rich.console import Console
 
     from gcs.replay_run import ReplayOutcome
 
-HELP = "run the mission engine over an MCAP recording"
+HELP = "run the mission engine over a recording, a video file or a live stream"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("replay", help=HELP)
-    parser.add_argument("file", type=Path, help="the .mcap recording")
+    parser.add_argument("file", metavar="SOURCE", help=SPEC_HELP)
     parser.add_argument("--topic", help="image topic (default: the recording's only one)")
     parser.add_argument("--start", type=float, default=0.0, metavar="S", help="seek to S seconds")
     parser.add_argument("--max-frames", type=int, metavar="N", help="stop after N frames")
@@ -56,25 +57,26 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     check_outputs(
         {"--out": args.out, "--json": args.json, "--report": args.report},
-        [args.file, args.config, args.targets],
+        [None if is_stream_url(args.file) else Path(args.file), args.config, args.targets],
         folders=["--report"],
     )
     from rich.console import Console
 
-    from replay.mcap_source import McapFrameSource
+    from replay.open_source import open_source
 
     if args.pace is not None and not (math.isfinite(args.pace) and args.pace > 0):
         raise ConfigError(f"--pace must be a positive multiple of real time, got {args.pace}")
     if args.max_frames is not None and args.max_frames <= 0:
         raise ConfigError(f"--max-frames must be positive, got {args.max_frames}")
-    source = McapFrameSource(
+    config = EngineConfig.from_toml(args.config) if args.config else EngineConfig()
+    console = Console(stderr=True, highlight=False)
+    source = open_source(
         args.file,
         topic=args.topic,
-        metres_per_pixel=args.metres_per_pixel,
-        home=home_from_args(args),
+        georef=georef_from_args(args, config.altitude),
         start=args.start,
+        notice=lambda text: console.print(f"note: {text}"),
     )
-    config = EngineConfig.from_toml(args.config) if args.config else EngineConfig()
     from gcs.kernels import prepare_kernels  # the engine's stack, once the inputs are known good
 
     prepare_kernels(tracker=not args.truth_observer)
@@ -82,7 +84,6 @@ def run(args: argparse.Namespace) -> int:
     from gcs.replay_run import load_targets, run_replay
 
     targets = load_targets(args.targets) if args.targets else None
-    console = Console(stderr=True, highlight=False)
     outcome = run_replay(
         source,
         config,

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from gcs.console.feed import FrameFeed, open_feed
 from gcs.console.session import MissionSession
 from gcs.console.vehicles import KinematicLink, VehicleLink, open_link
+from pipeline.camera import GeorefOptions
 from pipeline.engine import MissionEngine
 from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError, GcsError
@@ -38,12 +39,14 @@ def launch(
     duration_s: float | None = None,
     fallback: bool = False,
     sim_speedup: float = 1.0,
+    georef: GeorefOptions | None = None,
 ) -> Launch:
     """Open the feed and the vehicle and build the session; `fallback` turns a vehicle that
-    cannot start into the in-process drone with a notice (the demo), instead of an error."""
+    cannot start into the in-process drone with a notice (the demo), instead of an error.
+    `georef` maps a video's pixels to metres (a fixed scale or the camera's field of view)."""
     if not speed > 0:
         raise ConfigError(f"--speed must be positive, got {speed}")
-    feed: FrameFeed = open_feed(source, topic, duration_s)
+    feed: FrameFeed = open_feed(source, topic, duration_s, georef)
     notices: list[str] = []
     try:
         link: VehicleLink = open_link(vehicle, sim_speedup)

@@ -349,8 +349,9 @@ class MissionSession:
             actions,
             send=self._command,
             link_assumed=not self._connected_once,
+            georeference=self.feed.georeference,
         )
-        snap, tel = step.snapshot, step.telemetry
+        snap, tel, frame = step.snapshot, step.telemetry, step.frame
         for event in snap.events:
             severity = "warning" if event.kind in WARNING_EVENTS else "information"
             self._say(event.kind, event.message, severity, event.time)
