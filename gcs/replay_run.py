@@ -140,6 +140,7 @@ def run_replay(
     targets: Sequence[Box] | None = None,
     truth_observer: bool = False,
     out: Path | None = None,
+    video: str | None = None,
     pace: float | None = None,
     max_frames: int | None = None,
     progress: Console | None = None,
@@ -160,7 +161,7 @@ def run_replay(
     frames: Iterable[Frame] = source
     if max_frames is not None:
         frames = itertools.islice(frames, max_frames)
-    recorder = _open_recorder(out, source, config)
+    recorder = _open_recorder(out, source, config, video)
     steps = StepRecorder(recorder) if recorder is not None else None
 
     def on_step(frame: Frame, snap: Snapshot) -> None:
@@ -190,7 +191,7 @@ def run_replay(
 
 
 def _open_recorder(
-    out: Path | None, source: FrameSource, config: EngineConfig
+    out: Path | None, source: FrameSource, config: EngineConfig, video: str | None = None
 ) -> MissionRecorder | None:
     if out is None:
         return None
@@ -198,7 +199,7 @@ def _open_recorder(
     meta = {"replay_of": str(source.path), "topic": source.topic, "config": config.as_dict()}
     meta.update({k: v for k, v in source.metadata.items() if k in _KEPT})
     # the original clock, so the result lines up with the source recording in Foxglove
-    return MissionRecorder(out, meta, start_ns=source.origin_ns)
+    return MissionRecorder(out, meta, start_ns=source.origin_ns, video=video)
 
 
 _KEPT = ("scenario", "seed", "sequence")

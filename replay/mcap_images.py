@@ -1,4 +1,4 @@
-"""Image messages of an MCAP channel -> BGR uint8 pixels.
+"""Image messages of an MCAP channel -> BGR uint8 pixels (video channels: `replay.mcap_video`).
 
 Four schemas carry camera frames in the recordings operators keep: Foxglove's CompressedImage and
 RawImage (protobuf or JSON), and ROS 2's sensor_msgs CompressedImage and Image (CDR). Compressed
@@ -20,6 +20,7 @@ from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoders
 from mcap_ros2.decoder import DecoderFactory as Ros2Decoders
 
 from pipeline.errors import SourceError
+from replay.mcap_video import VIDEO_SCHEMA
 
 # schema name -> payload kind ("compressed" or "raw")
 IMAGE_SCHEMAS: dict[str, str] = {
@@ -55,12 +56,18 @@ _ROS_DEFINITIONS = {
 }
 
 
+# every schema a frame source reads: the still images above, and H.264/H.265 video
+FRAME_SCHEMAS = (*IMAGE_SCHEMAS, VIDEO_SCHEMA)
+
+
 class ImageDecodeError(Exception):
     """One message's pixels cannot be decoded; the source skips the frame and counts it."""
 
 
 def is_image_channel(schema: Schema | None, channel: Channel) -> bool:
     """A channel the project can use as video: a known image schema in a decodable encoding."""
+    if schema is not None and schema.name == VIDEO_SCHEMA:
+        return channel.message_encoding in ("protobuf", "json")
     return (
         schema is not None
         and schema.name in IMAGE_SCHEMAS

@@ -8,6 +8,7 @@ front to back with CRC checks, which also finds where it breaks.
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import os
 import struct
@@ -35,6 +36,7 @@ from mcap.summary import Summary
 
 from pipeline.errors import SourceError
 from replay.mcap_images import is_image_channel
+from replay.mcap_video import VIDEO_SCHEMA, video_message
 
 MAGIC = b"\x89MCAP0\r\n"
 
@@ -158,6 +160,7 @@ class ChannelInfo:
     message_encoding: str
     message_count: int
     video: bool  # usable as the source of frames
+    codec: str = ""  # a video channel's codec (foxglove.CompressedVideo format), from its first
 
 
 @dataclass
@@ -227,6 +230,16 @@ def _from_summary(info: RecordingInfo, summary: Summary, reader: SeekingReader) 
         _channel_info(ch, summary.schemas.get(ch.schema_id), stats.channel_message_counts)
         for ch in sorted(summary.channels.values(), key=lambda c: c.id)
     ]
+    firsts: dict[int, bytes] = {}
+    for c in info.channels:
+        if c.schema_name == VIDEO_SCHEMA and c.message_count:
+            try:
+                for _, _, msg in reader.iter_messages(topics=[c.topic]):
+                    firsts[c.id] = msg.data
+                    break
+            except PARSE_ERRORS as exc:
+                info.notes.append(f"the first message of {c.topic} is unreadable ({exc})")
+    _add_codecs(info, summary.schemas, summary.channels, firsts)
     info.attachments = [a.name for a in summary.attachment_indexes]
     try:
         info.metadata = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
@@ -242,6 +255,7 @@ def _from_scan(info: RecordingInfo, f: BinaryIO, path: Path) -> None:
     schemas: dict[int, Schema] = {}
     channels: dict[int, Channel] = {}
     counts: Counter[int] = Counter()
+    firsts: dict[int, bytes] = {}
     compression: set[str] = set()
     try:
         for record in stream_records(f, path):
@@ -257,6 +271,8 @@ def _from_scan(info: RecordingInfo, f: BinaryIO, path: Path) -> None:
                 channels[record.id] = record
             elif isinstance(record, Message):
                 counts[record.channel_id] += 1
+                if record.channel_id not in firsts:  # a video channel's codec is in its messages
+                    firsts[record.channel_id] = record.data
                 t = record.log_time
                 info.start_ns = t if info.start_ns is None else min(info.start_ns, t)
                 info.end_ns = t if info.end_ns is None else max(info.end_ns, t)
@@ -272,6 +288,21 @@ def _from_scan(info: RecordingInfo, f: BinaryIO, path: Path) -> None:
         _channel_info(ch, schemas.get(ch.schema_id), counts)
         for ch in sorted(channels.values(), key=lambda c: c.id)
     ]
+    _add_codecs(info, schemas, channels, firsts)
+
+
+def _add_codecs(
+    info: RecordingInfo,
+    schemas: dict[int, Schema],
+    channels: dict[int, Channel],
+    firsts: dict[int, bytes],
+) -> None:
+    """Each video channel's codec, from the `format` of its first message."""
+    for k, c in enumerate(info.channels):
+        if c.schema_name == VIDEO_SCHEMA and c.id in firsts:
+            channel = channels[c.id]
+            fmt, _ = video_message(schemas.get(channel.schema_id), channel, firsts[c.id])
+            info.channels[k] = dataclasses.replace(c, codec=fmt or "unreadable")
 
 
 def _channel_info(ch: Channel, schema: Schema | None, counts: dict[int, int]) -> ChannelInfo:

@@ -18,7 +18,6 @@ import heapq
 import json
 import math
 from collections.abc import Iterator
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO
 
@@ -37,7 +36,7 @@ from replay.mcap_channels import (
     georef_from_json,
     truth_from_json,
 )
-from replay.mcap_images import IMAGE_SCHEMAS, ImageDecodeError, ImageDecoder
+from replay.mcap_images import FRAME_SCHEMAS, ImageDecodeError, ImageDecoder
 from replay.mcap_info import (
     PARSE_ERRORS,
     CorruptChunk,
@@ -49,6 +48,14 @@ from replay.mcap_info import (
     read_summary,
     stream_records,
 )
+from replay.mcap_video import (
+    VIDEO_FORMATS,
+    VIDEO_SCHEMA,
+    VideoChannelDecoder,
+    is_keyframe,
+    video_message,
+)
+from replay.source_report import SourceReport
 
 REORDER_MESSAGES = 64  # how far back in a stream a late message may still be sorted in
 REORDER_BYTES = 32 * 2**20  # and at most this much payload held for it
@@ -56,28 +63,6 @@ _DECODABLE = ("protobuf", "json", "cdr")
 
 # (log_time, schema, channel, payload) in log-time order
 _Message = tuple[int, Schema | None, Channel, bytes]
-
-
-@dataclass
-class SourceReport:
-    """What one pass over the recording delivered and what it had to leave out."""
-
-    frames: int = 0
-    undecodable: int = 0  # image messages whose pixels did not decode (skipped)
-    out_of_order: int = 0  # messages later than the reorder window allows (dropped)
-    dropped: int = 0  # live frames dropped from a full queue (the newest are kept)
-    stalls: int = 0  # times a live stream sent nothing for its stall time
-    damage: str | None = None  # where reading stopped early, and why
-    corrupt_chunks: list[CorruptChunk] = field(default_factory=list)  # skipped, reading went on
-    notes: list[str] = field(default_factory=list)
-
-    @property
-    def frames_skipped(self) -> int:
-        return self.undecodable
-
-    def note(self, text: str) -> None:
-        if text not in self.notes:
-            self.notes.append(text)
 
 
 class McapFrameSource:
@@ -109,7 +94,9 @@ class McapFrameSource:
         topics = {c.topic for c in self.info.channels}
         self.has_georef = GEOREF_TOPIC in topics
         self.has_truth = TRUTH_TOPIC in topics
-        self.frame_count = next(c.message_count for c in self.info.channels if c.topic == topic)
+        chosen = next(c for c in self.info.channels if c.topic == topic)
+        self.frame_count = chosen.message_count
+        self.is_video = chosen.schema_name == VIDEO_SCHEMA
         self.duration_s = self.info.duration_s
         # frame times count from the first message of any channel (the profile knows it)
         self.origin_ns: int = self.info.start_ns or 0
@@ -190,6 +177,8 @@ class McapFrameSource:
                     break
             except PARSE_ERRORS as exc:
                 self.report.note(f"the georeference before the seek point is lost: {exc}")
+        if self._start > 0 and self.is_video:  # video decodes from the keyframe before it
+            start_ns = self._keyframe_before(reader, start_ns)
         while True:
             try:
                 for schema, channel, msg in reader.iter_messages(
@@ -208,6 +197,19 @@ class McapFrameSource:
                     return
                 self.report.corrupt_chunks.append(chunk)
                 start_ns = chunk.end_ns + 1
+
+    def _keyframe_before(self, reader: SeekingReader, start_ns: int) -> int:
+        """Log time of the last keyframe at or before `start_ns` (itself when there is none)."""
+        try:
+            for schema, channel, msg in reader.iter_messages(
+                topics=[self.topic], ending_before=start_ns + 1, reverse=True
+            ):
+                fmt, unit = video_message(schema, channel, msg.data)
+                if fmt in VIDEO_FORMATS and is_keyframe(unit, fmt):
+                    return msg.log_time
+        except PARSE_ERRORS as exc:
+            self.report.note(f"the keyframe before the seek point is lost: {exc}")
+        return start_ns
 
     def _streamed(self, f: BinaryIO) -> Iterator[_Message]:
         """Front to back through a reorder window: a heap of at most REORDER_MESSAGES."""
@@ -243,8 +245,9 @@ class McapFrameSource:
                     channel = channels.get(record.channel_id)
                     if channel is None or channel.topic not in wanted:
                         continue
-                    if record.log_time < start_ns and channel.topic != GEOREF_TOPIC:
-                        continue
+                    early = record.log_time < start_ns
+                    if early and channel.topic != GEOREF_TOPIC and not self.is_video:
+                        continue  # (video from the start: its frames decode from a keyframe)
                     item = (record.log_time, schemas.get(channel.schema_id), channel, record.data)
                     heapq.heappush(heap, (record.log_time, seq, item))
                     held += len(record.data)
@@ -263,31 +266,69 @@ class McapFrameSource:
         georef: Georeference | None = None
         truth: tuple[int, tuple[TruthTarget, ...]] | None = None
         decoders: dict[int, ImageDecoder] = {}
-        for log_time, schema, channel, data in messages:
-            if channel.topic == GEOREF_TOPIC:
-                georef = self._parse_georef(data) or georef
-                continue
-            if channel.topic == TRUTH_TOPIC:
-                parsed = self._parse_truth(data)
-                truth = None if parsed is None else (log_time, parsed)
-                continue
-            decoder = decoders.get(channel.id)
-            if decoder is None:
-                decoder = decoders[channel.id] = ImageDecoder(schema, channel)
-            try:
-                image = decoder.decode(data)
-            except ImageDecodeError:
-                self.report.undecodable += 1
-                continue
-            t = (log_time - self.origin_ns) / 1e9
-            yield Frame(
+        videos: dict[int, VideoChannelDecoder] = {}
+        # what was in force when each video message was logged, until its picture comes out
+        held: dict[int, tuple[Georeference | None, tuple[TruthTarget, ...] | None]] = {}
+        start_ns = self.origin_ns + round(self._start * 1e9)
+
+        def frame(log_time: int, image: np.ndarray, geo, seen) -> Frame | None:
+            if log_time < start_ns:
+                return None  # decoded from the keyframe before the seek point
+            f = Frame(
                 index=self.report.frames,
-                timestamp=t,
+                timestamp=(log_time - self.origin_ns) / 1e9,
                 image=image,
-                georef=georef or self._fallback_georef(image),
-                truth=truth[1] if truth is not None and truth[0] == log_time else None,
+                georef=geo or self._fallback_georef(image),
+                truth=seen,
             )
             self.report.frames += 1
+            return f
+
+        try:
+            for log_time, schema, channel, data in messages:
+                if channel.topic == GEOREF_TOPIC:
+                    georef = self._parse_georef(data) or georef
+                    continue
+                if channel.topic == TRUTH_TOPIC:
+                    parsed = self._parse_truth(data)
+                    truth = None if parsed is None else (log_time, parsed)
+                    continue
+                seen = truth[1] if truth is not None and truth[0] == log_time else None
+                if schema is not None and schema.name == VIDEO_SCHEMA:
+                    video = videos.get(channel.id)
+                    if video is None:
+                        video = videos[channel.id] = VideoChannelDecoder(schema, channel)
+                    held[log_time] = (georef, seen)
+                    for t, image in video.feed(log_time, data):
+                        f = frame(t, image, *held.pop(t, (georef, None)))
+                        if f is not None:
+                            yield f
+                    continue
+                decoder = decoders.get(channel.id)
+                if decoder is None:
+                    decoder = decoders[channel.id] = ImageDecoder(schema, channel)
+                try:
+                    image = decoder.decode(data)
+                except ImageDecodeError:
+                    self.report.undecodable += 1
+                    continue
+                f = frame(log_time, image, georef, seen)
+                if f is not None:
+                    yield f
+            for video in videos.values():  # the pictures the decoders still hold
+                for t, image in video.flush():
+                    f = frame(t, image, *held.pop(t, (georef, None)))
+                    if f is not None:
+                        yield f
+        finally:
+            for video in videos.values():
+                self.report.undecodable += video.undecodable
+                self.report.frames_before_keyframe += video.skipped_before_keyframe
+                for note in video.notes(self._describe_time):
+                    self.report.note(note)
+
+    def _describe_time(self, log_time: int | None) -> str:
+        return "never" if log_time is None else f"t={(log_time - self.origin_ns) / 1e9:.3f} s"
 
     def _parse_georef(self, data: bytes) -> Georeference | None:
         try:
@@ -347,10 +388,10 @@ def choose_image_topic(info: RecordingInfo, topic: str | None) -> str:
                 f"{info.path} has no topic {topic}; "
                 + (f"its topics: {listing}" if listing else "it has no channels")
             )
-        if channel.schema_name not in IMAGE_SCHEMAS:
+        if channel.schema_name not in FRAME_SCHEMAS:
             raise SourceError(
                 f"topic {topic} carries {channel.schema_name or 'no schema'}, which is not an "
-                f"image (supported: {', '.join(IMAGE_SCHEMAS)})"
+                f"image (supported: {', '.join(FRAME_SCHEMAS)})"
             )
         if channel.message_encoding not in _DECODABLE:
             raise SourceError(

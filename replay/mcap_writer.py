@@ -1,7 +1,9 @@
 """Record a mission to MCAP that Foxglove shows without setup.
 
-Camera frames go out as `foxglove.CompressedImage` (JPEG), overlays as `foxglove.ImageAnnotations`
-stamped with their frame's time (so the Image panel pairs them), positions as
+Camera frames go out as `foxglove.CompressedImage` (JPEG), or as `foxglove.CompressedVideo`
+(H.264/H.265 access units, `video=`: far smaller files, and Foxglove plays them), overlays as
+`foxglove.ImageAnnotations` stamped with their frame's time (so the Image panel pairs them),
+positions as
 `foxglove.LocationFix` (Map panel) and `foxglove.SceneUpdate` + `foxglove.FrameTransform` in a local
 east-north-up frame (3D panel). Protobuf schemas come from foxglove-schemas-protobuf, registered
 as FileDescriptorSets by mcap-protobuf-support. Plan, events, telemetry, ground truth and
@@ -35,6 +37,7 @@ import pymap3d
 from foxglove_schemas_protobuf.CircleAnnotation_pb2 import CircleAnnotation
 from foxglove_schemas_protobuf.Color_pb2 import Color
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
+from foxglove_schemas_protobuf.CompressedVideo_pb2 import CompressedVideo
 from foxglove_schemas_protobuf.CylinderPrimitive_pb2 import CylinderPrimitive
 from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 from foxglove_schemas_protobuf.ImageAnnotations_pb2 import ImageAnnotations
@@ -80,6 +83,7 @@ from replay.mcap_channels import (
     truth_to_json,
 )
 from replay.output_files import partial_path
+from replay.video_encode import AccessUnit, AccessUnitEncoder
 
 Point = tuple[float, float]
 
@@ -132,6 +136,7 @@ class MissionRecorder:
         jpeg_quality: int = 80,
         chunk_size: int = 1 << 20,
         flush_s: float = 1.0,
+        video: str | None = None,
     ) -> None:
         if not 1 <= jpeg_quality <= 100:
             raise ConfigError(f"JPEG quality must be 1..100, got {jpeg_quality}")
@@ -150,6 +155,8 @@ class MissionRecorder:
         self._sealed_at = -1  # file offset of the last seal
         self._start_ns = int(start_ns)
         self._jpeg = [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)]
+        # `video`: frames as H.264/H.265 access units (foxglove.CompressedVideo), not JPEGs
+        self._video = AccessUnitEncoder(video) if video is not None else None
         self._channels: dict[str, tuple[int, str]] = {}  # topic -> (channel id, schema name)
         self._schema_ids: dict[str, int] = {}
         self._last_georef: np.ndarray | None = None
@@ -178,6 +185,9 @@ class MissionRecorder:
             return
         self._closed = True
         try:
+            if self._video is not None:  # the frames the encoder still holds
+                for unit in self._video.flush():
+                    self._write_unit(unit)
             self._writer.finish()
             self._file.truncate()  # the finished file ends where its footer does
             self._file.close()
@@ -208,6 +218,10 @@ class MissionRecorder:
             self._write_georef(t, frame.georef)
         if frame.truth is not None:
             self.write_json(TRUTH_TOPIC, t, truth_to_json(frame.truth))
+        if self._video is not None:
+            for unit in self._video.encode(frame):
+                self._write_unit(unit)
+            return
         if jpeg is None:
             ok, buf = cv2.imencode(".jpg", frame.image, self._jpeg)
             if not ok:
@@ -216,6 +230,16 @@ class MissionRecorder:
         msg = CompressedImage(
             timestamp=self._stamp(t), frame_id=CAMERA_FRAME_ID, data=jpeg, format="jpeg"
         )
+        self._write_proto(IMAGE_TOPIC, t, msg)
+
+    def _write_unit(self, unit: AccessUnit) -> None:
+        """One access unit as foxglove.CompressedVideo, at the time of the frame it encodes."""
+        assert self._video is not None
+        t = unit.timestamp
+        msg = CompressedVideo(
+            timestamp=self._stamp(t), frame_id=CAMERA_FRAME_ID, data=unit.data,
+            format=self._video.format,
+        )  # fmt: skip
         self._write_proto(IMAGE_TOPIC, t, msg)
 
     def _write_georef(self, t: float, georef: Georeference) -> None:
@@ -457,10 +481,17 @@ def _pose(x: float, y: float, z: float) -> Pose:
     return Pose(position=Vector3(x=x, y=y, z=z), orientation=Quaternion(w=1.0))
 
 
-def record_frames(frames: Iterable[Frame], path: str | Path, metadata: Mapping[str, Any]) -> int:
-    """Write a frame source (frames, truth, georeference) as a recording; returns the count."""
+def record_frames(
+    frames: Iterable[Frame],
+    path: str | Path,
+    metadata: Mapping[str, Any],
+    *,
+    video: str | None = None,
+) -> int:
+    """Write a frame source (frames, truth, georeference) as a recording; returns the count.
+    `video` ("h264", "h265") stores the frames as video instead of one JPEG each."""
     count = 0
-    with MissionRecorder(path, metadata) as recorder:
+    with MissionRecorder(path, metadata, video=video) as recorder:
         for frame in frames:
             recorder.write_frame(frame)
             count += 1

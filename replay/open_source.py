@@ -15,7 +15,8 @@ from typing import Protocol
 from pipeline.camera import Georeferencer, GeorefOptions
 from pipeline.errors import ConfigError
 from pipeline.types import Frame
-from replay.mcap_source import McapFrameSource, SourceReport
+from replay.mcap_source import McapFrameSource
+from replay.source_report import SourceReport
 from replay.source_spec import SPEC_HELP, is_stream_url, is_video_file
 from replay.video_source import VideoFrameSource
 from replay.video_stream import LiveVideoSource

@@ -28,7 +28,7 @@ import numpy as np
 from pipeline.camera import Georeferencer
 from pipeline.errors import ConfigError, SourceError
 from pipeline.types import Frame
-from replay.mcap_source import SourceReport
+from replay.source_report import SourceReport
 
 
 def to_bgr(frame: av.VideoFrame) -> np.ndarray:

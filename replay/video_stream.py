@@ -34,7 +34,7 @@ import numpy as np
 from pipeline.camera import Georeferencer
 from pipeline.errors import ConfigError, SourceError
 from pipeline.types import Frame
-from replay.mcap_source import SourceReport
+from replay.source_report import SourceReport
 from replay.source_spec import STREAM_SCHEMES
 from replay.video_source import av_reason, to_bgr
 

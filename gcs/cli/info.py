@@ -69,7 +69,7 @@ def show(info: RecordingInfo, console: Console) -> None:
         schema = f"{c.schema_name} ({c.schema_encoding})" if c.schema_name else "(none)"
         table.add_row(
             str(c.id), c.topic, schema, c.message_encoding, f"{c.message_count:,}",
-            "yes" if c.video else "",
+            (f"yes ({c.codec})" if c.codec else "yes") if c.video else "",
         )  # fmt: skip
     if info.channels:
         console.print(table)

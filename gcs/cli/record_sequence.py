@@ -46,6 +46,15 @@ def home_from_args(args: argparse.Namespace) -> HomePoint | None:
     return HomePoint(args.home_lat, args.home_lon, HomePoint().alt_m)
 
 
+def add_video_option(parser: argparse.ArgumentParser, what: str) -> None:
+    parser.add_argument(
+        "--video",
+        choices=("h264", "h265"),
+        help=f"store {what} as foxglove.CompressedVideo in this codec instead of one JPEG each "
+        "(much smaller; Foxglove plays it)",
+    )
+
+
 def georef_from_args(args: argparse.Namespace, altitude: float) -> GeorefOptions:
     """A video's georeference: --metres-per-pixel, else the [camera] table of --config."""
     from pipeline.camera import CameraConfig, GeorefOptions
@@ -71,6 +80,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--max-frames", type=int, metavar="N", help="record only the first N frames"
     )
     add_georef_options(parser)
+    add_video_option(parser, "the frames")
     parser.set_defaults(func=run)
 
 
@@ -96,17 +106,19 @@ def run(args: argparse.Namespace) -> int:
     if mpp is not None:
         meta["metres_per_pixel"] = mpp
     count = 0
-    with MissionRecorder(args.out, meta) as recorder:
+    with MissionRecorder(args.out, meta, video=args.video) as recorder:
         for frame in seq.frames(args.fps, georef):
             if frame.index >= limit:
                 break
             path = seq.paths[frame.index]
-            jpeg = path.read_bytes() if path.suffix.lower() in (".jpg", ".jpeg") else None
+            as_is = args.video is None and path.suffix.lower() in (".jpg", ".jpeg")
+            jpeg = path.read_bytes() if as_is else None
             recorder.write_frame(frame, jpeg=jpeg, georef=mpp is not None)
             count += 1
     truth = "with ground truth" if seq.truth else "without ground truth"
+    stored = f" as {args.video} video" if args.video else ""
     print(
-        f"record-sequence: {seq.name}: {count} frames {w}x{h} @ {args.fps:g} fps {truth} "
-        f"-> {args.out}"
+        f"record-sequence: {seq.name}: {count} frames {w}x{h} @ {args.fps:g} fps {truth}"
+        f"{stored} -> {args.out}"
     )
     return 0

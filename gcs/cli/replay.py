@@ -14,7 +14,7 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from gcs.cli.record_sequence import add_georef_options, georef_from_args
+from gcs.cli.record_sequence import add_georef_options, add_video_option, georef_from_args
 from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError
 from replay.output_files import check_outputs
@@ -48,6 +48,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     add_georef_options(parser)
     parser.add_argument("--out", type=Path, metavar="RESULT.mcap", help="record the run to MCAP")
+    add_video_option(parser, "the --out recording's frames")
     parser.add_argument("--report", type=Path, metavar="DIR", help="write report.md and PNG plots")
     parser.add_argument("--json", type=Path, metavar="FILE", help="write the summary as JSON")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -90,6 +91,7 @@ def run(args: argparse.Namespace) -> int:
         targets=targets,
         truth_observer=args.truth_observer,
         out=args.out,
+        video=args.video,
         pace=args.pace,
         max_frames=args.max_frames,
         progress=None if args.no_progress else console,
