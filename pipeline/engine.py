@@ -1,19 +1,21 @@
 """The mission engine: frames in, one vehicle command and a state snapshot out, per step.
 
 This is the loop of the paper's Fig. 1, shared by the console, headless replay and scripted
-missions: track every marked target, map its box to ground metres through the frame's
-georeference, update its Kalman filter, ask the forecast (`pipeline.forecast`) where each target
-will be, decide whether to re-plan the tour home on those motions (turns paid at the vehicle's
-acceleration limit), and command the vehicle towards the next intercept. The engine does no I/O
-and keeps no clock of its own: time is the source's timestamps, telemetry comes in with each step.
+missions, wired from named parts: the target book (`pipeline.target_book`: marking, each target's
+Kalman filter and state, deletion) observes the frame, the forecast (`pipeline.forecast`) says
+where each target will be, the planner (injected; `pipeline.planner`) plans the tour home on
+those motions (turns paid at the vehicle's acceleration limit) when the re-plan policy
+(`pipeline.replan_policy`) says so and keeps it only if it buys time, and guidance
+(`pipeline.guidance`) turns the plan's next target into a vehicle command. The engine itself is
+the wiring and the mission's state machine (idle, flying, held, paused by a lost link, home,
+landed). It does no I/O and keeps no clock: time is the source's timestamps, telemetry comes in
+with each step.
 """
 
 from __future__ import annotations
 
-import enum
 import math
-from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 import numpy as np
@@ -31,138 +33,51 @@ from pipeline.actions import (
     StartMission,
 )
 from pipeline.engine_config import EngineConfig
-from pipeline.errors import ConfigError, GcsError
+from pipeline.errors import GcsError
 from pipeline.forecast import EdgeModel, Forecast, KalmanForecast
 from pipeline.forecast import compile_kernels as compile_forecast_kernels
+from pipeline.guidance import Guidance, GuidanceConfig
 from pipeline.heldkarp import MAX_NODES
 from pipeline.motion import Motion
-from pipeline.observe import Observation, Observer, TrackerObserver, match_truth
+from pipeline.observe import Observer, TrackerObserver
 from pipeline.planner import Flight, MovingTargetPlanner, Plan, Target
-from pipeline.prediction import Prediction, PredictorConfig, TargetPredictor
-from pipeline.tracking import TrackState
-from pipeline.turning import TurnRate
-from pipeline.types import Box, Command, CommandKind, Frame, Telemetry
+from pipeline.prediction import PredictorConfig
+from pipeline.replan_policy import ReplanConfig, ReplanPolicy
+from pipeline.snapshot import (
+    Event,
+    MissionState,
+    MissionSummary,
+    Replan,
+    Snapshot,
+    TargetStatus,
+)
+from pipeline.target_book import BookConfig, Change, TargetBook, TargetState
+from pipeline.types import Command, CommandKind, Frame, Telemetry
+
+__all__ = [  # the engine's vocabulary, importable from here as from its parts
+    "Action",
+    "AddTarget",
+    "Event",
+    "HoldMission",
+    "MissionEngine",
+    "MissionState",
+    "MissionSummary",
+    "Refusal",
+    "RefusedAction",
+    "RemoveTarget",
+    "Replan",
+    "ReplanNow",
+    "ResumeMission",
+    "ReturnHome",
+    "Snapshot",
+    "StartMission",
+    "TargetState",
+    "TargetStatus",
+    "footprint",
+]
 
 HOME = (0.0, 0.0)
 HOME_SETTLE_S = 5.0  # land after this long at home even if the drone never hovers still
-
-
-class MissionState(enum.Enum):
-    IDLE = "idle"  # watching and planning; the drone holds
-    ACTIVE = "active"  # flying the tour
-    HELD = "held"  # the operator paused the mission
-    PAUSED = "paused"  # the link is lost; resumes by itself when it is back
-    RETURNING = "returning"  # every target done: flying home
-    LANDING = "landing"
-    COMPLETE = "complete"
-
-
-class TargetState(enum.Enum):
-    TRACKING = "tracking"
-    LOST = "lost"  # the tracker lost it; the filter coasts
-    LEFT_FRAME = "left-frame"
-    STALE = "stale"  # lost for longer than `stale_after`: left out of the plan
-    UNREACHABLE = "unreachable"  # faster than the drone: no intercept exists
-    VISITED = "visited"
-
-
-# -- what the engine reports ---------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Event:
-    """Something an operator should know, with when it happened."""
-
-    time: float
-    frame: int
-    kind: str
-    message: str
-    data: Mapping[str, Any] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class Replan:
-    """One re-planning decision: why, the order before and after, and what it gained."""
-
-    time: float
-    frame: int
-    reason: str
-    old_order: tuple[int, ...]
-    new_order: tuple[int, ...]
-    gain_s: float | None  # mission time saved against keeping the old order; None if not comparable
-    switched: bool
-    mission_time: float
-
-
-@dataclass(frozen=True)
-class TargetStatus:
-    target_id: int
-    state: TargetState
-    box: Box
-    confidence: float
-    position: tuple[float, float]  # filtered ground position now, m
-    velocity: tuple[float, float]
-    position_cov: np.ndarray  # 2x2, m^2
-    intercept_point: tuple[float, float] | None
-    eta: float | None  # absolute time of the planned intercept
-    order_index: int | None  # place in the tour, 0 = next
-    visited_at: float | None
-
-    @property
-    def speed(self) -> float:
-        return math.hypot(*self.velocity)
-
-
-@dataclass(frozen=True)
-class Snapshot:
-    time: float
-    frame_index: int
-    mission: MissionState
-    targets: tuple[TargetStatus, ...]
-    plan: Plan | None
-    command: Command
-    telemetry: Telemetry
-    replans: int
-    last_replan: Replan | None
-    visited: tuple[int, ...]
-    events: tuple[Event, ...]  # raised during this step
-    refused: tuple[RefusedAction, ...] = ()  # the step's operator actions that were not taken
-
-    @property
-    def order(self) -> tuple[int, ...]:
-        return self.plan.order if self.plan else ()
-
-
-@dataclass(frozen=True)
-class MissionSummary:
-    targets_total: int
-    targets_visited: int
-    visits: tuple[tuple[int, float], ...]  # (target id, mission time of the visit)
-    not_visited: Mapping[int, str]  # target id -> why not
-    mission_time_s: float | None  # start -> home again; None if it never got home
-    returned_home: bool
-    replans: int
-
-    @property
-    def completed(self) -> bool:
-        return self.returned_home and self.targets_visited == self.targets_total
-
-
-# -- the engine ----------------------------------------------------------------------------------
-
-
-@dataclass
-class _Target:
-    predictor: TargetPredictor
-    turning: TurnRate
-    box: Box
-    confidence: float
-    state: TargetState
-    truth_id: int | None
-    marked_at: float
-    visited_at: float | None = None
-    outran: bool = False  # the planner found it faster than the drone at some point
-    last_seen: float = 0.0
 
 
 class MissionEngine:
@@ -174,21 +89,46 @@ class MissionEngine:
         observer: Observer | None = None,
         predictor: PredictorConfig | None = None,
         forecast: Forecast | None = None,
+        planner: MovingTargetPlanner | None = None,
     ) -> None:
-        self.config = config or EngineConfig()
-        self.observer = observer or TrackerObserver()
-        self.predictor_config = predictor or PredictorConfig()
-        cfg = self.config
+        self.config = cfg = config or EngineConfig()
         self.edge = EdgeModel(cfg.edge_margin, cfg.edge_look_ahead_s, cfg.edge_turn_rate_deg_s)
+        book = BookConfig(
+            predictor=predictor or PredictorConfig(),
+            lost_confidence=cfg.lost_confidence,
+            turn_window_s=cfg.turn_window_s,
+            max_turn_rate_deg_s=cfg.max_turn_rate_deg_s,
+            turn_edge_s=cfg.turn_edge_s,
+            forecast_in_view=cfg.forecast_in_view,
+        )
+        self.book = TargetBook(book, observer or TrackerObserver(), self.edge)
         self.forecast = forecast or KalmanForecast(cfg.use_prediction, edge=self.edge)
         compile_forecast_kernels()  # as the planner and the tracker do, before a live clock runs
-        exact_max = MAX_NODES if self.config.planner == "exact" else 9
-        self.planner = MovingTargetPlanner(seed=self.config.seed, exact_max=exact_max)
+        exact_max = MAX_NODES if cfg.planner == "exact" else 9
+        self.planner = planner or MovingTargetPlanner(seed=cfg.seed, exact_max=exact_max)
+        self.policy = ReplanPolicy(
+            ReplanConfig(
+                period=cfg.replan_period,
+                drift=cfg.replan_drift,
+                min_interval=cfg.replan_min_interval,
+                hysteresis_ratio=cfg.hysteresis_ratio,
+                hysteresis_s=cfg.hysteresis_s,
+                commit_s=cfg.commit_s,
+            )
+        )
+        self.guidance = Guidance(
+            GuidanceConfig(
+                drone_speed=cfg.drone_speed,
+                altitude=cfg.altitude,
+                final_approach=cfg.final_approach,
+                approach_time=cfg.approach_time,
+                match_velocity=cfg.use_prediction,
+            )
+        )
         self.state = MissionState.IDLE
-        self.auto_start = self.config.auto_start  # headless runs switch it on
+        self.auto_start = cfg.auto_start  # headless runs switch it on
         self.events: list[Event] = []
         self.replans: list[Replan] = []
-        self._targets: dict[int, _Target] = {}
         self._visited: list[int] = []
         self._plan: Plan | None = None
         self._planned_at = -math.inf
@@ -196,10 +136,16 @@ class MissionEngine:
         self._step_events: list[Event] = []
         self._t = 0.0
         self._frame = -1
+        self._footprint = np.zeros((4, 2))
+        self._motions: dict[int, Motion] = {}
         self._started_at: float | None = None
         self._home_at: float | None = None
         self._resume_state = MissionState.ACTIVE
         self._abort_reason: str | None = None
+
+    @property
+    def observer(self) -> Observer:
+        return self.book.observer
 
     # -- the step -------------------------------------------------------------------------------
 
@@ -216,17 +162,16 @@ class MissionEngine:
         """
         self._t, self._frame, self._step_events = frame.timestamp, frame.index, []
         self._footprint = footprint(frame)
-        self._predictions: dict[int, Prediction] = {}
-        self._motions: dict[int, Motion] = {}
+        self._motions = {}
+        self.book.begin(self._t, self._footprint)
         marked: list[int] = []
         refused = tuple(
             r for action in actions if (r := self._apply(action, frame, marked)) is not None
         )
-        for obs in self.observer.update(frame, skip=marked):
-            self._observe(obs, frame)
+        self._note(self.book.observe(frame, skip=marked))
         if self._auto_start_due():
             self._start()
-        self._age_lost_targets()
+        self._note(self.book.age())
         if not self._link(telemetry):
             command = Command(CommandKind.HOLD)
             return command, self._snapshot(command, telemetry, refused)
@@ -237,30 +182,13 @@ class MissionEngine:
         command = self._command(drone, telemetry)
         return command, self._snapshot(command, telemetry, refused)
 
-    def _prediction(self, target_id: int) -> Prediction:
-        """Each target's prediction for this step's time, with its turn rate, once per step."""
-        if target_id not in self._predictions:
-            target = self._targets[target_id]
-            belief = target.predictor.predict(self._t)
-            self._predictions[target_id] = replace(belief, turn_rate=target.turning.rate)
-        return self._predictions[target_id]
-
-    def _watch_turn(self, target: _Target) -> None:
-        """Feed the target's turn-rate estimate its fresh velocity (left out near the edge)."""
-        cfg, (position, velocity) = self.config, target.predictor.estimate
-        edge = cfg.forecast_in_view and self.edge.heads_in(
-            position, velocity, self._footprint, cfg.turn_edge_s
-        )
-        target.turning.observe(self._t, velocity, steady=not edge)
-
     def _motion(self, target_id: int) -> Motion:
         """Each target's forecast motion from this step's time, computed once per step."""
         if target_id not in self._motions:
-            target = self._targets[target_id]
             self._motions[target_id] = self.forecast.motion(
                 self._t,
-                self._prediction(target_id),
-                target.truth_id,
+                self.book.prediction(target_id),
+                self.book.targets[target_id].truth_id,
                 self._footprint if self.config.forecast_in_view else None,
             )
         return self._motions[target_id]
@@ -268,61 +196,28 @@ class MissionEngine:
     def _auto_start_due(self) -> bool:
         if not (self.auto_start and self.state is MissionState.IDLE and self._plannable()):
             return False
-        first_marked = min(t.marked_at for t in self._targets.values())
+        first_marked = min(t.marked_at for t in self.book.targets.values())
         return self._t - first_marked >= self.config.auto_start_after
 
-    def _observe(self, obs: Observation, frame: Frame) -> None:
-        target = self._targets.get(obs.target_id)
-        if target is None or target.state is TargetState.VISITED:
-            return
-        t, was = self._t, target.state
-        if obs.state is TrackState.TRACKING and obs.confidence >= self.config.lost_confidence:
-            ground = frame.georef.to_ground(np.array(obs.box.center))
-            if np.all(np.isfinite(ground)) and target.predictor.update(t, ground, obs.confidence):
-                target.box, target.confidence, target.last_seen = obs.box, obs.confidence, t
-                self._watch_turn(target)
-            if was in (TargetState.LOST, TargetState.LEFT_FRAME, TargetState.STALE):
-                self._event(
-                    "target-reacquired", f"target {obs.target_id} re-acquired", obs.target_id
-                )
-                self._reasons.append(f"target {obs.target_id} re-acquired")
-            if was is not TargetState.UNREACHABLE:
-                target.state = TargetState.TRACKING
-            return
-        target.predictor.coast(t)
-        target.confidence = obs.confidence
-        lost = TargetState.LEFT_FRAME if obs.state is TrackState.LEFT_FRAME else TargetState.LOST
-        if was in (TargetState.TRACKING, TargetState.UNREACHABLE):
-            target.state = lost
-            what = "left the frame" if lost is TargetState.LEFT_FRAME else "lost by the tracker"
-            self._event(f"target-{lost.value}", f"target {obs.target_id} {what}", obs.target_id)
-
-    def _age_lost_targets(self) -> None:
-        for target_id, target in self._targets.items():
-            lost = target.state in (TargetState.LOST, TargetState.LEFT_FRAME)
-            if lost and target.predictor.stale:
-                target.state = TargetState.STALE
-                self._event(
-                    "target-stale",
-                    f"target {target_id} lost too long, left out of the plan",
-                    target_id,
-                )
-                self._reasons.append(f"target {target_id} stale")
+    # -- operator actions -----------------------------------------------------------------------
 
     def _apply(self, action: Action, frame: Frame, marked: list[int]) -> RefusedAction | None:
         """Take one operator action, or say why not (then nothing changed)."""
         refusal = self._refusal(action)
         if refusal is None and isinstance(action, AddTarget):
             try:
-                marked.append(self._add_target(frame, action.box))
+                target_id, change = self.book.mark(frame, action.box)
             except GcsError as exc:  # the box cannot start a track: nothing was added
                 refusal = Refusal.BAD_BOX, str(exc)
+            else:
+                marked.append(target_id)
+                self._note([change])
         if refusal is not None:
             reason, message = refusal
             self._event("action-refused", message, reason=reason.value)
             return RefusedAction(action, reason, message)
         if isinstance(action, RemoveTarget):
-            self._remove_target(action.target_id)
+            self._note([self.book.remove(action.target_id)])
         elif isinstance(action, StartMission):
             self._start()
         elif isinstance(action, HoldMission):
@@ -342,7 +237,7 @@ class MissionEngine:
     def _refusal(self, action: Action) -> tuple[Refusal, str] | None:
         """Why the mission cannot take `action` now (the box of an AddTarget is checked on use)."""
         state = self.state
-        if isinstance(action, RemoveTarget) and action.target_id not in self._targets:
+        if isinstance(action, RemoveTarget) and action.target_id not in self.book.targets:
             return Refusal.NO_SUCH_TARGET, f"no target {action.target_id} to remove"
         if isinstance(action, StartMission):
             if not self._plannable():
@@ -358,42 +253,13 @@ class MissionEngine:
             return Refusal.NOT_UNDERWAY, f"cannot return home: the mission is {state.value}"
         return None
 
+    # -- the mission's states -------------------------------------------------------------------
+
     def _start(self) -> None:
         self.state, self._started_at = MissionState.ACTIVE, self._t
-        self._event("mission-started", f"mission started with {len(self._active())} targets")
+        active = len(self.book.active())
+        self._event("mission-started", f"mission started with {active} targets")
         self._reasons.append("mission started")
-
-    def _add_target(self, frame: Frame, box: Box) -> int:
-        """Start tracking an operator's box on `frame`; returns the new target id.
-
-        Everything that can refuse the box runs before the observer takes it, so a refused box
-        leaves no track behind.
-        """
-        if not box.is_valid():
-            raise ConfigError(f"a target box needs a positive size, got {box.as_tuple()}")
-        ground = frame.georef.to_ground(np.array(box.center))
-        predictor = TargetPredictor(self.predictor_config, frame.timestamp, ground)
-        target_id = self.observer.add(frame, box)
-        truth = match_truth(frame, box)
-        self._targets[target_id] = _Target(
-            predictor=predictor,
-            turning=TurnRate(self.config.turn_window_s, self.config.max_turn_rate_deg_s),
-            box=box,
-            confidence=1.0,
-            state=TargetState.TRACKING,
-            truth_id=truth.target_id if truth else None,
-            marked_at=frame.timestamp,
-            last_seen=frame.timestamp,
-        )
-        self._event("target-added", f"target {target_id} marked", target_id)
-        self._reasons.append(f"target {target_id} added")
-        return target_id
-
-    def _remove_target(self, target_id: int) -> None:
-        del self._targets[target_id]
-        self.observer.remove(target_id)
-        self._event("target-removed", f"target {target_id} removed", target_id)
-        self._reasons.append(f"target {target_id} removed")
 
     def _link(self, telemetry: Telemetry) -> bool:
         if not telemetry.link_ok:
@@ -410,17 +276,15 @@ class MissionEngine:
     def _check_visits(self, drone: np.ndarray, frame: Frame) -> None:
         truth = {t.target_id: t for t in frame.truth or ()}
         radius = self.config.capture_radius
-        for target_id, target in self._active().items():
-            estimate = self._prediction(target_id).position
+        for target_id, target in self.book.active().items():
+            estimate = self.book.prediction(target_id).position
             d_est = float(np.hypot(*(estimate - drone)))
             real = truth.get(target.truth_id) if target.truth_id is not None else None
             # With ground truth, only a real capture counts; otherwise the estimate decides.
             d_true = float(np.hypot(*(np.array(real.position_m) - drone))) if real else None
             if (d_true if d_true is not None else d_est) > radius:
                 continue
-            # A visited target stays tracked: its track is what keeps another target that
-            # crosses it from taking its place (the tracker freezes tracks that overlap).
-            target.state, target.visited_at = TargetState.VISITED, self._t
+            self.book.visit(target_id)
             self._visited.append(target_id)
             data = {"estimate_distance_m": d_est, "truth_distance_m": d_true}
             self._event("target-visited", f"target {target_id} visited", target_id, **data)
@@ -438,90 +302,56 @@ class MissionEngine:
 
     # -- planning -------------------------------------------------------------------------------
 
-    def _active(self) -> dict[int, _Target]:
-        """Targets still to visit whose position is known well enough to plan on."""
-        gone = (TargetState.VISITED, TargetState.STALE)
-        return {i: t for i, t in self._targets.items() if t.state not in gone}
-
     def _plannable(self) -> bool:
         """Something left to fly for: a catchable target, or targets the planner has not judged."""
-        active = self._active().values()
+        active = self.book.active().values()
         catchable = any(t.state is not TargetState.UNREACHABLE for t in active)
         return catchable or (bool(active) and self._plan is None)
 
     def _planning_inputs(self) -> list[Target]:
-        return [(target_id, self._motion(target_id)) for target_id in self._active()]
+        return [(target_id, self._motion(target_id)) for target_id in self.book.active()]
 
     def _plan_if_needed(self, drone: np.ndarray, flight: Flight) -> None:
-        """Re-plan when due, from where the drone is and how it is flying, to home."""
+        """Re-plan when the policy says so, from where the drone is and how it flies, to home."""
         if self.state not in (MissionState.IDLE, MissionState.ACTIVE, MissionState.HELD):
             return
         targets = self._planning_inputs()
         if not targets:
             self._plan, self._reasons = None, []
             return
-        cfg, speed = self.config, self.config.drone_speed
         current = None
         if self._plan is not None:
             current = self.planner.evaluate(
-                drone, self._t, speed, targets, self._plan.order, flight
+                drone, self._t, self.config.drone_speed, targets, self._plan.order, flight
             )
-        reason = self._reasons[0] if self._reasons else None
-        if reason is None and current is not None:
-            if self._t - self._planned_at >= cfg.replan_period:
-                reason = "periodic"
-            elif (
-                self._t - self._planned_at >= cfg.replan_min_interval
-                and _drift(self._plan, current) > cfg.replan_drift
-            ):
-                reason = "prediction drift"
-        if reason is None and self._plan is None:
-            reason = "first plan"
+        pending = self._reasons[0] if self._reasons else None
+        reason = self.policy.trigger(self._t, self._planned_at, self._plan, current, pending)
         if reason is None:
             self._plan = current
             return
         self._reasons = []
         new = self._solve(drone, targets, flight)
         old_order = self._plan.order if self._plan else ()
-        comparable = (
-            current is not None
-            and set(current.order) | set(current.unreachable) == {t[0] for t in targets}
-            and math.isfinite(current.mission_time)
-        )
-        gain = current.mission_time - new.mission_time if comparable else None
-        threshold = (
-            max(cfg.hysteresis_s, cfg.hysteresis_ratio * (current.mission_time - self._t))
-            if comparable
-            else 0.0
-        )
-        switched = not comparable or (gain is not None and gain > threshold)
-        if switched and comparable and self._committed(current, new):
-            switched = False
-        self._plan = new if switched else current
+        decision = self.policy.decide(self._t, current, new, {t[0] for t in targets})
+        self._plan = current if current is not None and not decision.adopt else new
         self._planned_at = self._t
-        record = Replan(
-            self._t,
-            self._frame,
-            reason,
-            old_order,
-            self._plan.order,
-            gain,
-            switched,
-            self._plan.mission_time,
+        self.replans.append(
+            Replan(
+                self._t,
+                self._frame,
+                reason,
+                old_order,
+                self._plan.order,
+                decision.gain_s,
+                decision.adopt,
+                self._plan.mission_time,
+                decision.reason,
+            )
         )
-        self.replans.append(record)
-        for target_id in new.unreachable:
-            target = self._targets[target_id]
-            if target.state is not TargetState.UNREACHABLE:
-                target.state, target.outran = TargetState.UNREACHABLE, True
-                self._event(
-                    "target-unreachable", f"target {target_id} is faster than the drone", target_id
-                )
-        for target_id in self._plan.order:
-            if self._targets[target_id].state is TargetState.UNREACHABLE:
-                self._targets[target_id].state = TargetState.TRACKING
+        self._note(self.book.judge(new.unreachable, self._plan.order))
         # Told while flying only: before the start the order settles as the filters converge.
-        if switched and old_order != self._plan.order and self.state is MissionState.ACTIVE:
+        if decision.adopt and old_order != self._plan.order and self.state is MissionState.ACTIVE:
+            gain = decision.gain_s
             gain_text = f", {gain:.2f} s quicker" if gain is not None else ""
             self._event(
                 "replan",
@@ -531,13 +361,6 @@ class MissionEngine:
                 new=list(self._plan.order),
                 gain_s=gain,
             )
-
-    def _committed(self, current: Plan, new: Plan) -> bool:
-        """True when the drone is about to catch the current next target and the new plan would
-        turn it away: predictions wobble most at short range, where turning costs the most."""
-        if not current.order or not new.order or current.order[0] == new.order[0]:
-            return False
-        return current.intercept_times[0] - self._t < self.config.commit_s
 
     def _solve(self, drone: np.ndarray, targets: Sequence[Target], flight: Flight) -> Plan:
         cfg = self.config
@@ -565,9 +388,7 @@ class MissionEngine:
             ):
                 self.state = MissionState.LANDING
             else:
-                return Command(
-                    CommandKind.GOTO, position=HOME, speed=cfg.drone_speed, altitude=cfg.altitude
-                )
+                return self.guidance.goto(HOME)
         if self.state is MissionState.LANDING:
             if not telemetry.in_air and telemetry.altitude < 0.5:
                 self.state = MissionState.COMPLETE
@@ -575,40 +396,8 @@ class MissionEngine:
             return Command(CommandKind.LAND)
         if self.state is not MissionState.ACTIVE or not self._plan or not self._plan.order:
             return Command(CommandKind.HOLD)
-        # Aim where the forecast says the next target will be met (where it is, if never).
         motion = self._motion(self._plan.order[0])
-        dt = motion.meet(self._t, drone, cfg.drone_speed)
-        here = motion.at(self._t)
-        aim = motion.at(self._t + dt) if math.isfinite(dt) else here
-        # Never aim past the ground the camera sees: a target tracked inside it either turns
-        # before the edge or leaves, and either way the edge is the last fix. The aim is cut
-        # back to where the line here -> aim leaves the footprint: here + (aim - here) min(1, u).
-        aim = here + (aim - here) * min(1.0, _exit_time(here, aim - here, self._footprint))
-        delta = aim - drone
-        distance = float(np.hypot(*delta))
-        point = (float(aim[0]), float(aim[1]))
-        if distance > cfg.final_approach:
-            return Command(
-                CommandKind.GOTO, position=point, speed=cfg.drone_speed, altitude=cfg.altitude
-            )
-        # Final approach: full speed along the line of sight to the aim point, no braking ...
-        direction = delta / distance if distance > 1e-9 else np.zeros(2)
-        velocity = direction * cfg.drone_speed
-        if cfg.use_prediction and cfg.approach_time > 0:
-            # ... but once the drone can, it flies the target's velocity plus the gap r closed in
-            # approach_time T, v = v_target + r / T (r shrinks as e^(-t / T)): slower than flat
-            # out, so at the acceleration limit it turns tighter and sweeps past fewer targets it
-            # passes close by, and it meets each one near its velocity, not across it.
-            match = motion.velocity_at(self._t) + (here - drone) / cfg.approach_time
-            if float(np.hypot(*match)) <= cfg.drone_speed:
-                velocity = match
-        return Command(
-            CommandKind.VELOCITY,
-            position=point,
-            velocity=(float(velocity[0]), float(velocity[1])),
-            speed=cfg.drone_speed,
-            altitude=cfg.altitude,
-        )
+        return self.guidance.pursue(self._t, drone, motion, self._footprint)
 
     # -- reporting ------------------------------------------------------------------------------
 
@@ -618,6 +407,13 @@ class MissionEngine:
         event = Event(self._t, self._frame, kind, message, data)
         self.events.append(event)
         self._step_events.append(event)
+
+    def _note(self, changes: Iterable[Change]) -> None:
+        """The book's changes as events, and as re-plan reasons where they call for one."""
+        for change in changes:
+            self._event(change.kind, change.message, change.target_id)
+            if change.replan is not None:
+                self._reasons.append(change.replan)
 
     @property
     def mission_time(self) -> float | None:
@@ -631,10 +427,13 @@ class MissionEngine:
         plan = self._plan
         order = {tid: k for k, tid in enumerate(plan.order)} if plan else {}
         statuses = []
-        for target_id, target in self._targets.items():
-            pred = self._prediction(target_id)
+        for target_id, target in self.book.targets.items():
+            pred = self.book.prediction(target_id)
             k = order.get(target_id)
-            point = tuple(float(v) for v in plan.intercept_points[k]) if k is not None else None
+            point = None
+            if plan is not None and k is not None:
+                x, y = plan.intercept_points[k]
+                point = (float(x), float(y))
             statuses.append(
                 TargetStatus(
                     target_id=target_id,
@@ -644,8 +443,8 @@ class MissionEngine:
                     position=(float(pred.position[0]), float(pred.position[1])),
                     velocity=(float(pred.velocity[0]), float(pred.velocity[1])),
                     position_cov=pred.covariance[:2, :2],
-                    intercept_point=point,  # type: ignore[arg-type]
-                    eta=float(plan.intercept_times[k]) if k is not None else None,
+                    intercept_point=point,
+                    eta=float(plan.intercept_times[k]) if plan and k is not None else None,
                     order_index=k,
                     visited_at=target.visited_at,
                 )
@@ -668,9 +467,11 @@ class MissionEngine:
     def summary(self) -> MissionSummary:
         """Who was visited when, who was not and why, and the mission time."""
         start = self._started_at or 0.0
+        targets = self.book.targets
         visits = tuple(
-            (tid, self._targets[tid].visited_at - start)  # type: ignore[operator]
+            (tid, visited_at - start)
             for tid in self._visited
+            if (visited_at := targets[tid].visited_at) is not None
         )
         reasons = {
             TargetState.LOST: "lost by the tracker",
@@ -684,11 +485,11 @@ class MissionEngine:
             + reasons[t.state]
             if t.state is not TargetState.UNREACHABLE
             else reasons[t.state]
-            for tid, t in self._targets.items()
+            for tid, t in targets.items()
             if t.visited_at is None
         }
         return MissionSummary(
-            targets_total=len(self._targets),
+            targets_total=len(targets),
             targets_visited=len(self._visited),
             visits=visits,
             not_visited=not_visited,
@@ -702,29 +503,3 @@ def footprint(frame: Frame) -> np.ndarray:
     """The ground the frame shows: its four corners mapped to metres (4 x 2)."""
     h, w = frame.image.shape[:2]
     return frame.georef.to_ground(np.array([[0.0, 0.0], [w, 0.0], [w, h], [0.0, h]]))
-
-
-def _exit_time(p: np.ndarray, v: np.ndarray, polygon: np.ndarray) -> float:
-    """When the ray p + v t, from p inside the convex polygon, leaves it (inf if it never does).
-
-    Per edge a -> b the ray meets the edge's line where cross(b - a, p + v t - a) = 0; from inside,
-    the first such crossing at t > 0 is the exit.
-    """
-    exits = []
-    for a, b in zip(polygon, np.roll(polygon, -1, axis=0), strict=True):
-        e = b - a
-        side = e[0] * (p[1] - a[1]) - e[1] * (p[0] - a[0])
-        rate = e[0] * v[1] - e[1] * v[0]
-        if rate != 0.0 and (t := -side / rate) > 0.0:
-            exits.append(t)
-    return min(exits) if exits else math.inf
-
-
-def _drift(old: Plan, new: Plan) -> float:
-    """Largest move of a planned intercept point between two costings of the same order."""
-    if old.order != new.order or not old.order:
-        return math.inf if old.order != new.order else 0.0
-    return max(
-        float(np.hypot(*(np.asarray(a) - np.asarray(b))))
-        for a, b in zip(old.intercept_points, new.intercept_points, strict=True)
-    )

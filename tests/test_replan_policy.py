@@ -1,0 +1,58 @@
+"""The re-plan policy on hand-made plans: when a re-plan is due, and when a new order is flown."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pipeline.planner import Plan
+from pipeline.replan_policy import ReplanConfig, ReplanPolicy, drift
+
+POLICY = ReplanPolicy(ReplanConfig(period=1.0, drift=5.0, min_interval=0.25, commit_s=3.0))
+
+
+def plan(order: tuple[int, ...], mission_time: float, first_eta: float = 20.0, shift=0.0) -> Plan:
+    """A tour visiting `order` with its first intercept at `first_eta`, home at `mission_time`."""
+    times = tuple(first_eta + 5.0 * k for k in range(len(order)))
+    points = tuple(np.array([10.0 * k + shift, 0.0]) for k in range(len(order)))
+    return Plan(order, times, points, (), mission_time, 100.0, 0.0)
+
+
+def test_a_re_plan_is_due_on_news_first_then_on_the_period_then_on_drift() -> None:
+    flown = plan((1, 2), 40.0)
+    assert POLICY.trigger(0.0, -math.inf, None, None, None) == "first plan"
+    assert POLICY.trigger(0.5, 0.0, flown, flown, "target 3 added") == "target 3 added"
+    assert POLICY.trigger(1.0, 0.0, flown, flown, None) == "periodic"
+    assert POLICY.trigger(0.5, 0.0, flown, flown, None) is None
+    moved = plan((1, 2), 40.0, shift=6.0)
+    assert drift(flown, moved) == 6.0
+    assert POLICY.trigger(0.5, 0.0, flown, moved, None) == "prediction drift"
+    assert POLICY.trigger(0.1, 0.0, flown, moved, None) is None  # too soon after the last one
+
+
+def test_a_new_order_is_flown_only_when_it_buys_more_than_the_hysteresis() -> None:
+    current = plan((1, 2), 40.0)
+    ids = {1, 2}
+    # 2 % of the 40 s left is 0.8 s: 0.5 s quicker is not enough, 1.5 s is.
+    keep = POLICY.decide(0.0, current, plan((2, 1), 39.5), ids)
+    assert (keep.adopt, keep.gain_s) == (False, 0.5)
+    assert "not more than 0.80 s" in keep.reason
+    take = POLICY.decide(0.0, current, plan((2, 1), 38.5), ids)
+    assert (take.adopt, take.gain_s) == (True, 1.5)
+
+
+def test_close_to_the_next_intercept_the_drone_keeps_that_target_next() -> None:
+    current = plan((1, 2), 40.0, first_eta=2.0)  # target 1 is caught in 2 s
+    turn_away = POLICY.decide(0.0, current, plan((2, 1), 30.0), {1, 2})
+    assert not turn_away.adopt
+    assert turn_away.reason == "about to catch the next target"
+    same_next = POLICY.decide(0.0, current, plan((1, 2), 30.0), {1, 2})
+    assert same_next.adopt
+
+
+def test_a_plan_over_other_targets_or_that_never_gets_home_is_not_compared() -> None:
+    for current in (None, plan((1,), 40.0), plan((1, 2), math.inf)):
+        decision = POLICY.decide(0.0, current, plan((2, 1), 45.0), {1, 2})
+        assert decision.adopt
+        assert decision.gain_s is None
