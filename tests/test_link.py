@@ -10,6 +10,7 @@ import pytest
 from vehicle_fixtures import free_udp_port, link_to, running_sim, wait_until
 
 from gcs.geodesy import LocalFrame
+from gcs.link.control import ControlMode
 from gcs.link.mavsdk_vehicle import LinkConfig, MavsdkVehicle
 from pipeline.errors import VehicleError
 from pipeline.types import Command, CommandKind, HomePoint, Telemetry
@@ -49,7 +50,7 @@ def test_a_whole_flight_offboard(tmp_path: Path) -> None:
         assert tel.in_air
         assert tel.altitude == pytest.approx(10.0, abs=1.0)
         assert tel.flight_mode == "OFFBOARD"
-        assert v.control == "offboard"
+        assert v.control is ControlMode.OFFBOARD
 
         tel = fly_to(v, (60.0, 40.0), speed=10.0, timeout=20)
         # lat/lon and local metres agree through the geodesy around the vehicle's home
@@ -72,7 +73,7 @@ def test_a_whole_flight_offboard(tmp_path: Path) -> None:
         fly_to(v, (10.0, 5.0), speed=12.0, timeout=20)
 
         v.return_to_launch()  # the autopilot's RTL: home, land, disarm
-        assert v.control == "autopilot"
+        assert v.control is ControlMode.AUTOPILOT
         v.command(Command(CommandKind.GOTO, position=(50.0, 50.0)))  # ignored while RTL runs
         landed = v.wait_for(lambda t: not t.armed and not t.in_air, 20)
         assert landed is not None
@@ -83,7 +84,7 @@ def test_a_whole_flight_offboard(tmp_path: Path) -> None:
 
         v.resume()  # after an RTL, resume takes off again and hands back to the engine
         assert v.telemetry().in_air
-        assert v.control == "offboard"
+        assert v.control is ControlMode.OFFBOARD
         v.command(Command(CommandKind.LAND))
         assert v.wait_for(lambda t: not t.armed and not t.in_air, 20) is not None
 
@@ -99,7 +100,7 @@ def test_a_whole_flight_offboard(tmp_path: Path) -> None:
 def test_goto_fallback_when_offboard_is_refused(tmp_path: Path) -> None:
     with running_sim(tmp_path, "--no-offboard") as sim, link_to(sim) as v:
         v.start(8.0)
-        assert v.control == "goto"
+        assert v.control is ControlMode.GOTO
         assert any("offboard" in e and "goto_location" in e for e in v.events())
         tel = fly_to(v, (30.0, -20.0), speed=8.0, timeout=20)
         assert tel.flight_mode == "HOLD"  # PX4 flies DO_REPOSITION in Hold

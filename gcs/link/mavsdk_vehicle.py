@@ -7,6 +7,11 @@ offboard). When the vehicle refuses offboard it flies the same commands with got
 (DO_REPOSITION). It watches the link (no heartbeat or position for `link_timeout_s` -> link_ok
 False), re-enters offboard when the link comes back, and after an autopilot restart arms and
 takes off again. Every refusal carries MAVSDK's result name, as a `VehicleError` or an event.
+
+It is the wiring of named parts: the thread/asyncio bridge (`gcs.link.bridge`), the telemetry
+cache with the one NED <-> ENU conversion (`gcs.link.telemetry`), the control mode and override
+with their transitions under the link's one lock (`gcs.link.control`), and the recovery decisions
+(`gcs.link.recovery`).
 """
 
 from __future__ import annotations
@@ -19,7 +24,7 @@ import threading
 import time
 from collections.abc import Callable, Coroutine
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
@@ -29,12 +34,17 @@ from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 from mavsdk.exceptions import MavsdkError
 from mavsdk.plugins.offboard import PositionNedYaw, VelocityNedYaw
 
-from gcs.geodesy import LocalFrame
-from gcs.link.setpoints import Setpoint, SetpointLimits, setpoint_for, stopping_point
+from gcs.link.bridge import LoopThread
+from gcs.link.control import Control, ControlMode, Override
+from gcs.link.recovery import LinkChange, LinkWatch, Remedy, Verdict, check_vehicle, remedy
+from gcs.link.setpoints import Setpoint, SetpointLimits, setpoint_for
+from gcs.link.telemetry import RawTelemetry, TelemetryCache, enu_to_ned
 from pipeline.errors import VehicleError
 from pipeline.types import Command, CommandKind, HomePoint, Telemetry
 
 _STOPS = (CommandKind.HOLD, CommandKind.LAND)  # commands the stream flies as a hold in place
+_AUTOPILOT_OVERRIDES = (Override.RETURN, Override.LAND, Override.ABORT)
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -51,28 +61,6 @@ class LinkConfig:
     goto_refresh_s: float = 1.0  # goto fallback: resend the target at most this often
 
 
-@dataclass
-class _Raw:
-    """The latest telemetry as MAVSDK delivered it (written by the loop thread only)."""
-
-    lat: float = math.nan
-    lon: float = math.nan
-    amsl: float = math.nan
-    rel_alt: float = 0.0
-    ned: tuple[float, float, float] = (0.0, 0.0, 0.0)  # vehicle's local north, east, down
-    vel_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    heading: float = 0.0
-    battery: float = math.nan
-    mode: str = "UNKNOWN"
-    armed: bool = False
-    in_air: bool = False
-    home: HomePoint | None = None
-    global_ok: bool = False
-    home_ok: bool = False
-    armable: bool = False
-    heard: float = -math.inf  # monotonic time of the last heartbeat or position
-
-
 class MavsdkVehicle:
     """A MAVSDK-connected vehicle obeying engine `Command`s (see pipeline.vehicle.Vehicle).
 
@@ -82,19 +70,15 @@ class MavsdkVehicle:
 
     def __init__(self, config: LinkConfig | None = None, home: HomePoint | None = None) -> None:
         self.config = config or LinkConfig()
-        self._fixed_home = home
-        self._frame: LocalFrame | None = LocalFrame(home) if home else None
-        self._lock = threading.RLock()  # re-entrant: wait_for reads telemetry while holding it
-        self._raw = _Raw()
-        self._updated = threading.Condition(self._lock)
+        # The link's one lock (re-entrant: wait_for reads telemetry while holding it); the
+        # telemetry cache and the control state are guarded by it too.
+        self._lock = threading.RLock()
+        self._telemetry = TelemetryCache(self._lock, home, self._event)
+        self._state = Control(self._lock)
+        self._watch = LinkWatch(self.config.link_timeout_s)
         self._cmd = Command(CommandKind.HOLD)
         self._hold_at = (0.0, 0.0)
-        self._override: str | None = None  # "hold", "return", "land", "abort"
-        self._control = "idle"  # "offboard", "goto", "autopilot" (RTL/land), "idle"
         self._mission_alt = 10.0
-        self._flying = False  # we took off and have not landed on purpose
-        self._link_ok = False
-        self._linked = False  # the link has been up once (later ups are restorations)
         self._error: VehicleError | None = None
         self._events: list[str] = []
         self._sent: list[float] = []  # monotonic times of streamed setpoints (last 30 s)
@@ -102,16 +86,10 @@ class MavsdkVehicle:
         self._recovering = False
         self._recovery: asyncio.Future | None = None
         self._entering: asyncio.Lock | None = None
-        self.distance_flown = 0.0
-        self._last_pos: tuple[float, float] | None = None
-        self._loop = asyncio.new_event_loop()
-        self._thread = threading.Thread(target=self._loop.run_forever, name="mavsdk-link")
-        self._thread.daemon = True
-        self._thread.start()
+        self._bridge = LoopThread("mavsdk-link")
         self._mavsdk: Mavsdk | None = None
-        self._tasks: list[asyncio.Task] = []
+        self._tasks: list[asyncio.Future] = []
         self._wake: asyncio.Event | None = None
-        self._closed = False
 
     # ---- the Vehicle protocol --------------------------------------------------------------
 
@@ -137,13 +115,12 @@ class MavsdkVehicle:
         if (
             cmd.kind is CommandKind.LAND
             and previous is not CommandKind.LAND
-            and self._override is None
+            and self._state.override is None
         ):
             self._land_or_landed()
-            self._flying = False
-            self._control = "autopilot"
+            self._state.to_autopilot()
         elif self._wake is not None:
-            self._loop.call_soon_threadsafe(self._wake.set)
+            self._bridge.call_soon(self._wake.set)
 
     def advance(self, t: float) -> Telemetry:
         """The latest telemetry, stamped with mission time `t` (the caller paces the clock)."""
@@ -154,16 +131,7 @@ class MavsdkVehicle:
         return self.telemetry(t)
 
     def close(self) -> None:
-        if self._closed:
-            return
-        self._closed = True
-        if self._loop.is_running():
-            with contextlib.suppress(Exception):
-                asyncio.run_coroutine_threadsafe(self._shutdown(), self._loop).result(5.0)
-            self._loop.call_soon_threadsafe(self._loop.stop)
-            self._thread.join(timeout=5.0)
-        if not self._loop.is_running():
-            self._loop.close()
+        self._bridge.close(self._shutdown())
 
     def __enter__(self) -> MavsdkVehicle:
         return self
@@ -178,41 +146,36 @@ class MavsdkVehicle:
         self._check_not_aborted("hold")
         with self._lock:
             self._hold_at = self._stopping_point()
-        self._override = "hold"
+        self._state.set_override(Override.HOLD)
         self._event("operator: hold")
-        if self._control == "autopilot" and self._raw.in_air:
+        if self._state.mode is ControlMode.AUTOPILOT and self._telemetry.raw.in_air:
             self._take_back()
 
     def resume(self) -> None:
         """Give control back to the engine: offboard again, or a new take-off if it landed."""
         self._check_not_aborted("resume")
-        self._override = None
+        self._state.set_override(None)
         self._event("operator: resume")
-        if self._control == "autopilot":
+        if self._state.mode is ControlMode.AUTOPILOT:
             self._take_back()
 
     def return_to_launch(self) -> None:
         """The autopilot's RTL: fly home and land there (`resume()` takes off again)."""
         self._check_not_aborted("return")
-        self._override = "return"
-        self._control = "autopilot"
-        self._flying = False  # landing at home is wanted, not a restart to recover from
+        # Landing at home is wanted, not a restart to recover from.
+        self._state.to_autopilot(Override.RETURN)
         self._event("operator: return to launch")
         self._run(self._action("return to launch", lambda a: a.return_to_launch()), 10.0)
 
     def land(self) -> None:
         self._check_not_aborted("land")
-        self._override = "land"
-        self._control = "autopilot"
-        self._flying = False
+        self._state.to_autopilot(Override.LAND)
         self._event("operator: land")
         self._land_or_landed(on_ground_ok=False)
 
     def abort(self) -> None:
         """End the mission now: land where the vehicle is; nothing but this link's close after."""
-        self._override = "abort"
-        self._control = "autopilot"
-        self._flying = False
+        self._state.to_autopilot(Override.ABORT)
         self._event("operator: abort, landing in place")
         self._land_or_landed()
 
@@ -236,8 +199,8 @@ class MavsdkVehicle:
 
     def _take_back(self) -> None:
         """From an autopilot action back to link control: offboard if flying, else take off."""
-        if self._raw.in_air:
-            self._flying = True
+        if self._telemetry.raw.in_air:
+            self._state.took_off()
             self._run(self._enter_control(), self.config.ready_timeout_s)
         else:
             self._run(self._take_off(self._mission_alt), 3 * self.config.ready_timeout_s)
@@ -246,12 +209,17 @@ class MavsdkVehicle:
 
     @property
     def link_ok(self) -> bool:
-        return self._link_ok
+        return self._watch.ok
 
     @property
-    def control(self) -> str:
+    def control(self) -> ControlMode:
         """How the vehicle is being flown: offboard, goto, autopilot or idle."""
-        return self._control
+        return self._state.mode
+
+    @property
+    def distance_flown(self) -> float:
+        """Metres flown in the air since the link connected (from position reports)."""
+        return self._telemetry.distance_flown
 
     def events(self) -> list[str]:
         """Messages for the operator since the last call (link, mode and vehicle texts)."""
@@ -266,29 +234,12 @@ class MavsdkVehicle:
         return [b - a for a, b in itertools.pairwise(ts)]
 
     def telemetry(self, t: float = 0.0) -> Telemetry:
-        with self._lock:
-            r = self._raw
-            pos = self._local_position()
-            vn, ve, _ = r.vel_ned
-            return Telemetry(
-                time=t,
-                position=pos,
-                velocity=(ve, vn),
-                altitude=r.rel_alt,
-                heading_deg=r.heading,
-                lat_deg=r.lat,
-                lon_deg=r.lon,
-                battery=r.battery if math.isfinite(r.battery) else 1.0,
-                flight_mode=r.mode,
-                armed=r.armed,
-                in_air=r.in_air,
-                link_ok=self._link_ok,
-            )
+        return self._telemetry.telemetry(t, self._watch.ok)
 
     def wait_for(self, predicate: Callable[[Telemetry], bool], timeout: float) -> Telemetry | None:
         """Block until a telemetry update satisfies `predicate`; None after `timeout` s."""
         deadline = time.monotonic() + timeout
-        with self._updated:
+        with self._telemetry.updated:
             while True:
                 tel = self.telemetry()
                 if predicate(tel):
@@ -296,20 +247,12 @@ class MavsdkVehicle:
                 left = deadline - time.monotonic()
                 if left <= 0:
                     return None
-                self._updated.wait(min(left, 0.1))
+                self._telemetry.updated.wait(min(left, 0.1))
 
     # ---- internals: the loop thread ---------------------------------------------------------
 
-    def _run(self, coro: Coroutine[Any, Any, Any], timeout: float) -> Any:
-        if self._closed:
-            coro.close()
-            raise VehicleError("the vehicle link is closed")
-        fut = asyncio.run_coroutine_threadsafe(coro, self._loop)
-        try:
-            return fut.result(timeout)
-        except TimeoutError:
-            fut.cancel()
-            raise VehicleError(f"the vehicle did not answer within {timeout:g} s") from None
+    def _run(self, coro: Coroutine[Any, Any, T], timeout: float) -> T:
+        return self._bridge.run(coro, timeout)
 
     async def _connect(self) -> None:
         cfg = self.config
@@ -332,19 +275,20 @@ class MavsdkVehicle:
         telemetry = TelemetryAsync(system)
         direct = MavlinkDirectAsync(system)
         self._wake = asyncio.Event()
-        self._heard()
+        cache = self._telemetry
+        cache.heard()
         streams: list[tuple[Any, Callable[[Any], None]]] = [
-            (telemetry.subscribe_position(), self._on_position),
-            (telemetry.subscribe_position_velocity_ned(), self._on_local),
-            (telemetry.subscribe_heading(), self._on_heading),
-            (telemetry.subscribe_battery(), self._on_battery),
-            (telemetry.subscribe_flight_mode(), self._on_mode),
-            (telemetry.subscribe_armed(), self._on_armed),
-            (telemetry.subscribe_in_air(), self._on_in_air),
-            (telemetry.subscribe_home(), self._on_home),
-            (telemetry.subscribe_health(), self._on_health),
-            (telemetry.subscribe_status_text(), self._on_status_text),
-            (direct.subscribe_message("HEARTBEAT"), lambda _m: self._heard()),
+            (telemetry.subscribe_position(), cache.on_position),
+            (telemetry.subscribe_position_velocity_ned(), cache.on_local),
+            (telemetry.subscribe_heading(), cache.on_heading),
+            (telemetry.subscribe_battery(), cache.on_battery),
+            (telemetry.subscribe_flight_mode(), cache.on_mode),
+            (telemetry.subscribe_armed(), cache.on_armed),
+            (telemetry.subscribe_in_air(), cache.on_in_air),
+            (telemetry.subscribe_home(), cache.on_home),
+            (telemetry.subscribe_health(), cache.on_health),
+            (telemetry.subscribe_status_text(), cache.on_status_text),
+            (direct.subscribe_message("HEARTBEAT"), lambda _m: cache.heard()),
         ]
         self._tasks = [asyncio.ensure_future(self._pump(gen, fn)) for gen, fn in streams]
         self._tasks.append(asyncio.ensure_future(self._control_loop()))
@@ -378,11 +322,12 @@ class MavsdkVehicle:
             lambda r: r.rel_alt >= 0.9 * altitude - 0.3, "reach the take-off altitude"
         )
         with self._lock:
-            self._hold_at = self._local_position()
-            self._last_pos = self._hold_at
-            if not self._flying:  # a first take-off hovers; after a restart the mission goes on
+            self._hold_at = self._telemetry.local_position()
+            self._telemetry.last_pos = self._hold_at
+            # A first take-off hovers; after a restart the mission goes on.
+            if not self._state.flying:
                 self._cmd = Command(CommandKind.HOLD, altitude=altitude)
-        self._flying = True
+        self._state.took_off()
         await self._enter_control()
 
     async def _wait_ready(self) -> None:
@@ -390,12 +335,12 @@ class MavsdkVehicle:
         deadline = time.monotonic() + self.config.ready_timeout_s
         while True:
             with self._lock:
-                r = self._raw
+                r = self._telemetry.raw
                 missing = [
                     name
                     for name, ok in (
                         ("global position estimate", r.global_ok),
-                        ("home position", r.home_ok and (r.home or self._fixed_home)),
+                        ("home position", r.home_ok and (r.home or self._telemetry.fixed_home)),
                         ("armable (pre-arm checks)", r.armable),
                     )
                     if not ok
@@ -406,11 +351,11 @@ class MavsdkVehicle:
                 raise VehicleError("vehicle not ready to fly: no " + ", no ".join(missing))
             await asyncio.sleep(0.1)
 
-    async def _until(self, pred: Callable[[_Raw], bool], what: str) -> None:
+    async def _until(self, pred: Callable[[RawTelemetry], bool], what: str) -> None:
         deadline = time.monotonic() + self.config.ready_timeout_s
         while True:
             with self._lock:
-                if pred(self._raw):
+                if pred(self._telemetry.raw):
                     return
             if time.monotonic() > deadline:
                 limit = self.config.ready_timeout_s
@@ -425,7 +370,8 @@ class MavsdkVehicle:
             self._entering = asyncio.Lock()  # made on the link's loop, where it is awaited
         async with self._entering:
             with self._lock:
-                if self._control == "offboard" and self._raw.mode == "OFFBOARD":
+                offboard = self._state.mode is ControlMode.OFFBOARD
+                if offboard and self._telemetry.raw.mode == "OFFBOARD":
                     return
             for _ in range(int(0.5 * self.config.setpoint_hz)):  # >= 0.5 s of setpoints first
                 await self._send_setpoint()
@@ -437,9 +383,10 @@ class MavsdkVehicle:
             try:
                 await self._until(lambda r: r.mode == "OFFBOARD", "enter offboard")
             except VehicleError:
-                self._go_goto(f"offboard not entered (vehicle stayed in {self._raw.mode})")
+                mode = self._telemetry.raw.mode
+                self._go_goto(f"offboard not entered (vehicle stayed in {mode})")
                 return
-            self._control = "offboard"
+            self._state.enter(ControlMode.OFFBOARD)
             self._event("flying offboard setpoints")
 
     async def _start_offboard(self) -> str | None:
@@ -455,14 +402,14 @@ class MavsdkVehicle:
             except MavsdkError as exc:
                 reason = _reason(exc)
                 with self._lock:
-                    if self._raw.mode == "OFFBOARD":
+                    if self._telemetry.raw.mode == "OFFBOARD":
                         return None
                 if reason != "TIMEOUT":
                     return reason
         return reason
 
     def _go_goto(self, why: str) -> None:
-        self._control = "goto"
+        self._state.enter(ControlMode.GOTO)
         self._last_goto = None
         self._event(f"{why}: flying with goto_location instead")
 
@@ -472,10 +419,13 @@ class MavsdkVehicle:
         due = time.monotonic()
         while True:
             self._watch_link()
+            mode = self._state.mode
             try:
-                if self._control == "offboard" or (self._control == "idle" and self._flying):
+                if mode is ControlMode.OFFBOARD or (
+                    mode is ControlMode.IDLE and self._state.flying
+                ):
                     await self._send_setpoint()
-                elif self._control == "goto":
+                elif mode is ControlMode.GOTO:
                     await self._send_goto()
             except MavsdkError as exc:
                 self._fail(f"setpoint refused by the vehicle: {_reason(exc)}")
@@ -487,11 +437,12 @@ class MavsdkVehicle:
 
     def _current_setpoint(self) -> Setpoint:
         with self._lock:
-            r = self._raw
-            cmd = Command(CommandKind.HOLD) if self._override == "hold" else self._cmd
+            r = self._telemetry.raw
+            held = self._state.override is Override.HOLD
+            cmd = Command(CommandKind.HOLD) if held else self._cmd
             return setpoint_for(
                 cmd,
-                self._local_position(),
+                self._telemetry.local_position(),
                 r.rel_alt,
                 r.heading,
                 self._hold_at,
@@ -502,18 +453,19 @@ class MavsdkVehicle:
     async def _send_setpoint(self) -> None:
         sp = self._current_setpoint()
         with self._lock:
-            r = self._raw
-            here = self._local_position()
+            r = self._telemetry.raw
+            here = self._telemetry.local_position()
             n0, e0, d0 = r.ned
             alt = r.rel_alt
         if sp.velocity is not None:
-            ve, vn, vu = sp.velocity
-            await self._offboard.set_velocity_ned(VelocityNedYaw(vn, ve, -vu, sp.yaw_deg))
+            vn, ve, vd = enu_to_ned(sp.velocity)
+            await self._offboard.set_velocity_ned(VelocityNedYaw(vn, ve, vd, sp.yaw_deg))
         elif sp.position is not None:
             # Into the vehicle's own NED frame (its origin need not be home): offset from here.
             pe, pn, pu = sp.position
-            north, east, down = n0 + (pn - here[1]), e0 + (pe - here[0]), d0 - (pu - alt)
-            await self._offboard.set_position_ned(PositionNedYaw(north, east, down, sp.yaw_deg))
+            dn, de, dd = enu_to_ned((pe - here[0], pn - here[1], pu - alt))
+            position = PositionNedYaw(n0 + dn, e0 + de, d0 + dd, sp.yaw_deg)
+            await self._offboard.set_position_ned(position)
         now = time.monotonic()
         with self._lock:
             self._sent.append(now)
@@ -522,17 +474,18 @@ class MavsdkVehicle:
 
     async def _send_goto(self) -> None:
         """Fallback without offboard: the setpoint's target point as a DO_REPOSITION."""
-        if self._frame is None or self._override in ("return", "land", "abort"):
+        frame, override = self._telemetry.frame, self._state.override
+        if frame is None or override in _AUTOPILOT_OVERRIDES:
             return
         sp = self._current_setpoint()
         with self._lock:
-            here = self._local_position()
+            here = self._telemetry.local_position()
             cmd = self._cmd
         if sp.position is not None:
             e, n, up = sp.position
         else:
             ve, vn, _ = sp.velocity or (0.0, 0.0, 0.0)
-            if cmd.kind in (CommandKind.GOTO, CommandKind.RETURN) and self._override is None:
+            if cmd.kind in (CommandKind.GOTO, CommandKind.RETURN) and override is None:
                 e, n = cmd.position if cmd.position else (0.0, 0.0)
             else:  # a velocity: aim where it leads in 3 s
                 e, n = here[0] + 3.0 * ve, here[1] + 3.0 * vn
@@ -544,42 +497,35 @@ class MavsdkVehicle:
             moved = math.dist(last[1][:2], target[:2])
             if moved < 1.0:
                 return
-        lat, lon, amsl = self._frame.to_geodetic(e, n, up)
+        lat, lon, amsl = frame.to_geodetic(e, n, up)
         await self._action_p.goto_location(lat, lon, amsl, sp.yaw_deg)
         self._last_goto = (now, target)
 
+    # ---- recovery (the loop thread) -----------------------------------------------------------
+
     def _watch_link(self) -> None:
         with self._lock:
-            heard = self._raw.heard
-            r = self._raw
-            armed, in_air = r.armed, r.in_air
-        ok = time.monotonic() - heard < self.config.link_timeout_s
-        if ok == self._link_ok:
-            if ok and self._flying and not self._recovering:
-                self._check_vehicle(armed, in_air)
-            return
-        first, self._link_ok, self._linked = not self._linked, ok, True
-        if not ok:
+            r = self._telemetry.raw
+            heard, armed, in_air, mode = r.heard, r.armed, r.in_air, r.mode
+        change = self._watch.update(time.monotonic(), heard)
+        if change is LinkChange.NONE:
+            if self._watch.ok and self._state.flying and not self._recovering:
+                self._check_vehicle(armed, in_air, mode)
+        elif change is LinkChange.LOST:
             self._event(f"link lost: nothing heard for {self.config.link_timeout_s:g} s")
-            return
-        if first:
-            return
-        self._event("link restored")
-        if self._flying and not self._recovering:
-            self._spawn_recovery()
-
-    def _check_vehicle(self, armed: bool, in_air: bool) -> None:
-        """While flying: notice an autopilot that rebooted, or left offboard by itself."""
-        if not armed and not in_air:
-            self._spawn_recovery()
-            return
-        mode = self._raw.mode
-        if self._control == "offboard" and mode not in ("OFFBOARD", "UNKNOWN"):
-            if mode in ("RETURN_TO_LAUNCH", "LAND") and self._override is None:
-                self._control = "autopilot"
-                self._event(f"vehicle switched to {mode} by itself (failsafe): not overriding")
-            elif mode == "HOLD":
+        elif change is LinkChange.RESTORED:
+            self._event("link restored")
+            if self._state.flying and not self._recovering:
                 self._spawn_recovery()
+
+    def _check_vehicle(self, armed: bool, in_air: bool, mode: str) -> None:
+        """While flying: notice an autopilot that rebooted, or left offboard by itself."""
+        verdict = check_vehicle(self._state.mode, self._state.override, armed, in_air, mode)
+        if verdict is Verdict.FAILSAFE:
+            self._state.enter(ControlMode.AUTOPILOT)
+            self._event(f"vehicle switched to {mode} by itself (failsafe): not overriding")
+        elif verdict is Verdict.RECOVER:
+            self._spawn_recovery()
 
     def _spawn_recovery(self) -> None:
         self._recovering = True
@@ -590,24 +536,26 @@ class MavsdkVehicle:
         try:
             await asyncio.sleep(0.5)  # let fresh telemetry arrive
             with self._lock:
-                r = self._raw
-                rebooted = not r.armed and not r.in_air
+                r = self._telemetry.raw
+                todo = remedy(self._state.mode, r.armed, r.in_air, r.mode)
                 mode = r.mode
-            if rebooted:
+            if todo is Remedy.TAKE_OFF:
                 if not self.config.recover_after_restart:
                     self._fail("the autopilot restarted and is disarmed on the ground")
-                    self._flying = False
+                    self._state.landed_by_restart()
                     return
                 self._event("the autopilot restarted (disarmed on the ground): taking off again")
-                self._control = "idle"
+                self._state.enter(ControlMode.IDLE)
                 await self._take_off(self._mission_alt)
-            elif self._control in ("offboard", "idle") and mode != "OFFBOARD":
+            elif todo is Remedy.REENTER:
                 self._event(f"vehicle is in {mode}: re-entering offboard")
                 await self._enter_control()
         except (VehicleError, MavsdkError) as exc:
             self._fail(f"could not recover control: {exc}")
         finally:
             self._recovering = False
+
+    # ---- small helpers ------------------------------------------------------------------------
 
     async def _call(self, what: str, aw: Coroutine[Any, Any, Any]) -> Any:
         try:
@@ -621,8 +569,12 @@ class MavsdkVehicle:
         await self._call(what, fn(self._action_p))
 
     def _check_not_aborted(self, what: str) -> None:
-        if self._override == "abort":
+        if self._state.override is Override.ABORT:
             raise VehicleError(f"{what}: the mission was aborted")
+
+    def _stopping_point(self) -> tuple[float, float]:
+        """Where the vehicle can stop from its current velocity."""
+        return self._telemetry.stopping_point(self.config.limits.brake_accel)
 
     def _fail(self, message: str) -> None:
         with self._lock:
@@ -633,93 +585,6 @@ class MavsdkVehicle:
     def _event(self, text: str) -> None:
         with self._lock:
             self._events.append(text)
-
-    # ---- telemetry callbacks (loop thread) --------------------------------------------------
-
-    def _local_position(self) -> tuple[float, float]:
-        """East, north metres from home; call with the lock held."""
-        r = self._raw
-        if self._frame is None or not (math.isfinite(r.lat) and math.isfinite(r.lon)):
-            return (0.0, 0.0)
-        e, n, _ = self._frame.to_local(r.lat, r.lon, r.amsl if math.isfinite(r.amsl) else 0.0)
-        return (e, n)
-
-    def _stopping_point(self) -> tuple[float, float]:
-        """Where the vehicle can stop from its current velocity; call with the lock held."""
-        vn, ve, _ = self._raw.vel_ned
-        return stopping_point(self._local_position(), (ve, vn), self.config.limits.brake_accel)
-
-    def _heard(self) -> None:
-        with self._lock:
-            self._raw.heard = time.monotonic()
-
-    def _on_position(self, p: Any) -> None:
-        with self._updated:
-            r = self._raw
-            r.lat, r.lon, r.amsl, r.rel_alt = (
-                p.latitude_deg,
-                p.longitude_deg,
-                p.absolute_altitude_m,
-                p.relative_altitude_m,
-            )
-            r.heard = time.monotonic()
-            here = self._local_position()
-            if self._last_pos is not None and r.in_air:
-                self.distance_flown += math.dist(here, self._last_pos)
-            self._last_pos = here
-            self._updated.notify_all()
-
-    def _on_local(self, pv: Any) -> None:
-        with self._updated:
-            p, v = pv.position, pv.velocity
-            self._raw.ned = (p.north_m, p.east_m, p.down_m)
-            self._raw.vel_ned = (v.north_m_s, v.east_m_s, v.down_m_s)
-            self._updated.notify_all()
-
-    def _on_heading(self, h: Any) -> None:
-        with self._lock:
-            self._raw.heading = h.heading_deg
-
-    def _on_battery(self, b: Any) -> None:
-        with self._lock:
-            self._raw.battery = b.remaining_percent / 100.0
-
-    def _on_mode(self, mode: Any) -> None:
-        name = getattr(mode, "name", str(mode))
-        with self._updated:
-            changed = name != self._raw.mode
-            self._raw.mode = name
-            self._updated.notify_all()
-        if changed:
-            self._event(f"flight mode {name}")
-
-    def _on_armed(self, armed: bool) -> None:
-        with self._updated:
-            self._raw.armed = bool(armed)
-            self._updated.notify_all()
-
-    def _on_in_air(self, in_air: bool) -> None:
-        with self._updated:
-            self._raw.in_air = bool(in_air)
-            self._updated.notify_all()
-
-    def _on_home(self, h: Any) -> None:
-        lat, lon, alt = h.latitude_deg, h.longitude_deg, h.absolute_altitude_m
-        if not (math.isfinite(lat) and math.isfinite(lon) and math.isfinite(alt)):
-            return
-        with self._lock:
-            self._raw.home = HomePoint(lat, lon, alt)
-            if self._frame is None:  # the mission frame is fixed at the first home report
-                self._frame = LocalFrame(self._raw.home)
-
-    def _on_health(self, h: Any) -> None:
-        with self._lock:
-            self._raw.global_ok = bool(h.is_global_position_ok)
-            self._raw.home_ok = bool(h.is_home_position_ok)
-            self._raw.armable = bool(h.is_armable)
-
-    def _on_status_text(self, s: Any) -> None:
-        self._event(f"vehicle: {s.text}")
 
 
 def _reason(exc: BaseException) -> str:
