@@ -43,7 +43,8 @@ class EngineConfig:
     max_turn_rate_deg_s: float = 15.0
     turn_edge_s: float = 2.0
     # The vehicle's horizontal acceleration limit, m/s^2: the planner charges every turn of theta
-    # the s (1 - cos theta) / a seconds it loses (inf: turns are free, the point model).
+    # the s (1 - cos theta) / a seconds it loses (its maximum, 1e6: turns are free, the point
+    # model).
     drone_accel: float = 6.0
     planner: str = "aco"  # "aco" (improved ant colony), "exact" (Held-Karp) or "greedy"
     planner_time_limit: float = 0.05  # wall-clock budget of one re-plan, s
@@ -61,26 +62,13 @@ class EngineConfig:
     land_speed: float = 1.0  # ... once slower than this there, m/s (LAND stops where it is)
 
     def __post_init__(self) -> None:
-        positive = (
-            "drone_speed", "drone_accel", "capture_radius", "home_radius", "replan_period",
-            "land_speed", "turn_window_s",
-        )  # fmt: skip
-        for name in positive:
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and value > 0 and math.isfinite(value)):
-                raise ConfigError(f"{name} must be a positive number, got {value!r}")
+        """Every value checked by its declared type (a TOML string is no boolean, a float no
+        seed) and, for numbers, finite and in its range: a setting taken with the wrong meaning
+        flies the wrong mission."""
+        for f in dataclasses.fields(self):
+            _check_setting(f.name, f.type, getattr(self, f.name))
         if self.planner not in ("aco", "exact", "greedy"):
             raise ConfigError(f"planner must be aco, exact or greedy, got {self.planner!r}")
-        at_least_zero = (
-            "edge_margin", "edge_look_ahead_s", "edge_turn_rate_deg_s", "turn_edge_s",
-            "max_turn_rate_deg_s", "approach_time",
-        )  # fmt: skip
-        for name in at_least_zero:
-            value = getattr(self, name)
-            if not (isinstance(value, int | float) and value >= 0 and math.isfinite(value)):
-                raise ConfigError(f"{name} must be a number >= 0, got {value!r}")
-        if self.planner_time_limit <= 0 or self.altitude < 0:
-            raise ConfigError("planner_time_limit must be > 0 and altitude >= 0")
 
     def replace(self, **changes: Any) -> EngineConfig:
         unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
@@ -95,9 +83,75 @@ class EngineConfig:
             raw = tomllib.loads(Path(path).read_text(encoding="utf-8"))
         except OSError as exc:
             raise ConfigError(f"cannot read mission config {path}: {exc.strerror}") from exc
+        except UnicodeDecodeError:
+            raise ConfigError(f"mission config {path} is not text (UTF-8 TOML)") from None
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError(f"mission config {path} is not valid TOML: {exc}") from exc
-        return cls().replace(**raw.get("mission", raw))
+        table = raw.get("mission", raw)
+        if not isinstance(table, dict):
+            raise ConfigError(f"mission config {path}: [mission] must be a table of settings")
+        try:
+            return cls().replace(**table)
+        except ConfigError as exc:
+            raise ConfigError(f"mission config {path}: {exc}") from None
 
     def as_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
+
+
+# The range of every number setting, ends included: wide enough for any airframe and site, narrow
+# enough that arithmetic on them stays finite (drone_speed = 1e308 overflowed the planner).
+# Settings named in _ABOVE_ZERO must also be > 0 (a divisor or a period).
+_RANGES: dict[str, tuple[float, float]] = {
+    "drone_speed": (0.0, 200.0),  # m/s
+    "altitude": (0.0, 1000.0),  # m
+    "capture_radius": (0.0, 1000.0),  # m
+    "home_radius": (0.0, 1000.0),  # m
+    "final_approach": (0.0, 10_000.0),  # m
+    "approach_time": (0.0, 60.0),  # s
+    "edge_margin": (0.0, 1000.0),  # m
+    "edge_look_ahead_s": (0.0, 60.0),
+    "edge_turn_rate_deg_s": (0.0, 3600.0),
+    "turn_window_s": (0.0, 60.0),
+    "max_turn_rate_deg_s": (0.0, 3600.0),
+    "turn_edge_s": (0.0, 60.0),
+    "drone_accel": (0.0, 1e6),  # m/s^2; 1e6 is the point model (turns cost nothing)
+    "planner_time_limit": (0.0, 60.0),  # s
+    "replan_period": (0.0, 3600.0),  # s
+    "replan_drift": (0.0, 10_000.0),  # m
+    "replan_min_interval": (0.0, 3600.0),  # s
+    "hysteresis_ratio": (0.0, 1.0),  # share of the remaining mission
+    "hysteresis_s": (0.0, 3600.0),
+    "commit_s": (0.0, 3600.0),
+    "lost_confidence": (0.0, 1.0),  # tracker confidence
+    "seed": (0, 2**32 - 1),  # numpy and numba take unsigned 32-bit seeds
+    "auto_start_after": (0.0, 3600.0),  # s
+    "land_speed": (0.0, 100.0),  # m/s
+}
+_ABOVE_ZERO = frozenset(
+    ("drone_speed", "capture_radius", "home_radius", "turn_window_s", "drone_accel",
+     "planner_time_limit", "replan_period", "land_speed")
+)  # fmt: skip
+
+
+def _check_setting(name: str, kind: str, value: Any) -> None:
+    """Raise a ConfigError naming `name` unless `value` is of `kind` (the field's annotation) and,
+    for a number, finite and within `_RANGES`."""
+    if kind == "bool":
+        if not isinstance(value, bool):
+            raise ConfigError(f"{name} must be true or false, got {value!r}")
+        return
+    if kind == "str":
+        if not isinstance(value, str):
+            raise ConfigError(f"{name} must be a string, got {value!r}")
+        return
+    whole = kind == "int"
+    number = isinstance(value, int) if whole else isinstance(value, int | float)
+    if isinstance(value, bool) or not number or not math.isfinite(value):
+        what = "a whole number" if whole else "a finite number"
+        raise ConfigError(f"{name} must be {what}, got {value!r}")
+    low, high = _RANGES.get(name, (-math.inf, math.inf))
+    strict = name in _ABOVE_ZERO
+    if not (low < value <= high if strict else low <= value <= high):
+        bounds = f"{'above' if strict else 'from'} {low:g} {'up ' if strict else ''}to {high:g}"
+        raise ConfigError(f"{name} must be {bounds}, got {value!r}")

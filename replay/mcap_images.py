@@ -87,7 +87,15 @@ class ImageDecoder:
             )
         self.topic = channel.topic
         self.kind = IMAGE_SCHEMAS[schema.name]
-        self._parse = _payload_parser(schema, channel)
+        try:
+            self._parse = _payload_parser(schema, channel)
+        except SourceError:
+            raise
+        except Exception as exc:  # protobuf and ROS 2 raise their own types on a bad schema
+            raise SourceError(
+                f"topic {channel.topic}: its schema {schema.name} does not parse "
+                f"({type(exc).__name__}: {exc})"
+            ) from exc
 
     def decode(self, data: bytes) -> np.ndarray:
         """BGR uint8 HxWx3; ImageDecodeError for damaged bytes, SourceError for unknown pixels."""

@@ -40,8 +40,14 @@ from replay.mcap_video import VIDEO_SCHEMA, video_message
 
 MAGIC = b"\x89MCAP0\r\n"
 
-# What the mcap library (and the zstd/lz4 codecs under it) raise on damaged bytes.
-PARSE_ERRORS = (McapError, ValueError, struct.error, EOFError, RuntimeError, zstandard.ZstdError)
+# What the mcap library (and the zstd/lz4 codecs under it) raise on damaged bytes: a garbled
+# length can also overflow a seek or an allocation (OverflowError, MemoryError), a garbled string
+# fail to decode (UnicodeDecodeError, a ValueError), a garbled opcode or id miss a table, a
+# garbled offset be one the OS refuses to seek to (OSError EINVAL).
+PARSE_ERRORS = (
+    McapError, ValueError, struct.error, EOFError, RuntimeError, zstandard.ZstdError,
+    OverflowError, MemoryError, KeyError, IndexError, OSError,
+)  # fmt: skip
 
 
 class DamagedRecordingError(SourceError):
@@ -59,10 +65,14 @@ def open_recording(path: str | Path) -> BinaryIO:
         raise SourceError(f"{p}: no such file")
     if p.is_dir():
         raise SourceError(f"{p} is a directory, not an MCAP file")
-    size = p.stat().st_size
+    try:
+        size = p.stat().st_size
+        f = p.open("rb")
+    except OSError as exc:
+        raise SourceError(f"cannot read {p}: {exc.strerror}") from None
     if size == 0:
+        f.close()
         raise SourceError(f"{p} is empty (0 bytes): not an MCAP recording")
-    f = p.open("rb")
     head = f.read(len(MAGIC))
     if head != MAGIC:
         f.close()
@@ -204,14 +214,24 @@ def inspect_mcap(path: str | Path, validate: bool = False) -> RecordingInfo:
     p = Path(path)
     with open_recording(p) as f:
         info = RecordingInfo(path=p, size=os.fstat(f.fileno()).st_size)
-        header = next(StreamReader(f).records)
+        try:
+            header = next(StreamReader(f).records)
+        except (*PARSE_ERRORS, StopIteration) as exc:
+            truncated = isinstance(exc, EOFError | EndOfFile | StopIteration | struct.error)
+            info.damage = (
+                "the file ends inside its header (truncated)"
+                if truncated
+                else f"the header {damage_reason(exc)}"
+            )
+            return info
         if isinstance(header, Header):
             info.profile, info.library = header.profile, header.library
         summary, note = read_summary(f)
         if note:
             info.notes.append(note)
         info.indexed = summary is not None and bool(summary.chunk_indexes)
-        if summary is not None and summary.statistics is not None and not validate:
+        # an unindexed file is read front to back (as a replay reads it), so damage shows here
+        if info.indexed and summary.statistics is not None and not validate:
             _from_summary(info, summary, SeekingReader(f))
         else:
             _from_scan(info, f, p)

@@ -18,6 +18,10 @@ from pipeline.errors import ConfigError
 MOTIONS = ("constant-velocity", "coordinated-turn", "random-accel", "stop-and-go")
 LOOKS = ("blob", "car")
 MAX_TARGETS = 50
+# Bounds that keep a scene's per-frame arrays allocatable (synth --fps 1e12 ran out of memory).
+MAX_FPS = 1000.0
+MAX_SIDE = 8192  # px
+MAX_FRAMES = 1_000_000
 
 Range = tuple[float, float]
 
@@ -89,10 +93,18 @@ class ScenarioSpec:
     def validate(self) -> ScenarioSpec:
         if self.width < 16 or self.height < 16:
             raise ConfigError(f"frame size must be at least 16x16, got {self.width}x{self.height}")
-        if not (self.fps > 0 and math.isfinite(self.fps)):
-            raise ConfigError(f"fps must be positive, got {self.fps}")
+        if self.width > MAX_SIDE or self.height > MAX_SIDE:
+            raise ConfigError(f"frame size must be at most {MAX_SIDE} px a side, got "
+                              f"{self.width}x{self.height}")  # fmt: skip
+        if not (0 < self.fps <= MAX_FPS):
+            raise ConfigError(f"fps must be positive and at most {MAX_FPS:g}, got {self.fps:g}")
         if not (self.duration_s > 0 and math.isfinite(self.duration_s)):
             raise ConfigError(f"duration must be positive, got {self.duration_s} s")
+        if self.frame_count > MAX_FRAMES:
+            raise ConfigError(
+                f"{self.frame_count:,} frames ({self.duration_s:g} s at {self.fps:g} fps) is more "
+                f"than the {MAX_FRAMES:,} a scene may have"
+            )
         if not self.metres_per_pixel > 0:
             raise ConfigError(f"metres per pixel must be positive, got {self.metres_per_pixel}")
         if not self.drone_speed_m_s > 0:

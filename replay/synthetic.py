@@ -11,6 +11,7 @@ seed gives byte-identical frames and changing, say, the noise leaves the traject
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Iterator
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
@@ -18,6 +19,7 @@ from functools import cached_property, lru_cache
 import cv2
 import numpy as np
 
+from pipeline.errors import ConfigError
 from pipeline.types import Box, Frame, Georeference, HomePoint, TruthTarget
 from replay.scenario import LOOKS, MOTIONS, ScenarioSpec, TargetGroup
 
@@ -51,7 +53,12 @@ class SyntheticScene:
 
     def __init__(self, spec: ScenarioSpec, seed: int = 0, home: HomePoint | None = None) -> None:
         self.spec = spec.validate()
-        self.seed = int(seed)
+        try:
+            self.seed = operator.index(seed)
+        except TypeError:
+            self.seed = -1
+        if self.seed < 0 or isinstance(seed, bool):
+            raise ConfigError(f"the seed must be a whole number >= 0, got {seed!r}")
         self.home = home or HomePoint()
         streams = np.random.SeedSequence(self.seed).spawn(5)
         self._rng_targets, self._rng_look, self._rng_terrain, self._rng_noise, self._rng_occ = (

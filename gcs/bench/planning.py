@@ -296,8 +296,10 @@ def _sizes(text: str) -> list[int]:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.seeds < 1 or not args.time_limit > 0:
-        raise ConfigError("--seeds must be >= 1 and --time-limit positive")
+    if args.seeds < 1 or args.scenes < 1:
+        raise ConfigError("--seeds and --scenes must be at least 1")
+    if not 0 < args.time_limit <= 3600:
+        raise ConfigError(f"--time-limit must be above 0 up to 3600 s, got {args.time_limit:g}")
     _warm_up()
     solvers: dict[str, Solver] = {k: _aco_solver(p) for k, p in aco_variants().items()}
     found, notes = peers()

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -65,8 +66,8 @@ def run(args: argparse.Namespace) -> int:
     if not 0.1 <= args.time_scale <= 20.0:
         raise ConfigError(f"--time-scale must be 0.1..20, got {args.time_scale:g}")
     if args.frames is None:
-        if not args.max_time > 0:
-            raise ConfigError(f"--max-time must be positive, got {args.max_time:g}")
+        if not (args.max_time > 0 and math.isfinite(args.max_time)):
+            raise ConfigError(f"--max-time must be a positive number of s, got {args.max_time:g}")
         args.frames = round(args.max_time * (args.fps or load_scenario(args.scenario).fps))
     scene = scene_from_args(args)
     config = EngineConfig.from_toml(args.config) if args.config else EngineConfig()

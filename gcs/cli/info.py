@@ -51,6 +51,8 @@ def show(info: RecordingInfo, console: Console) -> None:
     layout = "indexed" if info.indexed else "not indexed (read front to back)"
     if not info.message_count and not info.damaged:
         layout = "no messages"
+    if info.damaged:
+        layout = f"DAMAGED, {layout}"
     chunks = ""
     if info.chunk_count:
         chunks = f", {info.chunk_count} chunk(s): {'/'.join(info.compression)}"

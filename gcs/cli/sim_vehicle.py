@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import signal
 import sys
 import threading
 from typing import TYPE_CHECKING
 
 from gcs.sim.faults import FaultPlan, parse_outage
+from pipeline.errors import VehicleError
 
 if TYPE_CHECKING:
     from gcs.sim.server import SimStatus
@@ -76,7 +78,14 @@ def run(args: argparse.Namespace) -> int:
     )
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    sim = SimVehicle(config)
+    try:
+        sim = SimVehicle(config)
+    except OSError as exc:
+        if exc.errno == errno.EADDRINUSE:
+            raise VehicleError(
+                f"{config.connect}: the port is in use (another sim-vehicle or autopilot on it?)"
+            ) from None
+        raise VehicleError(f"{config.connect}: cannot open the link: {exc.strerror}") from None
     print(f"sim-vehicle: autopilot on {config.connect} (speed-up {config.speedup:g})", flush=True)
     try:
         sim.run(stop=stop, duration=args.duration, status=_print_status if args.status else None)
