@@ -19,6 +19,7 @@ The same colony runs on a static distance matrix (`solve_tsp`) and on moving tar
 from __future__ import annotations
 
 import math
+import threading
 import time
 from dataclasses import dataclass, replace
 from typing import Literal
@@ -158,6 +159,8 @@ class _Static:
         # eta = 1/d (eq. 8); duplicate points (d = 0) get the closest real pair's eta, not infinity
         self.eta_b = np.maximum(d, 1e-3 * self.d_min) ** -params.beta
         self.ls_mode = _LS_MODE[params.local_search]
+        # set when the time is up; static iterations are short, so only the loop polls it
+        self.stop = np.zeros(1, dtype=np.bool_)
 
     def ants(
         self, tau: np.ndarray, p: ACOParams, seed: int, tours: np.ndarray, lengths: np.ndarray
@@ -211,13 +214,15 @@ class _Moving:
         positive = self.d[self.d > 0]
         self.d_min = float(positive.min()) if positive.size else 1.0
         self.ls_mode = _LS_MODE[params.local_search]
+        self.stop = np.zeros(1, dtype=np.bool_)  # set when the time is up: the kernels poll it
 
     def ants(
         self, tau: np.ndarray, p: ACOParams, seed: int, tours: np.ndarray, lengths: np.ndarray
     ) -> None:
         pr = self.prob
         moving_ants(tau, p.alpha, p.beta, pr.drone, pr.speed, pr.knots, pr.first,
-                    self.ls_mode, p.ls_best, self.near, seed, tours, lengths)  # fmt: skip
+                    self.ls_mode, p.ls_best, self.near, seed, tours, lengths,
+                    self.stop)  # fmt: skip
 
     def improve(self, tour: np.ndarray, active: np.ndarray) -> float:
         pr = self.prob
@@ -227,7 +232,8 @@ class _Moving:
         order = tour[1:] - 1
         if self.ls_mode:
             cost = moving_local_search(order, pr.drone, pr.speed, pr.knots, pr.first,
-                                       self.ls_mode == 2, self.near, awake)  # fmt: skip
+                                       self.ls_mode == 2, self.near, awake,
+                                       self.stop)  # fmt: skip
         else:
             cost = mission_time_nb(order, pr.drone, pr.speed, pr.knots, pr.first)
         tour[1:] = order + 1
@@ -261,8 +267,21 @@ def _run(
     init_tour: np.ndarray | None,
     init_tau: np.ndarray | None,
 ) -> ColonyResult:
-    """The colony loop: ants, blending, eq. 9 update with bounds, adaptive rho, restarts."""
+    """The colony loop: ants, blending, eq. 9 update with bounds, adaptive rho, restarts.
+
+    A `time_limit` holds inside an iteration too: a timer sets `problem.stop`, which the moving
+    kernels poll (they release the GIL for it), so a colony over many targets, whose one iteration
+    can take seconds, hands back its best tour so far (at worst the greedy one) on time. Without
+    a time limit nothing is timed: an iteration budget gives the same tour on every machine.
+    """
     t_start = time.perf_counter()
+    stop = problem.stop
+    stop[0] = False
+    alarm = None
+    if time_limit is not None:
+        alarm = threading.Timer(time_limit, stop.fill, args=(True,))
+        alarm.daemon = True
+        alarm.start()
     n, p = problem.n, params
     m = min(p.ants, n)
     rng = np.random.default_rng(seed)
@@ -299,6 +318,8 @@ def _run(
         if limit is not None and it >= limit:
             break
         if it and time_limit is not None and time.perf_counter() - t_start >= time_limit:
+            break
+        if stop[0]:
             break
         if target is not None and best_cost <= target + 1e-9:
             break
@@ -346,6 +367,8 @@ def _run(
                 tau.fill(tau_max)
         else:
             np.maximum(tau, 1e-12 * tau0, out=tau)
+    if alarm is not None:
+        alarm.cancel()
     return ColonyResult(best, best_cost, tau, it, time.perf_counter() - t_start)
 
 

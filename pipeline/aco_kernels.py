@@ -107,7 +107,7 @@ def static_ants(
         lengths[k] = total_len
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def moving_ants(
     tau: np.ndarray,
     alpha: float,
@@ -122,10 +122,15 @@ def moving_ants(
     seed: int,
     tours: np.ndarray,
     lengths: np.ndarray,
+    stop: np.ndarray,
 ) -> None:
     """Ants build start -> targets orders by eq. 8 with eta = 1 / intercept time from the ant's
     current place and time (node 0 is the start, target j is node j + 1); then the `ls_best`
     shortest of them get local search (every intercept-cost move is dear, most ants' are wasted).
+
+    `stop[0]` set (by another thread: the GIL is released) cuts the work short: an ant still
+    building takes its remaining targets in index order, and local search ends where it is, so
+    every tour stays a valid, costed permutation.
     """
     np.random.seed(seed)
     n_ants, n = tours.shape
@@ -138,6 +143,14 @@ def moving_ants(
         visited[:] = False
         cur, t, x, y, hx, hy = 0, 0.0, drone[SX], drone[SY], drone[HX], drone[HY]
         for step in range(m):
+            if stop[0]:  # out of time: the rest in index order
+                pos = step + 1
+                for j in range(m):
+                    if not visited[j]:
+                        tours[k, pos] = j + 1
+                        visited[j] = True
+                        pos += 1
+                break
             total = 0.0
             for j in range(m):
                 w[j] = 0.0
@@ -173,7 +186,7 @@ def moving_ants(
         for step in range(m):
             order[step] = tours[k, step + 1] - 1
         lengths[k] = moving_local_search(order, drone, speed, knots, first, ls_mode == 2, near,
-                                         awake)  # fmt: skip
+                                         awake, stop)  # fmt: skip
         for step in range(m):
             tours[k, step + 1] = order[step] + 1
 

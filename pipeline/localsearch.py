@@ -379,7 +379,7 @@ def _improve_at(
     return cur
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def moving_local_search(
     order: np.ndarray,
     drone: np.ndarray,
@@ -389,12 +389,15 @@ def moving_local_search(
     or_opt: bool,
     near: np.ndarray,
     active: np.ndarray,
+    stop: np.ndarray,
 ) -> float:
     """2-opt and Or-opt on a target order under the intercept cost, in place; the mission time.
 
     `near[a, b]` (nodes: 0 the start, j + 1 target j) limits moves to those that add at least one
     near edge, like static neighbour lists (all True: every move). Don't-look bits by position:
     only positions in `active` are examined, and a move wakes up the positions around it.
+    `stop[0]` set (by another thread: the GIL is released) ends the search after the position
+    in hand; every applied move is whole, so the order is always a valid, costed one.
     """
     m = order.shape[0]
     T = np.empty(m + 1)
@@ -408,6 +411,8 @@ def moving_local_search(
     while pending:
         pending = False
         for i in range(m):
+            if stop[0]:
+                return cur
             if not awake[i]:
                 continue
             cur = _improve_at(i, order, tmp, cur, or_opt, near, drone, speed, knots, first, T, X, Y,

@@ -117,7 +117,11 @@ class MovingTargetPlanner:
 
         `targets` are (id, position, velocity) at `start_time`. Targets not slower than the drone
         are left out (`unreachable`, with the reason): such a target can escape from most places
-        the tour might reach it from. `time_limit` caps the colony's seconds.
+        the tour might reach it from. `time_limit` is the whole call's wall-clock budget: the
+        colony gets what building the problem left of it, and is stopped inside an iteration
+        when it runs out (`pipeline.aco`), so with many targets the plan degrades towards the
+        greedy tour it starts from instead of running over; the greedy tour (O(n^2) intercepts,
+        about 1 ms for 150 targets) and the problem itself are the floor.
         """
         t0 = time.perf_counter()
         if not (time_limit > 0 and math.isfinite(time_limit)):
@@ -142,7 +146,7 @@ class MovingTargetPlanner:
                 prob,
                 seed=self.seed + self._calls,
                 params=params,
-                time_limit=time_limit,
+                time_limit=max(time_limit - (time.perf_counter() - t0), 1e-6),
                 stall_limit=self.warm_stall if init_order is not None else self.cold_stall,
                 init_order=init_order,
                 init_tau=init_tau,

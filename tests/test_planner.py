@@ -5,10 +5,11 @@ import math
 import numpy as np
 import pytest
 
+from pipeline.aco import _cost, _Moving, solve_moving
 from pipeline.aco_problem import MovingTargets
 from pipeline.errors import ConfigError
 from pipeline.heldkarp import held_karp_moving
-from pipeline.planner import MovingTargetPlanner
+from pipeline.planner import PLANNER_PARAMS, MovingTargetPlanner
 
 
 def _scene(n: int, seed: int) -> list:
@@ -121,3 +122,58 @@ def test_bad_drone_and_planner_settings() -> None:
         MovingTargetPlanner().plan((0, 0), math.nan, 5.0, [])
     with pytest.raises(ConfigError):
         MovingTargetPlanner(exact_max=99)
+
+
+def _crowd(n: int, seed: int) -> list[tuple[int, np.ndarray, np.ndarray]]:
+    """n slow targets spread over 400 m: more than one colony iteration can do within a re-plan's
+    budget (at 300 targets one took well over a minute before the budget held inside it)."""
+    rng = np.random.default_rng(seed)
+    pos = rng.uniform(-200.0, 200.0, (n, 2))
+    vel = rng.uniform(-2.0, 2.0, (n, 2))
+    return [(k, pos[k], vel[k]) for k in range(n)]
+
+
+@pytest.mark.timeout(120)  # a hang detector, not a speed test: the budget below is 10 ms
+def test_many_targets_degrade_to_the_greedy_tour_instead_of_running_over() -> None:
+    targets = _crowd(300, 4)
+    planner = MovingTargetPlanner(seed=0)
+    plan = planner.plan(np.zeros(2), 0.0, 15.0, targets, time_limit=0.01, warm=False)
+    assert sorted(plan.order) == list(range(300))  # every target, once: a valid tour
+    greedy = planner.greedy(np.zeros(2), 0.0, 15.0, targets)
+    assert plan.mission_time <= greedy.mission_time + 1e-6  # the colony starts from greedy
+    assert plan.iterations <= 1
+    # and the next (warm) re-plan is bounded the same way
+    again = planner.plan(np.zeros(2), 1.0, 15.0, targets, time_limit=0.01, warm=True)
+    assert sorted(again.order) == list(range(300))
+
+
+def test_a_stopped_colony_still_returns_valid_costed_tours() -> None:
+    """The kernels' stop flag, set before they start: every ant takes the unvisited targets in
+    index order and local search stops at once, so the tours are whole and correctly costed."""
+    pos = np.array([t[1] for t in _crowd(40, 1)])
+    vel = np.array([t[2] for t in _crowd(40, 1)])
+    problem = _Moving(MovingTargets.build(np.zeros(2), 15.0, pos, vel), PLANNER_PARAMS)
+    problem.stop[0] = True
+    tours = np.empty((4, 41), dtype=np.int64)
+    lengths = np.empty(4)
+    tau = np.ones((41, 41))
+    problem.ants(tau, PLANNER_PARAMS, 1, tours, lengths)
+    for k in range(4):
+        assert tours[k].tolist() == list(range(41))
+        assert lengths[k] == pytest.approx(_cost(problem, tours[k]))
+    tour = tours[0][::-1].copy()
+    tour = np.roll(tour, 1)  # start first, targets reversed: a poor order to improve
+    before = _cost(problem, tour)
+    assert problem.improve(tour, np.ones(41, dtype=bool)) == pytest.approx(before)
+
+
+def test_an_unhit_budget_leaves_the_colony_as_it_was() -> None:
+    """No stop: a colony that settles (stall limit) before its time limit gives the same tour
+    as an iteration budget of as many iterations, so time only matters when it runs out."""
+    targets = _scene(14, 3)
+    timed = MovingTargetPlanner(seed=5).plan(np.zeros(2), 0.0, 10.0, targets, time_limit=60.0)
+    pos = np.array([t[1] for t in targets])
+    vel = np.array([t[2] for t in targets])
+    problem = MovingTargets.build(np.zeros(2), 10.0, pos, vel)
+    counted = solve_moving(problem, seed=5, params=PLANNER_PARAMS, iterations=timed.iterations)
+    assert timed.order == tuple(targets[int(v) - 1][0] for v in counted.tour[1:])

@@ -205,23 +205,28 @@ def _fly_order(targets: list, order: list[int]) -> float:
     return chain_intercepts(np.zeros(2), 0.0, SPEED, pos, vel, order).mission_time
 
 
-def bench_moving(sizes: list[int], scenes: int) -> dict[str, dict[str, float]]:
-    """Mission times (mean s) and how often each method matched the exact optimum."""
+def bench_moving(
+    sizes: list[int], scenes: int, time_limit: float = 2.0
+) -> dict[str, dict[str, float]]:
+    """Mission times (mean s), how often each method matched the exact optimum, and the
+    planner's wall-clock and CPU ms per plan against its `time_limit` budget."""
     out: dict[str, dict[str, float]] = {}
     for n in sizes:
         planner = MovingTargetPlanner(seed=0)
         colony = MovingTargetPlanner(seed=0, exact_max=0)  # the ACO even where exact is cheap
         times: dict[str, list[float]] = {}
         plan_ms: list[float] = []
+        plan_cpu_ms: list[float] = []
         matches = {"planner": 0, "aco": 0}
         for seed in range(scenes):
             targets = random_scene(n, 1000 * n + seed)
             pos = np.array([t[1] for t in targets])
             vel = np.array([t[2] for t in targets])
-            t0 = time.perf_counter()
-            plan = planner.plan(np.zeros(2), 0.0, SPEED, targets, time_limit=2.0, warm=False)
+            t0, c0 = time.perf_counter(), time.process_time()
+            plan = planner.plan(np.zeros(2), 0.0, SPEED, targets, time_limit=time_limit, warm=False)
             plan_ms.append(1000 * (time.perf_counter() - t0))
-            aco = colony.plan(np.zeros(2), 0.0, SPEED, targets, time_limit=2.0, warm=False)
+            plan_cpu_ms.append(1000 * (time.process_time() - c0))
+            aco = colony.plan(np.zeros(2), 0.0, SPEED, targets, time_limit=time_limit, warm=False)
             row = {"planner": plan.mission_time, "aco": aco.mission_time}
             pts = np.vstack([np.zeros((1, 2)), pos])
             static = np.hypot(*(pts[:, None] - pts[None]).transpose(2, 0, 1))
@@ -238,13 +243,15 @@ def bench_moving(sizes: list[int], scenes: int) -> dict[str, dict[str, float]]:
                 times.setdefault(k, []).append(v)
         fig = {f"{k}_s": float(np.mean(v)) for k, v in times.items()}
         fig["planner_ms"] = float(np.median(plan_ms))
+        fig["planner_max_ms"] = float(np.max(plan_ms))
+        fig["planner_cpu_ms"] = float(np.median(plan_cpu_ms))
         if n <= HK_MAX:
             fig.update({f"{k}_equal_hk": float(v) / scenes for k, v in matches.items()})
         out[str(n)] = fig
     return out
 
 
-def bench_replan(n: int, scenes: int) -> dict[str, float]:
+def bench_replan(n: int, scenes: int, time_limit: float = 2.0) -> dict[str, float]:
     """After one target moved 25 m: warm and cold re-plan time (median ms) and mission time.
 
     Wall time and this process's CPU time: on a shared machine the CPU time is the fair figure.
@@ -253,16 +260,16 @@ def bench_replan(n: int, scenes: int) -> dict[str, float]:
     for seed in range(scenes):
         planner = MovingTargetPlanner(seed=seed)
         targets = random_scene(n, 7000 + seed)
-        planner.plan(np.zeros(2), 0.0, SPEED, targets, time_limit=2.0, warm=False)
+        planner.plan(np.zeros(2), 0.0, SPEED, targets, time_limit=time_limit, warm=False)
         tid, p, v = targets[seed % n]
         moved = list(targets)
         moved[seed % n] = (tid, p + np.array([20.0, -15.0]), v)
         t0, c0 = time.perf_counter(), time.process_time()
-        warm = planner.plan(np.zeros(2), 0.0, SPEED, moved, time_limit=2.0, warm=True)
+        warm = planner.plan(np.zeros(2), 0.0, SPEED, moved, time_limit=time_limit, warm=True)
         warm_ms.append(1000 * (time.perf_counter() - t0))
         warm_cpu.append(1000 * (time.process_time() - c0))
         t0 = time.perf_counter()
-        cold = planner.plan(np.zeros(2), 0.0, SPEED, moved, time_limit=2.0, warm=False)
+        cold = planner.plan(np.zeros(2), 0.0, SPEED, moved, time_limit=time_limit, warm=False)
         cold_ms.append(1000 * (time.perf_counter() - t0))
         warm_t.append(warm.duration)
         cold_t.append(cold.duration)
@@ -332,18 +339,20 @@ def run(args: argparse.Namespace) -> int:
         )
         figures["tsplib"] = tsp
     sizes = _sizes(args.sizes)
-    moving = bench_moving(sizes, args.scenes)
+    moving = bench_moving(sizes, args.scenes, args.time_limit)
     cols = ["held_karp", "planner", "aco", "current_positions", "greedy_intercept"]
     print_table(
-        f"Moving targets: mean mission time, s ({args.scenes} scenes per size, drone {SPEED} m/s)",
-        ["targets", *cols, "planner = HK", "aco = HK", "planner ms"],
+        f"Moving targets: mean mission time, s ({args.scenes} scenes per size, drone {SPEED} m/s, "
+        f"plan budget {args.time_limit:g} s)",
+        ["targets", *cols, "planner = HK", "aco = HK", "planner ms", "max ms", "CPU ms"],
         [
             [n] + [m.get(f"{c}_s") for c in cols]
-            + [m.get("planner_equal_hk"), m.get("aco_equal_hk"), m["planner_ms"]]
+            + [m.get("planner_equal_hk"), m.get("aco_equal_hk"), m["planner_ms"],
+               m["planner_max_ms"], m["planner_cpu_ms"]]
             for n, m in moving.items()
         ],
     )  # fmt: skip
-    replan = bench_replan(20, max(args.scenes, 5))
+    replan = bench_replan(20, max(args.scenes, 5), args.time_limit)
     print_table(
         "Re-planning after one target moved (20 targets)",
         ["targets", "warm ms (median)", "warm CPU ms", "warm ms (max)", "cold ms (median)",
