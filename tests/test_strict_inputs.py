@@ -30,8 +30,10 @@ def _one_line_error(capsys, argv: list[str], expect: str) -> None:
     err = capsys.readouterr().err.strip()
     assert code != 0, argv
     assert "internal error" not in err, err
-    assert len(err.splitlines()) == 1, err
-    assert expect in err, err
+    # one error line (notes such as a first start's kernel compilation may come before it)
+    errors = [line for line in err.splitlines() if "error" in line]
+    assert len(errors) == 1, err
+    assert expect in errors[0], err
 
 
 def test_a_recording_cut_inside_its_header_is_damaged_not_internal(
