@@ -15,7 +15,7 @@ import numpy as np
 from pipeline.engine import MissionEngine
 from pipeline.engine_config import EngineConfig
 from pipeline.forecast import ClairvoyantForecast
-from pipeline.mission import MissionResult, run_mission
+from pipeline.mission import MissionResult, StepHook, run_mission
 from pipeline.observe import TrackerObserver, TruthObserver
 from pipeline.vehicle import KinematicLimits, KinematicVehicle
 from replay.scenario import ScenarioSpec
@@ -33,12 +33,16 @@ METHODS: dict[str, dict] = {
 
 
 def fly(
-    scene: SyntheticScene, config: EngineConfig, truth: bool = False, clairvoyant: bool = False
+    scene: SyntheticScene,
+    config: EngineConfig,
+    truth: bool = False,
+    clairvoyant: bool = False,
+    on_step: StepHook | None = None,
 ) -> MissionResult:
     """One mission over the scene, targets marked from its first frame's ground truth.
 
     `clairvoyant` plans on the scene's true future instead of the Kalman forecast (needs `truth`,
-    which binds each target to the scene's id for it).
+    which binds each target to the scene's id for it); `on_step` sees every step (a recorder).
     """
     forecast = ClairvoyantForecast(scene.times, scene.trajectories()) if clairvoyant else None
     engine = MissionEngine(
@@ -46,7 +50,7 @@ def fly(
     )
     limits = KinematicLimits(max_speed=config.drone_speed)
     frames = scene.truth_frames() if truth else iter(scene)  # ground truth needs no pixels
-    return run_mission(frames, engine, KinematicVehicle(limits))
+    return run_mission(frames, engine, KinematicVehicle(limits), on_step=on_step)
 
 
 def fly_method(

@@ -36,6 +36,7 @@ from pipeline.mission import MissionResult, run_mission
 from pipeline.observe import TrackerObserver, TruthObserver, match_truth
 from pipeline.types import Box, Frame
 from pipeline.vehicle import KinematicLimits, KinematicVehicle
+from replay.mcap_channels import ChannelSink
 from replay.mcap_steps import StepRecorder
 from replay.mcap_writer import MissionRecorder
 from replay.open_source import FrameSource, georeference_of
@@ -141,11 +142,13 @@ def run_replay(
     truth_observer: bool = False,
     out: Path | None = None,
     video: str | None = None,
+    live: ChannelSink | None = None,
     pace: float | None = None,
     max_frames: int | None = None,
     progress: Console | None = None,
 ) -> ReplayOutcome:
-    """One headless mission over the recording; the building block of `replay` and its bench."""
+    """One headless mission over the recording; the building block of `replay` and its bench.
+    `out` records it to MCAP, `live` streams the same channels to a Foxglove live view."""
     if targets is None and not source.has_truth:
         raise ConfigError(
             f"{source.path} carries no ground truth to mark targets from: give --targets FILE"
@@ -161,7 +164,7 @@ def run_replay(
     frames: Iterable[Frame] = source
     if max_frames is not None:
         frames = itertools.islice(frames, max_frames)
-    recorder = _open_recorder(out, source, config, video)
+    recorder = _open_recorder(out, source, config, video, live)
     steps = StepRecorder(recorder) if recorder is not None else None
 
     def on_step(frame: Frame, snap: Snapshot) -> None:
@@ -183,6 +186,7 @@ def run_replay(
             pace=pace,
             on_step=on_step,
             georeference=georeference_of(source),
+            read_ahead=not getattr(source, "live", False),
         )
     outcome = ReplayOutcome(source, result, first[0] if first else None, tracks, scorer.errors)
     if scorer.boxes:
@@ -191,15 +195,20 @@ def run_replay(
 
 
 def _open_recorder(
-    out: Path | None, source: FrameSource, config: EngineConfig, video: str | None = None
+    out: Path | None,
+    source: FrameSource,
+    config: EngineConfig,
+    video: str | None = None,
+    live: ChannelSink | None = None,
 ) -> MissionRecorder | None:
-    if out is None:
+    if out is None and live is None:
         return None
-    check_outputs({"out": out}, [source.path])
+    if out is not None:
+        check_outputs({"out": out}, [source.path])
     meta = {"replay_of": str(source.path), "topic": source.topic, "config": config.as_dict()}
     meta.update({k: v for k, v in source.metadata.items() if k in _KEPT})
     # the original clock, so the result lines up with the source recording in Foxglove
-    return MissionRecorder(out, meta, start_ns=source.origin_ns, video=video)
+    return MissionRecorder(out, meta, start_ns=source.origin_ns, video=video, live=live)
 
 
 _KEPT = ("scenario", "seed", "sequence")

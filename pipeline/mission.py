@@ -9,7 +9,7 @@ read ahead in a thread (decoding the next frames on the second core while this o
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Generator, Iterable, Sequence
 from dataclasses import dataclass, field, replace
 
 from pipeline.camera import Georeferencer, georeferenced
@@ -115,9 +115,12 @@ def run_mission(
     on_step: StepHook | None = None,
     landing_timeout_s: float = 120.0,
     georeference: Georeferencer | None = None,
+    read_ahead: bool = True,
 ) -> MissionResult:
     """Fly one mission. `targets` are marked on the first frame (default: its ground truth);
-    a live `georeference` maps each frame from the vehicle's telemetry (`step_mission`)."""
+    a live `georeference` maps each frame from the vehicle's telemetry (`step_mission`).
+    `read_ahead=False` for a live source: it keeps only its newest frames itself, and frames
+    queued here would be old by the time the engine got them."""
     clock = MissionClock(pace)
     engine.auto_start = True  # no operator here: start once the marked targets are observed
     vehicle.start(engine.config.altitude)
@@ -127,7 +130,8 @@ def run_mission(
     distance, count, ended_by = 0.0, 0, "source ended"
     telemetry: Telemetry | None = None
     last_order: tuple[int, ...] | None = None
-    ahead = prefetched(frames)  # the next frames are read while the engine works on this one
+    # the next frames are read while the engine works on this one
+    ahead = prefetched(frames) if read_ahead else _unbuffered(frames)
     try:
         for frame in ahead:
             if count == 0:
@@ -155,6 +159,11 @@ def run_mission(
         landed = _land(vehicle, telemetry, landing_timeout_s, clock)
         ended_by = "complete" if landed else "home"
     return MissionResult(engine.summary(), distance, landed, count, ended_by, path, order_changes)
+
+
+def _unbuffered(frames: Iterable[Frame]) -> Generator[Frame, None, None]:
+    """The frames as they come; closing this closes the source's generator too (yield from)."""
+    yield from frames
 
 
 def _land(vehicle: Vehicle, telemetry: Telemetry, timeout_s: float, clock: MissionClock) -> bool:

@@ -1,20 +1,26 @@
-"""The project's own MCAP channels: topic names, their JSON schemas, and truth/georeference codecs.
+"""The project's channels: topic names, their schemas, and truth/georeference codecs.
 
-The recorder writes these channels and the frame source reads them back, so both sides share one
-definition here. Every project channel is JSON with a `jsonschema` schema, which Foxglove shows
-without setup; camera, annotations and map channels use Foxglove's published protobuf schemas
-(see `replay.mcap_writer`).
+The recorder writes these channels, the frame source reads them back and the live Foxglove view
+(`gcs.live_view`) streams them, so all share one definition here: a `ChannelSpec` per topic
+(topic, schema name, encoding and bytes, message encoding), which an MCAP writer registers and
+the live server advertises alike. Every project channel is JSON with a `jsonschema` schema, which
+Foxglove shows without setup; camera, annotations and map channels use Foxglove's published
+protobuf schemas (see `replay.mcap_writer`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import enum
+import functools
 import json
 import math
 import typing
 from collections.abc import Mapping, Sequence
-from typing import Any
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+from mcap_protobuf.schema import build_file_descriptor_set
 
 from pipeline.types import Box, Georeference, HomePoint, Telemetry, TruthTarget
 
@@ -27,6 +33,8 @@ PROJECT_PREFIX = "/uavgcs/"
 GEOREF_TOPIC = PROJECT_PREFIX + "georeference"
 TRUTH_TOPIC = PROJECT_PREFIX + "truth"
 METADATA_NAME = "uavgcs"
+# the JSON channels under PROJECT_PREFIX a mission step writes (`replay.mcap_steps`)
+STEP_JSON_TOPICS = ("telemetry", "plan", "events", "mission")
 
 CAMERA_FRAME_ID = "camera"
 LOCAL_FRAME_ID = "local"  # east-north-up metres around the home point
@@ -101,6 +109,52 @@ _EVENT_SCHEMA = {
 }
 
 _JSON_TYPES = {float: "number", int: "integer", bool: "boolean", str: "string"}
+
+
+@dataclass(frozen=True)
+class ChannelSpec:
+    """Everything a sink needs to declare a channel: the MCAP Schema + Channel records' fields,
+    and what a Foxglove WebSocket server advertises."""
+
+    topic: str
+    schema_name: str
+    schema_encoding: str  # "protobuf" (a FileDescriptorSet) or "jsonschema"
+    schema_data: bytes
+    message_encoding: str  # "protobuf" or "json"
+
+
+class ChannelSink(Protocol):
+    """Where a recorder's messages go besides its file (the live view)."""
+
+    @property
+    def active(self) -> bool:
+        """Whether anyone takes any channel now."""
+        ...
+
+    def declare(self, spec: ChannelSpec) -> None:
+        """Make the channel known before its first message (a live view advertises it)."""
+        ...
+
+    def wants(self, topic: str) -> bool:
+        """Whether anyone takes `topic` now: messages nobody takes need not be built."""
+        ...
+
+    def write(self, spec: ChannelSpec, log_time_ns: int, data: bytes) -> None: ...
+
+
+@functools.cache
+def proto_spec(topic: str, cls: type) -> ChannelSpec:
+    """A channel of protobuf messages `cls`, its schema the FileDescriptorSet of its file."""
+    descriptors = build_file_descriptor_set(cls).SerializeToString()
+    return ChannelSpec(topic, cls.DESCRIPTOR.full_name, "protobuf", descriptors, "protobuf")
+
+
+@functools.cache
+def json_spec(topic: str) -> ChannelSpec:
+    """A project JSON channel, with its JSON schema (`schema_for`)."""
+    schema = schema_for(topic)
+    data = json.dumps(schema, separators=(",", ":")).encode()
+    return ChannelSpec(topic, schema["title"], "jsonschema", data, "json")
 
 
 def _dataclass_schema(cls: type, title: str, description: str) -> dict[str, Any]:

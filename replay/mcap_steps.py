@@ -10,11 +10,13 @@ through the frame's own georeference, so they stay right under a moving camera.
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
 from pipeline.engine import Snapshot, TargetState
 from pipeline.types import Frame
+from replay.mcap_channels import ChannelSink
 from replay.mcap_writer import MissionRecorder, geodetic
 
 _DRAWN = (TargetState.TRACKING, TargetState.LOST)  # boxes worth drawing: the tracker holds them
@@ -29,6 +31,8 @@ class StepRecorder:
 
     def record(self, frame: Frame, snap: Snapshot) -> None:
         rec, t, geo = self.recorder, frame.timestamp, frame.georef
+        if not rec.active:
+            return  # a live view nobody watches: build nothing
         rec.write_frame(frame)
         drone = np.array(snap.telemetry.position, dtype=np.float64)
         tour = self._tour(snap, drone)
@@ -102,3 +106,11 @@ class StepRecorder:
                 "solver": plan.solver,
             },
         )
+
+
+def live_steps(live: ChannelSink | None) -> StepRecorder | None:
+    """A step recorder that streams to a live view only (no file); None without one. Its log
+    times are the wall clock from now on, so Foxglove's timeline shows the time of day."""
+    if live is None:
+        return None
+    return StepRecorder(MissionRecorder(None, live=live, start_ns=time.time_ns()))

@@ -23,7 +23,6 @@ still gives the same bytes.
 from __future__ import annotations
 
 import colorsys
-import json
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from importlib.metadata import PackageNotFoundError, version
@@ -60,7 +59,6 @@ from google.protobuf.timestamp_pb2 import Timestamp
 from mcap.data_stream import RecordBuilder
 from mcap.records import Footer
 from mcap.writer import MCAP0_MAGIC, CompressionType, Writer
-from mcap_protobuf.schema import register_schema
 
 from pipeline.errors import ConfigError, GcsError
 from pipeline.types import Box, Frame, Georeference, HomePoint, Telemetry
@@ -74,12 +72,16 @@ from replay.mcap_channels import (
     LOCATION_PREFIX,
     METADATA_NAME,
     SCENE_TOPIC,
+    STEP_JSON_TOPICS,
     TF_TOPIC,
     TRUTH_TOPIC,
+    ChannelSink,
+    ChannelSpec,
     encode_json,
     georef_to_json,
+    json_spec,
     project_topic,
-    schema_for,
+    proto_spec,
     truth_to_json,
 )
 from replay.output_files import partial_path
@@ -118,28 +120,36 @@ def _seal() -> bytes:
 _SEAL = _seal()
 
 
-class MissionRecorder:
-    """A context manager that writes one MCAP recording; times `t` are seconds from `start_ns`.
+def step_channels(video: str | None = None) -> list[ChannelSpec]:
+    """The channels a mission step is recorded on (`replay.mcap_steps`): a live view advertises
+    them all at once, so a client can subscribe before the first message of each."""
+    camera = CompressedVideo if video is not None else CompressedImage
+    protos = {
+        IMAGE_TOPIC: camera,
+        ANNOTATIONS_TOPIC: ImageAnnotations,
+        SCENE_TOPIC: SceneUpdate,
+        TF_TOPIC: FrameTransform,
+        LOCATION_PREFIX + "drone": LocationFix,
+    }
+    jsons = [GEOREF_TOPIC, TRUTH_TOPIC, *map(project_topic, STEP_JSON_TOPICS)]
+    return [proto_spec(t, cls) for t, cls in protos.items()] + [json_spec(t) for t in jsons]
 
-    The recording streams into `partial` (see the module docstring) and becomes `path` when
-    closed cleanly. When the body raises, the file is finished (index and footer written) but
-    keeps its partial name: a run that failed half-way leaves a valid recording of what happened
-    before without replacing an earlier, complete `path`.
-    """
+
+class McapFile:
+    """One MCAP file being written: start -> channels registered from their specs -> messages ->
+    finish. It streams into `partial` (see the module docstring) and becomes `path` when closed
+    cleanly; when closed after a failure it is finished (index and footer written) but keeps its
+    partial name, so a run that failed half-way leaves a valid recording of what happened before
+    without replacing an earlier, complete `path`."""
 
     def __init__(
         self,
         path: str | Path,
-        metadata: Mapping[str, Any] | None = None,
+        metadata: Mapping[str, str],
         *,
-        start_ns: int = 0,
-        jpeg_quality: int = 80,
         chunk_size: int = 1 << 20,
         flush_s: float = 1.0,
-        video: str | None = None,
     ) -> None:
-        if not 1 <= jpeg_quality <= 100:
-            raise ConfigError(f"JPEG quality must be 1..100, got {jpeg_quality}")
         if not (math.isfinite(flush_s) and flush_s > 0):
             raise ConfigError(f"flush_s must be a positive number of seconds, got {flush_s}")
         self.path = Path(path)
@@ -153,41 +163,13 @@ class MissionRecorder:
         self._flush_ns = round(flush_s * 1e9)
         self._chunk_due_ns: int | None = None  # log time at which the open chunk is closed
         self._sealed_at = -1  # file offset of the last seal
-        self._start_ns = int(start_ns)
-        self._jpeg = [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)]
-        # `video`: frames as H.264/H.265 access units (foxglove.CompressedVideo), not JPEGs
-        self._video = AccessUnitEncoder(video) if video is not None else None
         self._channels: dict[str, tuple[int, str]] = {}  # topic -> (channel id, schema name)
         self._schema_ids: dict[str, int] = {}
-        self._last_georef: np.ndarray | None = None
-        self._closed = False
-        record = {"version": software_version(), "time_origin_ns": str(self._start_ns)}
-        for key, value in (metadata or {}).items():
-            record[str(key)] = value if isinstance(value, str) else encode_json(value).decode()
-        self._writer.add_metadata(METADATA_NAME, record)
+        self._writer.add_metadata(METADATA_NAME, dict(metadata))
         self._seal()
 
-    def __enter__(self) -> MissionRecorder:
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close(complete=exc_type is None)
-
-    def close(self, *, complete: bool = True) -> None:
-        """Finish the file (index, summary, footer); `complete` names it `path`, else it stays
-        `partial`. Closing twice does nothing."""
-        if self._closed:
-            return
-        self._closed = True
+    def finish(self, *, complete: bool = True) -> None:
         try:
-            if self._video is not None:  # the frames the encoder still holds
-                for unit in self._video.flush():
-                    self._write_unit(unit)
             self._writer.finish()
             self._file.truncate()  # the finished file ends where its footer does
             self._file.close()
@@ -207,6 +189,116 @@ class MissionRecorder:
         self._file.seek(end)
         self._sealed_at = end
 
+    def _channel(self, spec: ChannelSpec) -> int:
+        known = self._channels.get(spec.topic)
+        if known is not None:
+            if known[1] != spec.schema_name:
+                raise ConfigError(f"topic {spec.topic} carries {known[1]}, not {spec.schema_name}")
+            return known[0]
+        schema_id = self._schema_ids.get(spec.schema_name)
+        if schema_id is None:
+            schema_id = self._writer.register_schema(
+                spec.schema_name, spec.schema_encoding, spec.schema_data
+            )
+            self._schema_ids[spec.schema_name] = schema_id
+        channel_id = self._writer.register_channel(spec.topic, spec.message_encoding, schema_id)
+        self._channels[spec.topic] = (channel_id, spec.schema_name)
+        return channel_id
+
+    def write(self, spec: ChannelSpec, ns: int, data: bytes) -> None:
+        channel_id = self._channel(spec)
+        if self._chunk_due_ns is None:
+            self._chunk_due_ns = ns + self._flush_ns
+        elif ns >= self._chunk_due_ns:
+            self._writer.flush()  # closes the chunk: a kill now loses at most `flush_s`
+            self._chunk_due_ns = ns + self._flush_ns
+        self._writer.add_message(channel_id, log_time=ns, data=data, publish_time=ns)
+        if self._file.tell() != self._sealed_at:  # a chunk was written (by time or by size)
+            self._seal()
+
+
+class MissionRecorder:
+    """A context manager that records a mission; times `t` are seconds from `start_ns`.
+
+    Messages go to an MCAP file at `path` (an `McapFile`), to a `live` sink (the Foxglove live
+    view), or both, each channel declared from the same `ChannelSpec`. With only a live sink,
+    messages nobody is subscribed to are not even built (`active`, `wants`).
+    """
+
+    def __init__(
+        self,
+        path: str | Path | None,
+        metadata: Mapping[str, Any] | None = None,
+        *,
+        start_ns: int = 0,
+        jpeg_quality: int = 80,
+        chunk_size: int = 1 << 20,
+        flush_s: float = 1.0,
+        video: str | None = None,
+        live: ChannelSink | None = None,
+    ) -> None:
+        if not 1 <= jpeg_quality <= 100:
+            raise ConfigError(f"JPEG quality must be 1..100, got {jpeg_quality}")
+        if path is None and live is None:
+            raise ConfigError("a recorder needs a file, a live sink or both")
+        self._start_ns = int(start_ns)
+        self._jpeg = [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)]
+        # `video`: frames as H.264/H.265 access units (foxglove.CompressedVideo), not JPEGs
+        self._video = AccessUnitEncoder(video) if video is not None else None
+        self._live = live
+        self._last_georef: np.ndarray | None = None
+        self._closed = False
+        record = {"version": software_version(), "time_origin_ns": str(self._start_ns)}
+        for key, value in (metadata or {}).items():
+            record[str(key)] = value if isinstance(value, str) else encode_json(value).decode()
+        self._file = (
+            None
+            if path is None
+            else McapFile(path, record, chunk_size=chunk_size, flush_s=flush_s)
+        )
+        if live is not None:
+            for spec in step_channels(video):
+                live.declare(spec)  # advertised at once, so a client can subscribe to it
+
+    @property
+    def path(self) -> Path | None:
+        return self._file.path if self._file is not None else None
+
+    @property
+    def partial(self) -> Path | None:
+        return self._file.partial if self._file is not None else None
+
+    @property
+    def active(self) -> bool:
+        """Whether anything takes messages now: a file always, a live view once subscribed."""
+        return self._file is not None or self._live.active  # type: ignore[union-attr]
+
+    def wants(self, topic: str) -> bool:
+        return self._file is not None or self._live.wants(topic)  # type: ignore[union-attr]
+
+    def __enter__(self) -> MissionRecorder:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close(complete=exc_type is None)
+
+    def close(self, *, complete: bool = True) -> None:
+        """Finish the file (index, summary, footer); `complete` names it `path`, else it stays
+        `partial`. Closing twice does nothing; the live sink is its owner's to close."""
+        if self._closed:
+            return
+        if self._video is not None:  # the frames the encoder still holds
+            for unit in self._video.flush():
+                self._write_unit(unit)
+        self._closed = True
+        if self._file is not None:
+            self._file.finish(complete=complete)
+
     # -- camera -------------------------------------------------------------------------------
 
     def write_frame(self, frame: Frame, *, jpeg: bytes | None = None, georef: bool = True) -> None:
@@ -218,6 +310,8 @@ class MissionRecorder:
             self._write_georef(t, frame.georef)
         if frame.truth is not None:
             self.write_json(TRUTH_TOPIC, t, truth_to_json(frame.truth))
+        if not self.wants(IMAGE_TOPIC):
+            return
         if self._video is not None:
             for unit in self._video.encode(frame):
                 self._write_unit(unit)
@@ -259,6 +353,8 @@ class MissionRecorder:
     ) -> None:
         """Overlays for the frame at `t`: track boxes with their ids, predicted points (small
         circles) and polylines (e.g. the plan drawn in the image), all in pixels."""
+        if not self.wants(ANNOTATIONS_TOPIC):
+            return
         items = boxes.items() if isinstance(boxes, Mapping) else boxes
         msg = ImageAnnotations()
         stamp = self._stamp(t)
@@ -311,6 +407,8 @@ class MissionRecorder:
 
     def write_location(self, t: float, name: str, lat: float, lon: float, alt: float = 0.0) -> None:
         """One entity (the drone, a target) on the Map panel, topic `/map/<name>`."""
+        if not self.wants(LOCATION_PREFIX + name):
+            return
         if not (math.isfinite(lat) and math.isfinite(lon)):
             raise ConfigError(f"location of {name} is not finite: {lat}, {lon}")
         msg = LocationFix(
@@ -334,6 +432,8 @@ class MissionRecorder:
         """The whole local scene at `t` (it replaces the previous one): the drone at (east,
         north, altitude), targets on the ground, and the planned path; plus the local -> drone
         transform, so the 3D panel can follow the drone."""
+        if not (self.wants(SCENE_TOPIC) or self.wants(TF_TOPIC)):
+            return
         stamp = self._stamp(t)
         update = SceneUpdate(
             deletions=[SceneEntityDeletion(timestamp=stamp, type=SceneEntityDeletion.ALL)]
@@ -413,10 +513,9 @@ class MissionRecorder:
 
     def write_json(self, topic: str, t: float, obj: Any) -> None:
         """A JSON message; `plan`, `events`, `telemetry` (or any name) go under `/uavgcs/`."""
-        topic = project_topic(topic)
-        schema = schema_for(topic)
-        channel_id = self._channel(topic, schema["title"], "jsonschema", "json", schema)
-        self._add(channel_id, t, encode_json(obj))
+        spec = json_spec(project_topic(topic))
+        if self.wants(spec.topic):
+            self._add(spec, t, encode_json(obj))
 
     def write_telemetry(self, telemetry: Telemetry) -> None:
         """The vehicle's report as JSON, and the drone on the map when it has a GPS position."""
@@ -438,43 +537,17 @@ class MissionRecorder:
         ns = self._log_time(t)
         return Timestamp(seconds=ns // 1_000_000_000, nanos=ns % 1_000_000_000)
 
-    def _channel(
-        self, topic: str, schema_name: str, schema_encoding: str, encoding: str, schema: Any
-    ) -> int:
-        known = self._channels.get(topic)
-        if known is not None:
-            if known[1] != schema_name:
-                raise ConfigError(f"topic {topic} carries {known[1]}, not {schema_name}")
-            return known[0]
-        schema_id = self._schema_ids.get(schema_name)
-        if schema_id is None:
-            if schema_encoding == "protobuf":
-                schema_id = register_schema(self._writer, schema)
-            else:
-                data = json.dumps(schema, separators=(",", ":")).encode()
-                schema_id = self._writer.register_schema(schema_name, schema_encoding, data)
-            self._schema_ids[schema_name] = schema_id
-        channel_id = self._writer.register_channel(topic, encoding, schema_id)
-        self._channels[topic] = (channel_id, schema_name)
-        return channel_id
-
     def _write_proto(self, topic: str, t: float, msg: ProtoMessage) -> None:
-        cls = type(msg)
-        channel_id = self._channel(topic, cls.DESCRIPTOR.full_name, "protobuf", "protobuf", cls)
-        self._add(channel_id, t, msg.SerializeToString())
+        self._add(proto_spec(topic, type(msg)), t, msg.SerializeToString())
 
-    def _add(self, channel_id: int, t: float, data: bytes) -> None:
+    def _add(self, spec: ChannelSpec, t: float, data: bytes) -> None:
         if self._closed:
             raise GcsError(f"{self.path} is already closed")
         ns = self._log_time(t)
-        if self._chunk_due_ns is None:
-            self._chunk_due_ns = ns + self._flush_ns
-        elif ns >= self._chunk_due_ns:
-            self._writer.flush()  # closes the chunk: a kill now loses at most `flush_s`
-            self._chunk_due_ns = ns + self._flush_ns
-        self._writer.add_message(channel_id, log_time=ns, data=data, publish_time=ns)
-        if self._file.tell() != self._sealed_at:  # a chunk was written (by time or by size)
-            self._seal()
+        if self._file is not None:
+            self._file.write(spec, ns, data)
+        if self._live is not None:
+            self._live.write(spec, ns, data)
 
 
 def _pose(x: float, y: float, z: float) -> Pose:

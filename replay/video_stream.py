@@ -77,6 +77,7 @@ class LiveVideoSource:
 
     has_truth = False
     has_georef = False
+    live = True  # the mission loop must not queue its frames (`run_mission(read_ahead=)`)
     frame_count = 0
     duration_s = 0.0
     start = 0.0

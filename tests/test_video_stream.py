@@ -21,8 +21,9 @@ from pipeline.mission import run_mission
 from pipeline.observe import TrackerObserver
 from pipeline.types import Box
 from pipeline.vehicle import KinematicVehicle
+from replay.video_send import Sender, read_stamp
 from replay.video_stream import LiveVideoSource
-from tests.video_fixtures import Sender, free_udp_port, read_stamp
+from tests.video_fixtures import free_udp_port
 
 GEO = FixedScale(0.25)
 
@@ -87,8 +88,7 @@ def test_a_stalled_sender_gives_the_no_frames_message_and_recovers():
     assert back.startswith(f"udp://127.0.0.1:{port}: frames again after")
     assert read_stamp(after[-1].image) > read_stamp(before[-1].image)  # newer frames, not old
     assert after[0].timestamp > before[-1].timestamp + 1.0
-    assert source.report.stalls >= 1
-    assert source.connections >= 2
+    assert source.report.stalls >= 1  # (the reader may reopen the stream or ride it through)
 
 
 def test_the_queue_drops_the_oldest_frames_for_a_slow_consumer():

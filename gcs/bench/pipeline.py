@@ -1,8 +1,10 @@
 """`uavgcs bench pipeline`: frames per second of the whole headless loop, tracker included.
 
-The same mission is run three ways, side by side: the full loop (scene rendering, KCF tracking,
-prediction, planning, the kinematic drone), the loop observing ground truth instead of tracking
-(what planning and prediction cost), and the scene renderer alone (the source's own cost).
+The same mission is run four ways, side by side: the full loop (scene rendering, KCF tracking,
+prediction, planning, the kinematic drone), the full loop streaming to a Foxglove live view that
+no client watches (what `--foxglove` costs a mission nobody looks at: nothing, by design), the
+loop observing ground truth instead of tracking (what planning and prediction cost), and the
+scene renderer alone (the source's own cost).
 """
 
 from __future__ import annotations
@@ -13,7 +15,9 @@ import time
 from gcs.bench.report import print_table, write_json
 from gcs.cli.synth import add_scene_options, scene_from_args
 from gcs.experiments import fly, paper_config
+from gcs.live_view import LiveView
 from pipeline.engine_config import EngineConfig
+from replay.mcap_steps import live_steps
 from replay.synthetic import SyntheticScene
 
 
@@ -49,8 +53,16 @@ def run(args: argparse.Namespace) -> int:
         return scene
 
     fly(SyntheticScene(spec.replace(duration_s=1.0), args.seed), config)  # compile numba kernels
+    with LiveView("127.0.0.1", 0) as live:  # a free port; nobody connects
+        steps = live_steps(live)
+        watched = _timed(
+            "engine + KCF tracker, live view without a client",
+            fresh(),
+            lambda s: fly(s, config, on_step=steps.record).frames,  # type: ignore[union-attr]
+        )
     rows = [
         _timed("engine + KCF tracker", fresh(), lambda s: fly(s, config).frames),
+        watched,
         _timed("engine on ground truth", fresh(), lambda s: fly(s, config, truth=True).frames),
         _timed("scene rendering only", fresh(), _render_only),
     ]
@@ -60,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
         ["loop", "frames", "frames/s", "x real time", "CPU ms/frame"],
         rows,
     )
-    keys = ("full", "truth", "render")
+    keys = ("full", "full_live_view", "truth", "render")
     write_json(args.json, {
         "scenario": spec.name,
         "targets": spec.target_count,

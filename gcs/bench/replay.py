@@ -21,6 +21,7 @@ from pathlib import Path
 import cv2
 
 from gcs.bench.report import print_table, write_json
+from gcs.bench.video_options import add_video_options
 from gcs.replay_run import run_replay
 from pipeline.engine_config import EngineConfig
 from replay.mcap_source import McapFrameSource
@@ -54,10 +55,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--big-mb", type=int, default=2048, help="size of the streamed recording, MB (0: skip)"
     )
     parser.add_argument("--json", help="write the figures to this file")
+    add_video_options(parser)
     parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.video:
+        from gcs.bench.video import run as run_video
+
+        return run_video(args)
     spec = load_scenario(args.scenario).with_target_count(args.targets)
     spec = spec.replace(duration_s=args.frames / spec.fps)
     scene = SyntheticScene(spec, seed=args.seed)

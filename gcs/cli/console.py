@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING
 
+from gcs.cli.live_option import add_foxglove_option, live_view
 from gcs.cli.record_sequence import add_georef_options, georef_from_args
 from gcs.console.graphics import CHOICES
 from pipeline.engine_config import EngineConfig
@@ -34,6 +35,7 @@ def add_console_options(p: argparse.ArgumentParser, vehicle_default: str) -> Non
         help="follow targets with the KCF tracker, or with the source's ground truth",
     )
     p.add_argument("--speed", type=float, default=1.0, help="replay speed (in-process drone only)")
+    add_foxglove_option(p)
     p.add_argument(
         "--graphics",
         choices=CHOICES,
@@ -103,5 +105,16 @@ def run(args: argparse.Namespace) -> int:
     )
     started.session.playing = not args.paused
     started.session.mark_truth = args.mark_truth
-    console_app(args, started).run()
+    run_app(args, started)
     return 0
+
+
+def run_app(args: argparse.Namespace, started: Launch, **kwargs) -> None:
+    """Run the console app; with --foxglove, the session's steps stream to a live view too."""
+    with live_view(args) as live:
+        if live is not None:
+            from replay.mcap_steps import live_steps
+
+            started.session.on_step = live_steps(live).record  # type: ignore[union-attr]
+            started.notices.append(live.describe())
+        console_app(args, started, **kwargs).run()

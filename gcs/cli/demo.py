@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 
-from gcs.cli.console import add_console_options, config_from, console_app
+from gcs.cli.console import add_console_options, config_from, run_app
 
 DEMO_SCENARIO = "paper-multi"
 DEMO_DURATION_S = 90.0  # long enough for take-off, the whole tour, home and landing
@@ -56,5 +56,5 @@ def run(args: argparse.Namespace) -> int:
     )
     started.session.mark_truth = True
     autostart = None if args.no_autostart else max(0.0, args.start_after)
-    console_app(args, started, autostart_s=autostart).run()
+    run_app(args, started, autostart_s=autostart)
     return 0

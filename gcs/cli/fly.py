@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from gcs.cli.live_option import add_foxglove_option, live_view
 from gcs.cli.synth import add_scene_options, scene_from_args
 from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError, VehicleError
@@ -58,6 +59,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--connect-timeout", type=float, default=10.0, help="seconds to find it")
     p.add_argument("--json", type=Path, help="write the summary to this file")
     p.add_argument("--quiet", action="store_true", help="print only the summary")
+    add_foxglove_option(p)
     p.set_defaults(func=run)
 
 
@@ -81,6 +83,7 @@ def run(args: argparse.Namespace) -> int:
     from pipeline.mission import run_mission
     from pipeline.observe import TrackerObserver, TruthObserver
     from pipeline.vehicle import KinematicVehicle
+    from replay.mcap_steps import live_steps
 
     observer = TruthObserver() if args.observer == "truth" else TrackerObserver()
     engine = MissionEngine(config, observer=observer)
@@ -95,13 +98,21 @@ def run(args: argparse.Namespace) -> int:
         vehicle.close()
         raise
     try:
-        result = run_mission(
-            scene,
-            engine,
-            vehicle,
-            pace=None if isinstance(vehicle, KinematicVehicle) else args.time_scale,
-            on_step=progress.step,
-        )
+        with live_view(args) as live:
+            steps = live_steps(live)
+
+            def on_step(frame: Frame, snap: Snapshot) -> None:
+                progress.step(frame, snap)
+                if steps is not None:
+                    steps.record(frame, snap)
+
+            result = run_mission(
+                scene,
+                engine,
+                vehicle,
+                pace=None if isinstance(vehicle, KinematicVehicle) else args.time_scale,
+                on_step=on_step,
+            )
         summary = result.as_dict()
     except VehicleError as exc:
         error = str(exc)

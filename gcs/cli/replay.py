@@ -14,6 +14,7 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from gcs.cli.live_option import add_foxglove_option, live_view
 from gcs.cli.record_sequence import add_georef_options, add_video_option, georef_from_args
 from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError
@@ -49,6 +50,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_georef_options(parser)
     parser.add_argument("--out", type=Path, metavar="RESULT.mcap", help="record the run to MCAP")
     add_video_option(parser, "the --out recording's frames")
+    add_foxglove_option(parser)
     parser.add_argument("--report", type=Path, metavar="DIR", help="write report.md and PNG plots")
     parser.add_argument("--json", type=Path, metavar="FILE", help="write the summary as JSON")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -85,17 +87,19 @@ def run(args: argparse.Namespace) -> int:
     from gcs.replay_run import load_targets, run_replay
 
     targets = load_targets(args.targets) if args.targets else None
-    outcome = run_replay(
-        source,
-        config,
-        targets=targets,
-        truth_observer=args.truth_observer,
-        out=args.out,
-        video=args.video,
-        pace=args.pace,
-        max_frames=args.max_frames,
-        progress=None if args.no_progress else console,
-    )
+    with live_view(args) as live:
+        outcome = run_replay(
+            source,
+            config,
+            targets=targets,
+            truth_observer=args.truth_observer,
+            out=args.out,
+            video=args.video,
+            live=live,
+            pace=args.pace,
+            max_frames=args.max_frames,
+            progress=None if args.no_progress else console,
+        )
     if args.report:
         from gcs.replay_report import write_report  # matplotlib only when a report is asked for
 

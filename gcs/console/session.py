@@ -99,6 +99,8 @@ class MissionSession:
         self.clock = MissionClock(speed)
         self.playing = playing
         self.mark_truth = mark_truth  # mark every ground-truth target of the first frame
+        # called with every step's frame and snapshot in the loop thread (the live view records)
+        self.on_step: Callable[[Frame, Snapshot], object] | None = None
         self._queue: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
         self._wake = threading.Event()
         self._stop = threading.Event()
@@ -362,6 +364,8 @@ class MissionSession:
             self._trail_t = frame.timestamp
         self._last_t = frame.timestamp
         self._publish(frame, snap)
+        if self.on_step is not None:
+            self.on_step(frame, snap)
 
     def _command(self, command: Command, snap: Snapshot) -> None:
         if self._busy is not None or not self._connected_once:
