@@ -15,6 +15,7 @@ import pytest
 from gcs.cli import main
 from gcs.console.app import ConsoleApp
 from gcs.console.feed import SceneFeed
+from gcs.console.refusals import NotNow, Unavailable
 from gcs.console.session import MissionSession
 from gcs.console.vehicles import KinematicLink, VehicleLink, open_link
 from gcs.console.video import VideoPane
@@ -221,13 +222,21 @@ class _DroppingLink(KinematicLink):
 def test_take_off_and_start_without_a_link_are_refused() -> None:
     session = make_session(link=_SilentLink())
     session.tick()
-    assert session.refusal("take_off") == "no vehicle link: connect first (c)"
-    assert session.refusal("start") == "mark a target first: drag a box on the video, or press m"
-    assert session.refusal("speed") == "the replay runs at x1 with a live vehicle"
+    assert session.refusal("take_off") == NotNow(
+        Unavailable.NO_LINK, "no vehicle link: connect first (c)"
+    )
+    assert session.refusal("start") == NotNow(
+        Unavailable.NO_TARGETS, "mark a target first: drag a box on the video, or press m"
+    )
+    assert session.refusal("speed") == NotNow(
+        Unavailable.FIXED_SPEED, "the replay runs at x1 with a live vehicle"
+    )
     marked = make_session(link=_SilentLink(), mark_truth=True)
     marked.tick()
     assert marked.latest().snapshot.targets
-    assert marked.refusal("start") == "no vehicle link: connect first (c)"
+    assert marked.refusal("start") == NotNow(
+        Unavailable.NO_LINK, "no vehicle link: connect first (c)"
+    )
 
 
 def test_a_refused_action_is_reported_and_the_frame_is_observed_once() -> None:
@@ -438,7 +447,7 @@ def test_land_brings_the_drone_down_and_holds_the_mission() -> None:
     snap = session.latest().snapshot
     assert snap.mission is MissionState.HELD
     assert not snap.telemetry.in_air
-    assert session.refusal("land") == "the drone is on the ground"
+    assert session.refusal("land").message == "the drone is on the ground"
     assert "landing where it is" in [line.text for line in session.drain()]
 
 
@@ -477,7 +486,7 @@ def test_a_live_vehicle_loop_that_falls_behind_skips_video_to_keep_up() -> None:
         return MissionClock(1.0, now=lambda: wall[0])
 
     session = make_session(link=_LiveLink(), playing=True, truth=True)
-    session._connected_once = True
+    session.ops.connected_once = True
     session.clock = clock()
     for _ in range(5):
         session.tick()

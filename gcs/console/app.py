@@ -25,6 +25,7 @@ from gcs.console.commands import OperatorCommands
 from gcs.console.help import HelpScreen
 from gcs.console.mapview import MapPane
 from gcs.console.panels import EventLog, PlanPane, StatusLine, TargetsTable, VehiclePane
+from gcs.console.refusals import Unavailable
 from gcs.console.session import SPEEDS, MissionSession, SessionView
 from gcs.console.video import VideoPane
 from pipeline.engine import (
@@ -173,8 +174,8 @@ class ConsoleApp(App[None]):
 
     def _autostart(self) -> None:
         """Start once the targets are on the screen and the vehicle is connected."""
-        reason = self.session.refusal("start")
-        waiting = reason is not None and reason.startswith("wait")  # connecting, say
+        not_now = self.session.refusal("start")
+        waiting = not_now is not None and not_now.reason is Unavailable.BUSY  # connecting, say
         if self.view is None or not self.view.snapshot.targets or waiting:
             self.set_timer(0.25, self._autostart)
         elif self.view.snapshot.mission is MissionState.IDLE:
@@ -182,10 +183,10 @@ class ConsoleApp(App[None]):
             self.action_start()
 
     def _refused(self, check: str) -> bool:
-        reason = self.session.refusal(check)
-        if reason:
-            self.notify(reason, severity="warning")
-        return reason is not None
+        not_now = self.session.refusal(check)
+        if not_now is not None:
+            self.notify(not_now.message, severity="warning")
+        return not_now is not None
 
     # -- operator actions ------------------------------------------------------------------------
 

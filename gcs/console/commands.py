@@ -14,8 +14,8 @@ class OperatorCommands(Provider):
 
     def _help(self, a: OperatorAction) -> str:
         session = getattr(self.app, "session", None)
-        reason = session.refusal(a.refusal) if session and a.refusal else None
-        return f"{a.help}  (not now: {reason})" if reason else a.help
+        not_now = session.refusal(a.refusal) if session and a.refusal else None
+        return f"{a.help}  (not now: {not_now.message})" if not_now else a.help
 
     async def discover(self) -> Hits:
         for a in ACTIONS:

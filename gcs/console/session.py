@@ -1,11 +1,12 @@
 """The console's mission loop: source, engine and vehicle stepped off the UI thread.
 
-It is `pipeline.mission.run_mission`'s step sequence (advance the vehicle to the frame's time, step
-the engine with the operator's queued actions, command the vehicle) made interactive: a worker
-thread calls `run()`, the UI queues operator requests with the methods below (each runs in the
-loop thread between two steps, so the engine is only ever touched by one thread) and polls
-`latest()` and `drain()` on its own timer. Nothing here blocks the UI: a slow planner or a
-vehicle call slows this thread only.
+It runs the same step as `pipeline.mission.run_mission` (`step_mission`: the vehicle to the
+frame's time, the engine with the operator's queued actions, the command out) paced by the same
+`MissionClock`, made interactive: a worker thread calls `run()`, the UI queues operator requests
+with the methods below (each runs in the loop thread between two steps, so the engine is only
+ever touched by one thread) and polls `latest()` and `drain()` on its own timer. Nothing here
+blocks the UI: a slow planner or a vehicle call slows this thread only. What the operator may do
+now is `gcs.console.refusals`; connecting, taking off and landing are `gcs.console.vehicle_ops`.
 
 The mission clock never runs backwards: a seek moves the video, and time goes on from where it
 was by one frame interval, so the engine and the vehicle see an ordinary (if surprising) next
@@ -18,11 +19,12 @@ import math
 import queue
 import threading
 from collections import deque
-from collections.abc import Callable
-from concurrent.futures import Future, ThreadPoolExecutor
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
+from gcs.console import refusals
 from gcs.console.feed import FrameFeed
+from gcs.console.vehicle_ops import VehicleOps
 from gcs.console.vehicles import VehicleLink
 from pipeline.clock import MissionClock
 from pipeline.engine import (
@@ -35,11 +37,9 @@ from pipeline.engine import (
     ReturnHome,
     Snapshot,
     StartMission,
-    TargetState,
 )
-from pipeline.errors import GcsError
 from pipeline.mission import step_mission, truth_boxes
-from pipeline.types import Command, CommandKind, Frame
+from pipeline.types import Frame
 
 SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
 TRAIL_POINTS = 400
@@ -78,11 +78,6 @@ class SessionView:
     ended: bool  # the source has no more frames
 
 
-def active_targets(snap: Snapshot) -> int:
-    gone = (TargetState.VISITED, TargetState.STALE)
-    return sum(t.state not in gone for t in snap.targets)
-
-
 class MissionSession:
     """Owns the feed, the engine and the vehicle link; one thread steps them."""
 
@@ -105,7 +100,6 @@ class MissionSession:
         self._wake = threading.Event()
         self._stop = threading.Event()
         self._pending: list[Action] = []
-        self._after_takeoff: list[Action] = []
         self._log: deque[LogLine] = deque(maxlen=2000)
         self._log_lock = threading.Lock()
         self._latest: SessionView | None = None
@@ -118,10 +112,7 @@ class MissionSession:
         self._seeked = False
         self._ended = False
         self._step_once = not playing  # a paused session still shows its first frame
-        self._landing_override = False
-        self._ops = ThreadPoolExecutor(max_workers=1, thread_name_prefix="vehicle-op")
-        self._busy: tuple[str, Future] | None = None
-        self._connected_once = not link.live
+        self.ops = VehicleOps(link, self._say)
         self._skipped_s = 0.0  # video skipped to keep pace with a live vehicle
 
     # -- requests from the UI (any thread) -------------------------------------------------------
@@ -151,10 +142,10 @@ class MissionSession:
         self.submit(lambda: self._set_speed(speed))
 
     def connect(self) -> None:
-        self.submit(lambda: self._vehicle_op("connect", self._connect))
+        self.submit(lambda: self._vehicle_request(self.ops.connect))
 
     def take_off(self) -> None:
-        self.submit(lambda: self._vehicle_op("take-off", self._take_off))
+        self.submit(lambda: self._vehicle_request(self._take_off))
 
     def land(self) -> None:
         self.submit(self._land)
@@ -184,53 +175,18 @@ class MissionSession:
             self._log.clear()
         return out
 
-    def refusal(self, what: str) -> str | None:
-        """Why `what` (an operator action's name) cannot be done now, or None if it can."""
+    def refusal(self, what: str) -> refusals.NotNow | None:
+        """Why `what` (an operator action's check name) cannot be done now, or None if it can."""
         view = self._latest
-        snap = view.snapshot if view else None
-        mission = snap.mission if snap else MissionState.IDLE
-        tel = snap.telemetry if snap else None
-        in_air = bool(tel and tel.in_air)
-        linked = view is not None and view.link in ("connected", "in-process")
-        busy = view.busy if view else None
-        if busy and what in ("take_off", "land", "connect", "start"):
-            return f"wait: {busy} in progress"
-        no_link = "no vehicle link: connect first (c)"
-        checks: dict[str, str | None] = {
-            "start": (
-                "mark a target first: drag a box on the video, or press m"
-                if not snap or active_targets(snap) == 0
-                else f"the mission is already {mission.value}"
-                if mission is not MissionState.IDLE
-                else no_link
-                if not linked and not in_air
-                else None
-            ),
-            "hold": None if mission is MissionState.ACTIVE else "the mission is not flying",
-            "resume": None if mission is MissionState.HELD else "the mission is not held",
-            "return": (
-                None
-                if mission in (MissionState.ACTIVE, MissionState.HELD) or in_air
-                else "the drone is not flying"
-            ),
-            "replan": None if snap and active_targets(snap) else "no targets to plan for",
-            "take_off": (no_link if not linked else "already flying" if in_air else None),
-            "land": None if in_air else "the drone is on the ground",
-            "connect": (
-                "the in-process drone needs no connection"
-                if not self.link.live
-                else "already connected"
-                if view and view.link == "connected"
-                else None
-            ),
-            "speed": (
-                f"the replay runs at x{self.link.fixed_speed:g} with a live vehicle"
-                if self.link.fixed_speed is not None
-                else None
-            ),
-            "delete": None if snap and snap.targets else "no target to delete",
-        }
-        return checks.get(what)
+        state = refusals.ConsoleState(
+            snapshot=view.snapshot if view else None,
+            linked=view is not None and view.link in ("connected", "in-process"),
+            connected=view is not None and view.link == "connected",
+            busy=view.busy if view else None,
+            live=self.link.live,
+            fixed_speed=self.link.fixed_speed,
+        )
+        return refusals.refusal(what, state)
 
     # -- the loop (the worker thread) ------------------------------------------------------------
 
@@ -238,7 +194,7 @@ class MissionSession:
         """Step until `stop()`; paced to the wall clock at `speed`."""
         try:
             if self.link.live:
-                self._vehicle_op("connect", self._connect)
+                self._vehicle_request(self.ops.connect)
             while not self._stop.is_set():
                 self._wait_until_due()
                 if self._stop.is_set():
@@ -251,8 +207,7 @@ class MissionSession:
             self.close()
 
     def close(self) -> None:
-        self._ops.shutdown(wait=True, cancel_futures=True)
-        self.link.close()
+        self.ops.close()
 
     def tick(self) -> bool:
         """Run queued requests, then step a frame if playing (or asked to); True if it did."""
@@ -261,7 +216,9 @@ class MissionSession:
                 self._queue.get_nowait()()
             except queue.Empty:
                 break
-        self._finish_vehicle_op()
+        if self.ops.poll():
+            self._republish()
+        self._pending += self.ops.released()
         if not (self.playing or self._step_once) or self._stop.is_set():
             return False
         if not self._step_once:
@@ -349,8 +306,8 @@ class MissionSession:
             self.engine,
             self.link.vehicle,
             actions,
-            send=self._command,
-            link_assumed=not self._connected_once,
+            send=self.ops.send,
+            link_assumed=not self.ops.connected_once,
             georeference=self.feed.georeference,
         )
         snap, tel, frame = step.snapshot, step.telemetry, step.frame
@@ -367,24 +324,10 @@ class MissionSession:
         if self.on_step is not None:
             self.on_step(frame, snap)
 
-    def _command(self, command: Command, snap: Snapshot) -> None:
-        if self._busy is not None or not self._connected_once:
-            return  # the vehicle is taking off or connecting: it is not ours to command yet
-        if self._landing_override:
-            if self.link.live:
-                return  # the autopilot lands on its own and ignores the engine meanwhile
-            command = Command(CommandKind.LAND)
-        elif snap.mission is MissionState.COMPLETE:
-            return  # landed: the last command (land) stands
-        try:
-            self.link.vehicle.command(command)
-        except GcsError as exc:
-            self._say("vehicle", f"command refused: {exc}", "warning")
-
     def _publish(self, frame: Frame, snap: Snapshot) -> None:
         self._seq += 1
         duration = self.feed.duration_s
-        busy = self._busy[0] if self._busy else None
+        busy = self.ops.busy
         self._latest = SessionView(
             seq=self._seq,
             frame=self._frame or frame,
@@ -419,11 +362,10 @@ class MissionSession:
         if isinstance(action, StartMission):
             tel = self._latest.snapshot.telemetry if self._latest else None
             if tel is None or not tel.in_air:
-                self._after_takeoff.append(action)
-                self._vehicle_op("take-off", self._take_off)
+                self._vehicle_request(lambda: self._take_off(then=[action]))
                 return
         if isinstance(action, RemoveTarget | ReturnHome):
-            self._landing_override = False
+            self.ops.lift_landing()
         self._pending.append(action)
 
     def _set_playing(self, playing: bool) -> None:
@@ -434,7 +376,7 @@ class MissionSession:
         self.clock.restart()
         if not playing and self.link.live and self._flying():
             self._say("source", "video paused: the drone holds where it is", "warning")
-            self.link.vehicle.command(Command(CommandKind.HOLD))
+            self.ops.hold()
         self._republish()
 
     def _flying(self) -> bool:
@@ -459,62 +401,17 @@ class MissionSession:
         self.speed = speed
         self._republish()
 
-    def _vehicle_op(self, name: str, fn: Callable[[], None]) -> None:
-        """Run a vehicle call; a live link's calls block, so they go to a side thread."""
-        if self._busy is not None:
-            self._say("vehicle", f"wait: {self._busy[0]} in progress", "warning")
-            return
-        if not self.link.live:
-            try:
-                fn()
-            except GcsError as exc:
-                self._vehicle_failed(name, exc)
-            else:
-                self._vehicle_done(name)
-            return
-        self._busy = (name, self._ops.submit(fn))
-        self._say("vehicle", f"{name}...")
-        self._republish()
+    def _vehicle_request(self, start: Callable[[], None]) -> None:
+        """Start a vehicle operation; show it at once if it runs on (a live link's side thread)."""
+        start()
+        if self.ops.busy is not None:
+            self._republish()
 
-    def _finish_vehicle_op(self) -> None:
-        if self._busy is None or not self._busy[1].done():
-            return
-        name, fut = self._busy
-        self._busy = None
-        exc = fut.exception()
-        if exc is not None:
-            self._vehicle_failed(name, exc)
-        else:
-            self._vehicle_done(name)
-        self._republish()
-
-    def _vehicle_failed(self, name: str, exc: BaseException) -> None:
-        self._say("vehicle", f"{name} failed: {exc}", "error")
-        self._after_takeoff = []
-        if name == "land":
-            self._landing_override = False
-
-    def _vehicle_done(self, name: str) -> None:
-        if name == "connect":
-            self._connected_once = True
-            self._say("vehicle", f"connected to {self.link.name}")
-        elif name == "take-off":
-            self._pending += self._after_takeoff
-            self._after_takeoff = []
-            self._say("vehicle", "airborne")
-        elif name == "land":
-            self._say("vehicle", "landing where it is")
-
-    def _connect(self) -> None:
-        self.link.connect()
-
-    def _take_off(self) -> None:
-        self._landing_override = False
-        self.link.take_off(self.engine.config.altitude)
+    def _take_off(self, then: Sequence[Action] = ()) -> None:
+        self.ops.take_off(self.engine.config.altitude, then)
 
     def _land(self) -> None:
         snap = self._latest.snapshot if self._latest else None
         if snap is not None and snap.mission is MissionState.ACTIVE:
             self._pending.append(HoldMission())
-        self._landing_override = True
-        self._vehicle_op("land", self.link.land)
+        self._vehicle_request(self.ops.land)
