@@ -37,9 +37,16 @@ class MissionResult:
     distance_m: float
     landed: bool
     frames: int
-    ended_by: str  # "complete", "home", "source ended", "stopped"
+    # "complete" (every target visited, home and landed: `completed`), "home" (home again with a
+    # target not visited or not landed), "source ended", "stopped"
+    ended_by: str
     path: list[tuple[float, float, float]] = field(default_factory=list)  # (t, east, north)
     order_changes: list[tuple[int, tuple[int, ...]]] = field(default_factory=list)
+
+    @property
+    def completed(self) -> bool:
+        """What every summary calls complete: all targets visited, home and on the ground."""
+        return self.summary.completed and self.landed
 
     def as_dict(self) -> dict:
         """The summary keys `uavgcs fly` and `replay` write with --json."""
@@ -52,7 +59,7 @@ class MissionResult:
             "replans": s.replans,
             "returned_home": s.returned_home,
             "landed": self.landed,
-            "completed": s.completed,
+            "completed": self.completed,
             "frames": self.frames,
             "ended_by": self.ended_by,
             "visits": [{"target_id": i, "time_s": t} for i, t in s.visits],
@@ -157,7 +164,7 @@ def run_mission(
     landed = False
     if telemetry is not None and engine.state in (MissionState.LANDING, MissionState.COMPLETE):
         landed = _land(vehicle, telemetry, landing_timeout_s, clock)
-        ended_by = "complete" if landed else "home"
+        ended_by = "complete" if landed and engine.summary().completed else "home"
     return MissionResult(engine.summary(), distance, landed, count, ended_by, path, order_changes)
 
 

@@ -108,4 +108,9 @@ class MissionSummary:
 
     @property
     def completed(self) -> bool:
-        return self.returned_home and self.targets_visited == self.targets_total
+        """Every target visited and home again; a mission without targets did nothing."""
+        return (
+            self.returned_home
+            and self.targets_total > 0
+            and self.targets_visited == self.targets_total
+        )

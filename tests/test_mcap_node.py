@@ -24,7 +24,7 @@ from mcap_recordings import full_mission, small_scene
 from gcs.replay_run import run_replay
 from pipeline.engine_config import EngineConfig
 from replay.mcap_source import McapFrameSource
-from replay.mcap_writer import record_frames
+from replay.mcap_writer import MissionRecorder, record_frames
 
 NODE_DIR = Path(__file__).parent / "node"
 NODE_FILES = ("package.json", "package-lock.json", "check.mjs")  # the cache key, and its content
@@ -148,3 +148,41 @@ def test_replay_result_reads_in_foxglove_typescript(checker, tmp_path) -> None:
     assert report["indexed"] == _python_counts(result)
     assert report["indexed"]["/uavgcs/mission"] == 8
     assert report["decoded"] == sum(report["indexed"].values())
+
+
+STREAM_ONLY = """
+import { readFile } from "node:fs/promises";
+import { McapStreamReader } from "@mcap/core";
+import { loadDecompressHandlers } from "@mcap/support";
+const bytes = new Uint8Array(await readFile(process.argv[2]));
+const stream = new McapStreamReader({ decompressHandlers: await loadDecompressHandlers(),
+                                      validateCrcs: true });
+stream.append(bytes);
+let messages = 0, footer = false;
+for (let record; (record = stream.nextRecord()) !== undefined; ) {
+  if (record.type === "Message") messages += 1;
+  if (record.type === "Footer") footer = true;
+}
+console.log(JSON.stringify({ messages, footer, done: stream.done() }));
+"""
+
+
+def test_a_recording_cut_off_mid_run_reads_front_to_back_in_typescript(checker, tmp_path) -> None:
+    """What a killed `replay --out` leaves (the partial file, copied while the recorder is still
+    writing): @mcap/core's stream reader reads it to its footer, every chunk CRC-checked, with
+    the messages mcap's Python make_reader finds."""
+    recorder = MissionRecorder(tmp_path / "run.mcap", flush_s=0.1)
+    for frame in small_scene(frames=12):
+        recorder.write_frame(frame)
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(recorder.partial.read_bytes())  # mid-run: as a SIGKILL would leave it
+    recorder.close()
+    script = checker / "stream_only.mjs"  # beside node_modules, so its imports resolve
+    script.write_text(STREAM_ONLY)
+    done = subprocess.run(
+        ["node", str(script), str(cut)], capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0, done.stderr
+    report = json.loads(done.stdout)
+    assert report == {"messages": sum(_python_counts(cut).values()), "footer": True, "done": True}
+    assert report["messages"] > 0

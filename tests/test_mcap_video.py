@@ -126,7 +126,7 @@ def test_record_sequence_and_replay_write_video(tmp_path):
     assert frames[-1].timestamp == pytest.approx(1.9)
     out, summary = tmp_path / "run.mcap", tmp_path / "run.json"
     argv = ["replay", str(rec), "--out", str(out), "--video", "h264", "--json", str(summary)]
-    assert main([*argv, "--no-progress"]) == 0
+    assert main([*argv, "--no-progress"]) == 1  # two seconds of video: not complete
     assert json.loads(summary.read_text())["frames"] == 20
     (video,) = [c for c in inspect_mcap(out).channels if c.video]
     assert (video.codec, video.message_count) == ("h264", 20)

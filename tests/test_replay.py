@@ -12,6 +12,8 @@ from mcap_recordings import foxglove_recording, small_scene
 from gcs.cli import main
 from gcs.replay_run import load_targets
 from pipeline.errors import ConfigError
+from pipeline.mission import MissionResult
+from pipeline.snapshot import MissionSummary
 from replay.mcap_info import inspect_mcap
 from replay.mcap_source import McapFrameSource
 from replay.mcap_writer import MissionRecorder, record_frames
@@ -34,7 +36,7 @@ def replayed(recording: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[
     args = ["replay", str(recording), "--no-progress"]
     for name, path in paths.items():
         args += [f"--{name}", str(path)]
-    assert main(args) == 0
+    assert main(args) == 1  # one second of video: the mission cannot complete, and says so
     return paths
 
 
@@ -88,7 +90,7 @@ def test_targets_from_a_file_and_the_truth_observer(recording, tmp_path) -> None
     boxes.write_text(json.dumps([list(truth[0].box.as_tuple()), list(truth[2].box.as_tuple())]))
     summary = tmp_path / "s.json"
     args = ["replay", str(recording), "--no-progress", "--targets", str(boxes)]
-    assert main([*args, "--truth-observer", "--max-frames", "10", "--json", str(summary)]) == 0
+    assert main([*args, "--truth-observer", "--max-frames", "10", "--json", str(summary)]) == 1
     body = json.loads(summary.read_text())
     assert body["targets_total"] == 2
     assert body["frames"] == 10
@@ -125,7 +127,7 @@ def test_a_recording_without_truth_needs_targets(tmp_path: Path, capsys) -> None
 def test_pace_follows_the_recordings_clock(recording: Path) -> None:
     t0 = time.monotonic()
     args = ["replay", str(recording), "--no-progress", "--truth-observer", "--max-frames", "9"]
-    assert main([*args, "--pace", "2"]) == 0
+    assert main([*args, "--pace", "2"]) == 1  # nine frames: not complete
     assert time.monotonic() - t0 >= 8 / 30 / 2  # eight frame intervals at twice real time
 
 
@@ -165,3 +167,31 @@ def test_out_may_not_overwrite_the_input(recording: Path, capsys) -> None:
     assert main(["replay", str(recording), "--no-progress", "--out", str(recording)]) == 2
     assert "is the input" in capsys.readouterr().err
     assert inspect_mcap(recording).message_count > 0
+
+
+def test_a_target_never_visited_is_not_complete(tmp_path: Path, capsys) -> None:
+    """A 1-px box in a corner: its track runs off faster than the drone, the drone is home and
+    lands at once. That is "home", not "complete", and the exit code says it did not complete."""
+    path = tmp_path / "two-s.mcap"
+    record_frames(small_scene(frames=60), path, {"scenario": "paper-multi", "seed": 3})
+    boxes = tmp_path / "pixel.json"
+    boxes.write_text("[[2, 2, 1, 1]]")
+    summary = tmp_path / "s.json"
+    argv = ["replay", str(path), "--targets", str(boxes), "--json", str(summary), "--no-progress"]
+    assert main(argv) == 1
+    body = json.loads(summary.read_text())
+    assert (body["targets_total"], body["targets_visited"]) == (1, 0)
+    assert body["completed"] is False
+    assert body["ended_by"] != "complete"
+    captured = capsys.readouterr()
+    assert "ended: complete" not in captured.out
+    assert "mission NOT COMPLETE: target 1 not visited" in captured.err
+
+
+def test_a_mission_without_targets_is_not_complete() -> None:
+    summary = MissionSummary(0, 0, (), {}, 0.0, True, 0)
+    assert not summary.completed
+    assert not MissionResult(summary, 0.0, True, 10, "home").completed
+    done = MissionSummary(1, 1, ((1, 3.0),), {}, 9.0, True, 2)
+    assert MissionResult(done, 50.0, True, 90, "complete").as_dict()["completed"]
+    assert not MissionResult(done, 50.0, False, 90, "home").as_dict()["completed"]  # not landed

@@ -84,6 +84,8 @@ def run(args: argparse.Namespace) -> int:
             "distance_m": result.distance_m,
             "targets_visited": s.targets_visited,
             "targets_total": s.targets_total,
+            "completed": result.completed,  # every target visited, home and landed
+            "ended_by": result.ended_by,
             "replans": s.replans,
             "order_changes": [{"frame": f, "order": list(o)} for f, o in changes],
             "final_order": [tid for tid, _ in s.visits],

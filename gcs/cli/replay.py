@@ -106,7 +106,9 @@ def run(args: argparse.Namespace) -> int:
         write_report(args.report, outcome)
     write_json(args.json, outcome.summary)
     _print_summary(outcome, console)
-    return 2 if outcome.damaged else 0
+    if outcome.damaged:
+        return 2
+    return 0 if outcome.result.completed else 1  # a summary that did not happen is no success
 
 
 def _print_summary(outcome: ReplayOutcome, console: Console) -> None:
@@ -120,6 +122,15 @@ def _print_summary(outcome: ReplayOutcome, console: Console) -> None:
     if outcome.precision20 is not None:
         line += f"; tracking precision@20 {outcome.precision20:.3f}, AUC {outcome.success_auc:.3f}"
     print(line)
+    if not s["completed"]:
+        why = [f"target {k} not visited: {reason}" for k, reason in s["not_visited"].items()]
+        if not s["targets_total"]:
+            why.append("no target was marked")
+        elif not s["returned_home"]:
+            why.append("not home again")
+        elif not s["landed"]:
+            why.append("not landed")
+        console.print(f"[bold]mission NOT COMPLETE:[/] {'; '.join(why)}")
     for note in s["notes"]:
         console.print(f"note: {note}")
     if s["damage"]:
