@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import io
 import os
+import stat
 import struct
 from collections import Counter
 from collections.abc import Iterator
@@ -61,13 +62,14 @@ class DamagedRecordingError(SourceError):
 def open_recording(path: str | Path) -> BinaryIO:
     """The file opened for reading, or a SourceError saying why it is no MCAP recording."""
     p = Path(path)
-    if not p.exists():
-        raise SourceError(f"{p}: no such file")
-    if p.is_dir():
-        raise SourceError(f"{p} is a directory, not an MCAP file")
     try:
-        size = p.stat().st_size
+        st = p.stat()
+        if stat.S_ISDIR(st.st_mode):
+            raise SourceError(f"{p} is a directory, not an MCAP file")
+        size = st.st_size
         f = p.open("rb")
+    except FileNotFoundError:
+        raise SourceError(f"{p}: no such file") from None
     except OSError as exc:
         raise SourceError(f"cannot read {p}: {exc.strerror}") from None
     if size == 0:

@@ -88,7 +88,10 @@ def load_sequence(folder: str | Path) -> ImageSequence:
     img_dir = root / "img"
     if not img_dir.is_dir():
         raise SourceError(f"{root} is not a sequence folder: no img/ directory in it")
-    paths = tuple(sorted(p for p in img_dir.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES))
+    try:
+        paths = tuple(sorted(p for p in img_dir.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES))
+    except OSError as exc:
+        raise SourceError(f"cannot list the images in {img_dir}: {exc.strerror}") from None
     if not paths:
         raise SourceError(f"{img_dir} holds no images ({', '.join(IMAGE_SUFFIXES)})")
     gt_path = root / GROUNDTRUTH

@@ -6,6 +6,7 @@ silently; the real command runs on real files, sockets and permissions.
 
 from __future__ import annotations
 
+import importlib
 import socket
 from pathlib import Path
 
@@ -126,3 +127,33 @@ def test_a_second_simulator_on_a_busy_port_is_one_line(capsys) -> None:
             ["sim-vehicle", "--connect", f"udpin://127.0.0.1:{port}", "--duration", "1"],
             "the port is in use",
         )
+
+
+def test_unreadable_configs_targets_and_sequences_are_one_line(recording: Path, capsys) -> None:
+    importlib.import_module("gcs.cli.record_sequence")  # before the permissions drop
+    from gcs.replay_run import load_targets
+    from pipeline.engine_config import EngineConfig
+    from pipeline.errors import GcsError
+
+    main(["info", str(recording)])
+    capsys.readouterr()
+    with open_folder() as folder:
+        folder.chmod(0o777)
+        config, targets = folder / "m.toml", folder / "t.json"
+        config.write_text("[mission]\n")
+        targets.write_text("[[1, 1, 5, 5]]")
+        seq = folder / "seq"
+        (seq / "img").mkdir(parents=True)
+        (seq / "img" / "000001.jpg").write_bytes(b"")
+        for path in (config, targets, seq / "img"):
+            path.chmod(0)
+        with as_nobody():
+            for load, path, expect in (
+                (EngineConfig.from_toml, config, "cannot read mission config"),
+                (load_targets, targets, "cannot read targets"),
+            ):
+                with pytest.raises(GcsError, match=expect):
+                    load(path)
+            out = folder / "o.mcap"
+            _one_line_error(capsys, ["record-sequence", str(seq), "--out", str(out)], "cannot list")
+            _one_line_error(capsys, ["info", str(recording)], "Permission denied")  # root's folder

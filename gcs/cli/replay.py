@@ -100,12 +100,12 @@ def run(args: argparse.Namespace) -> int:
             max_frames=args.max_frames,
             progress=None if args.no_progress else console,
         )
+    _print_summary(outcome, console)  # first: a file that then fails to write loses nothing
     if args.report:
         from gcs.replay_report import write_report  # matplotlib only when a report is asked for
 
         write_report(args.report, outcome)
     write_json(args.json, outcome.summary)
-    _print_summary(outcome, console)
     if outcome.damaged:
         return 2
     return 0 if outcome.result.completed else 1  # a summary that did not happen is no success
