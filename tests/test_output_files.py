@@ -132,7 +132,9 @@ def test_record_sequence_meeting_a_bad_image_keeps_the_existing_out(
     out = tmp_path / "seq.mcap"
     out.write_bytes(b"yesterday's recording")
     assert main(["record-sequence", str(seq), "--out", str(out)]) == 2
-    assert "cannot decode image" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "cannot decode image" in err
+    assert "the 3 frames before it are in" in err
     assert out.read_bytes() == b"yesterday's recording"
     # what was recorded before the bad image is kept, readable, under the partial name
     with partial_path(out).open("rb") as f:

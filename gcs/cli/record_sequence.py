@@ -12,7 +12,7 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from pipeline.errors import ConfigError
+from pipeline.errors import ConfigError, GcsError
 from replay.output_files import check_outputs
 
 if TYPE_CHECKING:
@@ -106,15 +106,22 @@ def run(args: argparse.Namespace) -> int:
     if mpp is not None:
         meta["metres_per_pixel"] = mpp
     count = 0
-    with MissionRecorder(args.out, meta, video=args.video) as recorder:
-        for frame in seq.frames(args.fps, georef):
-            if frame.index >= limit:
-                break
-            path = seq.paths[frame.index]
-            as_is = args.video is None and path.suffix.lower() in (".jpg", ".jpeg")
-            jpeg = path.read_bytes() if as_is else None
-            recorder.write_frame(frame, jpeg=jpeg, georef=mpp is not None)
-            count += 1
+    recorder = MissionRecorder(args.out, meta, video=args.video)
+    try:
+        with recorder:
+            for frame in seq.frames(args.fps, georef):
+                if frame.index >= limit:
+                    break
+                path = seq.paths[frame.index]
+                as_is = args.video is None and path.suffix.lower() in (".jpg", ".jpeg")
+                jpeg = path.read_bytes() if as_is else None
+                recorder.write_frame(frame, jpeg=jpeg, georef=mpp is not None)
+                count += 1
+    except GcsError as exc:  # the recorder kept what it had under its partial name
+        raise GcsError(
+            f"{exc} (the {count} frames before it are in {recorder.partial}; "
+            f"{args.out} is left as it was)"
+        ) from exc
     truth = "with ground truth" if seq.truth else "without ground truth"
     stored = f" as {args.video} video" if args.video else ""
     print(
