@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import functools
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -113,7 +114,12 @@ class FixedScale:
         return f"fixed scale {self.metres_per_pixel:g} m per pixel (--metres-per-pixel)"
 
     def georef(self, width: int, height: int, telemetry: Telemetry | None) -> Georeference:
-        return Georeference.overhead(self.metres_per_pixel, (width / 2.0, height / 2.0), self.home)
+        return _overhead(self.metres_per_pixel, width, height, self.home)
+
+
+@functools.lru_cache(maxsize=8)  # one per video size: frames share it (it is immutable)
+def _overhead(metres_per_pixel: float, width: int, height: int, home: HomePoint) -> Georeference:
+    return Georeference.overhead(metres_per_pixel, (width / 2.0, height / 2.0), home)
 
 
 @dataclass(frozen=True)

@@ -71,7 +71,9 @@ class Sender:
     def _open(self) -> av.container.OutputContainer:
         if self.kind == "rtp":
             return av.open(f"rtp://{self.host}:{self.port}", "w", format="rtp")
-        return av.open(f"udp://{self.host}:{self.port}?pkt_size=1316", "w", format="mpegts")
+        url = f"udp://{self.host}:{self.port}?pkt_size=1316"
+        # each frame's last datagram goes out with it, not with the next frame's first
+        return av.open(url, "w", format="mpegts", options={"flush_packets": "1"})
 
     def _send(self) -> None:
         w, h = self.size
@@ -83,7 +85,7 @@ class Sender:
             container = self._open()  # a fresh stream after each pause, as a camera restarts
             stream = container.add_stream("libx264", rate=round(self.fps))
             stream.width, stream.height, stream.pix_fmt = w, h, "yuv420p"
-            stream.options = encoder_options("libx264", 15, 23)
+            stream.options = {**encoder_options("libx264", 15, 23), "preset": "ultrafast"}
             t0, k = time.monotonic(), 0
             while self._run.is_set() and not self._stop.is_set():
                 image = stamp(np.full((h, w, 3), (n * 8) % 200 + 30, np.uint8), n)

@@ -75,6 +75,8 @@ def test_a_stalled_sender_gives_the_no_frames_message_and_recovers():
     consumer = Consumer(source)
     try:
         before = consumer.take(10)
+        while not notices.empty():  # a slow start is a stall too: not the one under test
+            notices.get_nowait()
         sender.pause()
         stalled = notices.get(timeout=15.0)
         consumer.drain()

@@ -7,8 +7,9 @@ an MCAP recording of `foxglove.CompressedVideo`. Then, side by side:
   MP4 through OpenCV's `VideoCapture` (the peer), and the MCAP through `McapFrameSource`;
 - the whole engine over the MP4 (decode, KCF tracking of the 5 targets marked on the first frame,
   prediction, planning, the kinematic drone) as fast as it goes, as a multiple of real time;
-- live latency: a PyAV sender streams 30 fps MPEG-TS over loopback UDP, each frame numbered in
-  its pixels, and the time from its send to the engine step that gets it is measured per frame.
+- live latency: a PyAV sender streams 640x480 30 fps MPEG-TS over loopback UDP (a smaller picture
+  than the files, as the sender's own encoder shares the machine), each frame numbered in its
+  pixels, and the time from its send to the engine step that gets it is measured per frame.
 """
 
 from __future__ import annotations
@@ -25,11 +26,11 @@ import cv2
 from gcs.bench.report import print_table, write_json
 from gcs.replay_run import run_replay
 from pipeline.camera import FixedScale
-from pipeline.engine import MissionEngine, Snapshot
+from pipeline.engine import AddTarget, MissionEngine
 from pipeline.engine_config import EngineConfig
-from pipeline.mission import run_mission
+from pipeline.mission import step_mission
 from pipeline.observe import TrackerObserver
-from pipeline.types import Box, Frame
+from pipeline.types import Box
 from pipeline.vehicle import KinematicVehicle
 from replay.mcap_source import McapFrameSource
 from replay.mcap_writer import record_frames
@@ -41,10 +42,11 @@ from replay.video_source import VideoFrameSource
 from replay.video_stream import LiveVideoSource
 
 
-def _decode_rate(frames_of) -> tuple[int, float]:
-    t0 = time.perf_counter()
+def _decode_rate(frames_of) -> tuple[int, float, float]:
+    """(frames, frames/s, CPU ms per frame over every thread: what a loaded machine blurs less)."""
+    t0, c0 = time.perf_counter(), time.process_time()
     n = sum(1 for _ in frames_of())
-    return n, n / (time.perf_counter() - t0)
+    return n, n / (time.perf_counter() - t0), 1e3 * (time.process_time() - c0) / max(n, 1)
 
 
 def _opencv_frames(path: Path):
@@ -60,28 +62,27 @@ def _opencv_frames(path: Path):
 
 
 def _latency(frames: int, port: int) -> dict:
-    """Send-to-engine-step latency of a 30 fps MPEG-TS stream over loopback, per frame."""
-    sender = Sender(port, size=(1280, 720)).start()
+    """Send-to-engine latency of a 30 fps 640x480 MPEG-TS stream over loopback, per frame: from
+    the sender muxing the frame to the engine step that gets it, 5 targets tracked throughout
+    (marked on the first frame; the mission is not started, so it never ends early)."""
+    sender = Sender(port, size=(640, 480)).start()
     source = LiveVideoSource(f"udp://127.0.0.1:{port}", georeference=FixedScale(0.25))
-    delays: list[float] = []
-
-    def on_step(frame: Frame, snap: Snapshot) -> None:
-        sent = sender.sent.get(read_stamp(frame.image))
-        if sent is not None:
-            delays.append(time.monotonic() - sent)
-
     engine = MissionEngine(EngineConfig(), observer=TrackerObserver())
-    boxes = [Box(160.0 + 200.0 * k, 360.0, 48.0, 48.0) for k in range(5)]  # 5 tracks to update
+    vehicle = KinematicVehicle()
+    vehicle.start(engine.config.altitude)
+    boxes = [Box(60.0 + 110.0 * k, 240.0, 40.0, 40.0) for k in range(5)]
+    delays: list[float] = []
     try:
-        frames_in = itertools.islice(source, frames)
-        run_mission(
-            frames_in, engine, KinematicVehicle(), targets=boxes, on_step=on_step, read_ahead=False
-        )
+        for k, frame in enumerate(itertools.islice(source, frames)):
+            sent = sender.sent.get(read_stamp(frame.image))
+            if sent is not None:
+                delays.append(time.monotonic() - sent)
+            step_mission(frame, engine, vehicle, [AddTarget(b) for b in boxes] if k == 0 else ())
     finally:
         source.close()
         sender.stop()
     delays.sort()
-    p95 = delays[min(len(delays) - 1, round(0.95 * (len(delays) - 1)))] if delays else None
+    p95 = delays[round(0.95 * (len(delays) - 1))] if delays else None
     return {
         "live_frames": len(delays),
         "live_latency_median_ms": 1e3 * statistics.median(delays) if delays else None,
@@ -103,24 +104,26 @@ def run(args: argparse.Namespace) -> int:
         write_video_file(mp4, scene, spec.fps)
         record_frames(scene, mcap, {"scenario": spec.name, "seed": args.seed}, video="h264")
         geo = FixedScale(spec.metres_per_pixel)
-        n, ours = _decode_rate(lambda: VideoFrameSource(mp4, georeference=geo))
-        _, peer = _decode_rate(lambda: _opencv_frames(mp4))
-        _, from_mcap = _decode_rate(lambda: McapFrameSource(mcap))
+        n, ours, ours_cpu = _decode_rate(lambda: VideoFrameSource(mp4, georeference=geo))
+        _, peer, peer_cpu = _decode_rate(lambda: _opencv_frames(mp4))
+        _, from_mcap, mcap_cpu = _decode_rate(lambda: McapFrameSource(mcap))
         figures.update(
             frames=n, decode_fps_pyav=ours, decode_fps_opencv=peer, decode_fps_mcap=from_mcap,
+            decode_cpu_ms_pyav=ours_cpu, decode_cpu_ms_opencv=peer_cpu, decode_cpu_ms_mcap=mcap_cpu,
             mp4_mb=mp4.stat().st_size / 2**20, mcap_mb=mcap.stat().st_size / 2**20,
         )  # fmt: skip
         targets = [t.box for t in scene.frame(0).truth or () if t.in_frame]
         config = EngineConfig(drone_speed=spec.drone_speed_m_s)
         warm = VideoFrameSource(mp4, georeference=geo)
         run_replay(warm, config, targets=targets, max_frames=10)  # JIT-compiled kernels load here
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         outcome = run_replay(VideoFrameSource(mp4, georeference=geo), config, targets=targets)
-        elapsed = time.perf_counter() - t0
+        elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
         frames = outcome.result.frames
         figures.update(
             replay_frames=frames,
             replay_fps=frames / elapsed,
+            replay_cpu_ms=1e3 * cpu / max(frames, 1),
             replay_x_real_time=frames / spec.fps / elapsed,
             targets_visited=outcome.result.summary.targets_visited,
         )
@@ -129,14 +132,18 @@ def run(args: argparse.Namespace) -> int:
     rows = [
         ["video", f"H.264 1280x720 @ {spec.fps:g} fps, {spec.target_count} targets, {n} frames"],
         ["decode MP4, PyAV (VideoFrameSource), frames/s", figures["decode_fps_pyav"]],
+        ["  ... CPU ms/frame", figures["decode_cpu_ms_pyav"]],
         ["decode MP4, OpenCV VideoCapture (peer), frames/s", figures["decode_fps_opencv"]],
+        ["  ... CPU ms/frame", figures["decode_cpu_ms_opencv"]],
         ["decode MCAP CompressedVideo, frames/s", figures["decode_fps_mcap"]],
+        ["  ... CPU ms/frame", figures["decode_cpu_ms_mcap"]],
         ["whole engine over the MP4, frames/s", figures["replay_fps"]],
+        ["  ... CPU ms/frame (both cores)", figures["replay_cpu_ms"]],
         ["whole engine over the MP4, x real time (goal >= 3)", figures["replay_x_real_time"]],
     ]
     if args.live_frames > 0:
         rows += [
-            ["live MPEG-TS/UDP 30 fps: frames measured", figures["live_frames"]],
+            ["live MPEG-TS/UDP 640x480 30 fps: frames measured", figures["live_frames"]],
             ["live send -> engine, median ms (goal < 100)", figures["live_latency_median_ms"]],
             ["live send -> engine, p95 ms", figures["live_latency_p95_ms"]],
             ["live frames dropped (newest kept)", figures["live_dropped"]],

@@ -1,0 +1,22 @@
+"""`uavgcs bench replay --video` decodes, replays and measures a live stream, and says so."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from gcs.cli import main
+from tests.video_fixtures import free_udp_port
+
+
+def test_bench_replay_video_writes_figures(tmp_path: Path, capsys):
+    out = tmp_path / "video.json"
+    argv = ["bench", "replay", "--video", "--frames", "30", "--live-frames", "15"]
+    assert main([*argv, "--live-port", str(free_udp_port()), "--json", str(out)]) == 0
+    figures = json.loads(out.read_text())
+    assert figures["frames"] == figures["replay_frames"] == 30
+    for key in ("decode_fps_pyav", "decode_fps_opencv", "decode_fps_mcap", "replay_x_real_time"):
+        assert figures[key] > 0
+    assert figures["live_frames"] >= 10  # a frame or two may come before the stamp is readable
+    assert figures["live_latency_median_ms"] > 0
+    assert "OpenCV VideoCapture (peer)" in capsys.readouterr().out
