@@ -112,5 +112,6 @@ def test_fly_and_replay_say_where_the_live_view_is(tmp_path, capsys):
     assert "open in Foxglove: https://app.foxglove.dev" in err
     path = tmp_path / "rec.mcap"
     record_frames(scene(0.5), path, {})
-    assert main(["replay", str(path), "--no-progress", "--foxglove", "127.0.0.1:0"]) == 0
+    argv = ["replay", str(path), "--no-progress", "--foxglove", "127.0.0.1:0"]
+    assert main(argv) == 1  # half a second of video: the mission is not complete
     assert "Foxglove live view at ws://127.0.0.1:" in capsys.readouterr().err

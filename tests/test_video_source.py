@@ -105,7 +105,7 @@ def test_replay_cli_runs_the_engine_over_a_video(tmp_path, capsys):
     targets.write_text(json.dumps(boxes))
     summary = tmp_path / "run.json"
     argv = ["replay", str(path), "--targets", str(targets), "--metres-per-pixel", "0.25"]
-    assert main([*argv, "--json", str(summary), "--no-progress"]) == 0
+    assert main([*argv, "--json", str(summary), "--no-progress"]) == 1  # 2 s: not complete
     body = json.loads(summary.read_text())
     assert body["frames"] == len(scene)
     assert body["targets_total"] == 3
