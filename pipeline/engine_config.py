@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -146,7 +147,8 @@ def _check_setting(name: str, kind: str, value: Any) -> None:
             raise ConfigError(f"{name} must be a string, got {value!r}")
         return
     whole = kind == "int"
-    number = isinstance(value, int) if whole else isinstance(value, int | float)
+    # numbers.Integral/Real: numpy's scalars count too (a seed from a range of them)
+    number = isinstance(value, numbers.Integral if whole else numbers.Real)
     if isinstance(value, bool) or not number or not math.isfinite(value):
         what = "a whole number" if whole else "a finite number"
         raise ConfigError(f"{name} must be {what}, got {value!r}")
