@@ -143,7 +143,7 @@ def run_replay(
     out: Path | None = None,
     video: str | None = None,
     live: ChannelSink | None = None,
-    pace: float | None = None,
+    time_scale: float | None = None,
     max_frames: int | None = None,
     progress: Console | None = None,
 ) -> ReplayOutcome:
@@ -183,7 +183,7 @@ def run_replay(
             engine,
             vehicle,
             targets=targets,
-            pace=pace,
+            time_scale=time_scale,
             on_step=on_step,
             georeference=georeference_of(source),
             read_ahead=not getattr(source, "live", False),

@@ -118,7 +118,7 @@ def run_mission(
     engine: MissionEngine,
     vehicle: Vehicle,
     targets: Sequence[Box] | None = None,
-    pace: float | None = None,
+    time_scale: float | None = None,
     on_step: StepHook | None = None,
     landing_timeout_s: float = 120.0,
     georeference: Georeferencer | None = None,
@@ -128,7 +128,7 @@ def run_mission(
     a live `georeference` maps each frame from the vehicle's telemetry (`step_mission`).
     `read_ahead=False` for a live source: it keeps only its newest frames itself, and frames
     queued here would be old by the time the engine got them."""
-    clock = MissionClock(pace)
+    clock = MissionClock(time_scale)
     engine.auto_start = True  # no operator here: start once the marked targets are observed
     vehicle.start(engine.config.altitude)
     pending: list[Action] = []

@@ -300,7 +300,7 @@ def test_when_the_video_ends_mid_mission_the_drone_comes_home() -> None:
 
 
 def test_console_drives_the_simulated_vehicle_through_a_mission(tmp_path) -> None:
-    link = open_link("sim", sim_speedup=4.0)
+    link = open_link("sim", time_scale=4.0)
     # Ground truth observes: on a loaded machine the loop skips video to keep pace with the live
     # vehicle, and a tracker can lose a target it jumped past. This test is about the link.
     session = make_session("paper-single", link=link, truth=True)
@@ -385,9 +385,9 @@ def test_snapshot_lost_link(snap_compare) -> None:
     [
         (["console", "--source", "synthetic:nope"], "unknown scenario 'nope'"),
         (["console", "--source", "clip.xyz"], "expected synthetic:SCENARIO[:SEED], FILE.mcap"),
-        (["console", "--source", "synthetic:crossing", "--vehicle", "bogus"], "expected none"),
+        (["console", "--source", "synthetic:crossing", "--vehicle", "bogus"], "expected kinematic"),
         (["console", "--source", "missing.mcap"], "missing.mcap"),
-        (["console", "--source", "synthetic:crossing", "--speed", "0"], "--speed"),
+        (["console", "--source", "synthetic:crossing", "--time-scale", "0"], "--time-scale"),
     ],
 )
 def test_cli_reports_bad_choices_in_one_line(argv, message, capsys) -> None:
@@ -401,7 +401,7 @@ def test_demo_falls_back_to_the_in_process_drone_when_the_sim_cannot_start(monke
     from gcs.console import launch as launch_module
     from pipeline.errors import VehicleError
 
-    def broken(spec: str, speedup: float = 1.0) -> VehicleLink:
+    def broken(spec: str, time_scale: float = 1.0) -> VehicleLink:
         raise VehicleError("cannot start the simulated vehicle: no python")
 
     monkeypatch.setattr(launch_module, "open_link", broken)

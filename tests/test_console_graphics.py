@@ -80,7 +80,7 @@ def test_the_detected_protocol_reaches_the_app(started_apps, monkeypatch) -> Non
     monkeypatch.setattr(graphics, "_kitty_supported", lambda: False)
     assert main(["console", "--source", "synthetic:crossing", "--graphics", "auto"]) == 0
     monkeypatch.setattr(graphics, "_detect", lambda: pytest.fail("cells must not ask"))
-    assert main(["demo", "--vehicle", "none", "--graphics", "cells"]) == 0
+    assert main(["demo", "--vehicle", "kinematic", "--graphics", "cells"]) == 0
     assert [app.graphics for app in started_apps] == ["sixel", "cells"]
     assert started_apps[0].query_one  # a real app, built with the session
     assert started_apps[1]._autostart_s == 3.0

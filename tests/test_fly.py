@@ -12,7 +12,7 @@ from gcs.cli import main
 
 pytestmark = pytest.mark.timeout(120)
 
-SPEEDUP = 6.0
+TIME_SCALE = 6.0
 SUMMARY_KEYS = {
     "targets_total",
     "targets_visited",
@@ -30,7 +30,7 @@ def fly(
     out = tmp / "summary.json"
     argv = ["fly", "--scenario", scenario, "--targets", str(targets), "--observer", "truth"]
     argv += ["--altitude", "10"]
-    argv += ["--vehicle", url, "--time-scale", str(SPEEDUP), "--json", str(out), *extra]
+    argv += ["--vehicle", url, "--time-scale", str(TIME_SCALE), "--json", str(out), *extra]
     code = main(argv)
     return code, json.loads(out.read_text())
 
@@ -48,7 +48,7 @@ def assert_complete(code: int, s: dict, targets: int) -> None:
 
 
 def test_a_complete_mission_through_mavsdk(tmp_path: Path, capsys) -> None:
-    with running_sim(tmp_path, speedup=SPEEDUP) as sim:
+    with running_sim(tmp_path, time_scale=TIME_SCALE) as sim:
         code, s = fly(tmp_path, sim.gcs_url, targets=4)
     assert_complete(code, s, targets=4)
     out = capsys.readouterr().out
@@ -58,14 +58,14 @@ def test_a_complete_mission_through_mavsdk(tmp_path: Path, capsys) -> None:
 
 
 def test_twenty_per_cent_packet_loss_still_completes(tmp_path: Path) -> None:
-    with running_sim(tmp_path, "--packet-loss", "20", speedup=SPEEDUP) as sim:
+    with running_sim(tmp_path, "--packet-loss", "20", time_scale=TIME_SCALE) as sim:
         code, s = fly(tmp_path, sim.gcs_url, targets=4)
         assert "lost=0 " not in sim.output().splitlines()[-1]  # the relay really dropped packets
     assert_complete(code, s, targets=4)
 
 
 def test_a_three_second_outage_pauses_and_resumes(tmp_path: Path, capsys) -> None:
-    with running_sim(tmp_path, "--outage", "2:5", speedup=SPEEDUP) as sim:  # s after arming
+    with running_sim(tmp_path, "--outage", "2:5", time_scale=TIME_SCALE) as sim:  # s after arming
         code, s = fly(tmp_path, sim.gcs_url, targets=4)
     out = capsys.readouterr().out
     assert "vehicle link lost: mission paused" in out
@@ -75,7 +75,7 @@ def test_a_three_second_outage_pauses_and_resumes(tmp_path: Path, capsys) -> Non
 
 
 def test_a_restart_mid_flight_is_detected_and_the_mission_resumes(tmp_path: Path, capsys) -> None:
-    with running_sim(tmp_path, "--restart-at", "2.5", speedup=SPEEDUP) as sim:
+    with running_sim(tmp_path, "--restart-at", "2.5", time_scale=TIME_SCALE) as sim:
         code, s = fly(tmp_path, sim.gcs_url, targets=4)
         assert "restarts=1" in sim.output()
     out = capsys.readouterr().out

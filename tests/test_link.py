@@ -160,7 +160,7 @@ def test_a_resent_landing_after_touchdown_is_acked_and_a_late_one_refused(tmp_pa
     """At a sped-up clock the vehicle can land and disarm before MAVSDK's resends of a LAND whose
     ack was lost are over: the copy must not turn a finished landing into a refusal."""
 
-    with running_sim(tmp_path, speedup=8.0) as sim, link_to(sim) as v:
+    with running_sim(tmp_path, time_scale=8.0) as sim, link_to(sim) as v:
         v.start(3.0)
         v.command(Command(CommandKind.LAND))
         assert v.wait_for(lambda t: not t.armed and not t.in_air, 10) is not None
@@ -174,7 +174,7 @@ def test_a_resent_landing_after_touchdown_is_acked_and_a_late_one_refused(tmp_pa
 def test_until_a_landing_is_acked_the_stream_brakes_where_the_vehicle_is(tmp_path: Path) -> None:
     """The setpoints streamed while LAND waits for its ack (or MAVSDK's resends of it) hold the
     vehicle where it was when the landing was ordered, not at an earlier hold point."""
-    with running_sim(tmp_path, speedup=4.0) as sim, link_to(sim) as v:
+    with running_sim(tmp_path, time_scale=4.0) as sim, link_to(sim) as v:
         v.start(3.0)
         fly_to(v, (15.0, 0.0), speed=10.0, timeout=20)
         v.command(Command(CommandKind.HOLD))  # a hold here...

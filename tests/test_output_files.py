@@ -149,8 +149,8 @@ def test_a_killed_replay_leaves_a_recording_the_standard_reader_reads(tmp_path: 
     record_frames(small_scene(frames=300), source, {"scenario": "paper-multi", "seed": 1})
     out = tmp_path / "run.mcap"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "gcs", "replay", str(source), "--out", str(out), "--pace", "1",
-         "--truth-observer", "--no-progress"],
+        [sys.executable, "-m", "gcs", "replay", str(source), "--out", str(out), "--time-scale", "1",
+         "--observer", "truth", "--no-progress"],
         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
     )  # fmt: skip
     partial = partial_path(out)

@@ -90,7 +90,7 @@ def test_targets_from_a_file_and_the_truth_observer(recording, tmp_path) -> None
     boxes.write_text(json.dumps([list(truth[0].box.as_tuple()), list(truth[2].box.as_tuple())]))
     summary = tmp_path / "s.json"
     args = ["replay", str(recording), "--no-progress", "--targets", str(boxes)]
-    assert main([*args, "--truth-observer", "--max-frames", "10", "--json", str(summary)]) == 1
+    assert main([*args, "--observer", "truth", "--max-frames", "10", "--json", str(summary)]) == 1
     body = json.loads(summary.read_text())
     assert body["targets_total"] == 2
     assert body["frames"] == 10
@@ -126,8 +126,8 @@ def test_a_recording_without_truth_needs_targets(tmp_path: Path, capsys) -> None
 
 def test_pace_follows_the_recordings_clock(recording: Path) -> None:
     t0 = time.monotonic()
-    args = ["replay", str(recording), "--no-progress", "--truth-observer", "--max-frames", "9"]
-    assert main([*args, "--pace", "2"]) == 1  # nine frames: not complete
+    args = ["replay", str(recording), "--no-progress", "--observer", "truth", "--max-frames", "9"]
+    assert main([*args, "--time-scale", "2"]) == 1  # nine frames: not complete
     assert time.monotonic() - t0 >= 8 / 30 / 2  # eight frame intervals at twice real time
 
 
@@ -139,7 +139,7 @@ def test_truncated_recording_replays_then_fails(tmp_path: Path, capsys) -> None:
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(path.read_bytes()[: path.stat().st_size * 2 // 3])
     summary = tmp_path / "s.json"
-    args = ["replay", str(cut), "--no-progress", "--truth-observer", "--json", str(summary)]
+    args = ["replay", str(cut), "--no-progress", "--observer", "truth", "--json", str(summary)]
     assert main(args) == 2
     body = json.loads(summary.read_text())
     assert 0 < body["frames"] < 30
@@ -150,7 +150,7 @@ def test_truncated_recording_replays_then_fails(tmp_path: Path, capsys) -> None:
 @pytest.mark.parametrize(
     ("extra", "message"),
     [
-        (["--pace", "0"], "--pace must be a positive multiple"),
+        (["--time-scale", "0"], "--time-scale must be a positive number"),
         (["--max-frames", "0"], "--max-frames must be positive"),
         (["--start", "99"], "past the end of the recording"),
         (["--topic", "/nope"], "has no topic /nope"),

@@ -103,7 +103,7 @@ class Gcs:
 @pytest.fixture
 def gcs(tmp_path: Path):
     # Speed-up 2: at the autopilot's 1 Hz heartbeat each mode of the flight lasts beats enough.
-    with running_sim(tmp_path, speedup=2.0) as sim:
+    with running_sim(tmp_path, time_scale=2.0) as sim:
         client = Gcs(sim)
         try:
             yield client
@@ -162,7 +162,7 @@ def test_a_flight_reads_as_px4_modes(gcs: Gcs) -> None:
 
 
 def test_arming_on_a_critical_battery_is_denied_with_the_reason(tmp_path: Path) -> None:
-    with running_sim(tmp_path, "--low-battery", speedup=4.0) as sim:
+    with running_sim(tmp_path, "--low-battery", time_scale=4.0) as sim:
         gcs = Gcs(sim)
         try:
             # The battery starts just above critical and drains only in flight: fly until it is.

@@ -214,9 +214,9 @@ def test_cli_runs_an_autopilot_that_sends_mavlink(capsys: pytest.CaptureFixture[
 
 
 def test_cli_rejects_bad_settings_with_one_line(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["sim-vehicle", "--speedup", "100", "--duration", "0.1"]) == 2
+    assert main(["sim-vehicle", "--time-scale", "100", "--duration", "0.1"]) == 2
     err = capsys.readouterr().err
-    assert "speed-up must be 0.1..20" in err
+    assert "--time-scale must be 0.1..20" in err
     assert "Traceback" not in err
     with pytest.raises(SystemExit):
         main(["sim-vehicle", "--outage", "soon"])

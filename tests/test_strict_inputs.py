@@ -106,7 +106,7 @@ def test_bad_configs_are_one_line(
     ("argv", "expect"),
     [
         (["synth", "--seed", "-1", "--frames", "2", "--out", "{tmp}/x.mcap"], "seed"),
-        (["experiment", "paper-single", "--seed", "-1", "--truth"], "seed"),
+        (["experiment", "paper-single", "--seed", "-1", "--observer", "truth"], "seed"),
         (["fly", "--vehicle", "kinematic", "--max-time", "inf"], "--max-time"),
         (["synth", "--fps", "1e12", "--out", "{tmp}/y.mcap"], "fps"),
         (["synth", "--fps", "nan", "--out", "{tmp}/y.mcap"], "fps"),

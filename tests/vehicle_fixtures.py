@@ -17,9 +17,9 @@ __all__ = ["free_udp_port", "link_to", "running_sim", "wait_until"]
 
 
 @contextlib.contextmanager
-def running_sim(tmp: Path, *args: str, speedup: float = 4.0) -> Iterator[SimProcess]:
-    """The simulator with `args` (fault flags...) at `speedup`, stopped whatever happens."""
-    with sim_process(tmp / "sim.log", args, speedup) as sim:
+def running_sim(tmp: Path, *args: str, time_scale: float = 4.0) -> Iterator[SimProcess]:
+    """The simulator with `args` (fault flags...) at `time_scale`, stopped whatever happens."""
+    with sim_process(tmp / "sim.log", args, time_scale) as sim:
         yield sim
 
 

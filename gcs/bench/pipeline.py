@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
 from gcs.bench.report import print_table, write_json
 from gcs.cli.synth import add_scene_options, scene_from_args
@@ -25,7 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("pipeline", help="frames/s of the whole headless engine loop")
     add_scene_options(parser)
     parser.set_defaults(frames=600)
-    parser.add_argument("--json", help="write the figures to this file")
+    parser.add_argument("--json", type=Path, help="write the figures to this file")
     parser.set_defaults(func=run)
 
 

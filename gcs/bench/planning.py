@@ -61,7 +61,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--sizes", default="5,10,12,20,30", help="moving-target scene sizes (default 5,10,12,20,30)"
     )
     parser.add_argument("--skip-tsplib", action="store_true", help="only the moving-target part")
-    parser.add_argument("--json", help="write the figures to this file")
+    parser.add_argument("--json", type=Path, help="write the figures to this file")
     parser.set_defaults(func=run)  # fmt: skip
 
 

@@ -45,7 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="Kalman white-noise acceleration, px/frame^2")  # fmt: skip
     parser.add_argument("--meas-std", type=float, default=PIXEL_CONFIG.meas_std,
                         help="Kalman measurement noise, px")  # fmt: skip
-    parser.add_argument("--json", help="write the figures to this file")
+    parser.add_argument("--json", type=Path, help="write the figures to this file")
     parser.set_defaults(func=run)
 
 

@@ -54,7 +54,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--big-mb", type=int, default=2048, help="size of the streamed recording, MB (0: skip)"
     )
-    parser.add_argument("--json", help="write the figures to this file")
+    parser.add_argument("--json", type=Path, help="write the figures to this file")
     add_video_options(parser)
     parser.set_defaults(func=run)
 

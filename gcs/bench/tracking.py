@@ -257,7 +257,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--targets", type=int, default=10, help="targets of the multi-target row")
     parser.add_argument("--multi-frames", type=int, default=150, help="frames of that row")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--json", help="write the figures to this file")
+    parser.add_argument("--json", type=Path, help="write the figures to this file")
     parser.set_defaults(func=run)
 
 

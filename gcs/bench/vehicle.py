@@ -44,7 +44,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="measure this vehicle (e.g. udpin://0.0.0.0:14540 for PX4 SITL) instead of "
         "starting the simulator on a free loopback port",
     )
-    p.add_argument("--json", help="write the figures to this file")
+    p.add_argument("--json", type=Path, help="write the figures to this file")
     p.set_defaults(func=run)
 
 

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from gcs.cli.live_option import add_foxglove_option, live_view
+from gcs.cli.options import add_observer_option, add_time_scale_option, add_vehicle_option
 from gcs.cli.record_sequence import add_georef_options, georef_from_args
 from gcs.console.graphics import CHOICES
 from pipeline.engine_config import EngineConfig
@@ -20,21 +22,15 @@ HELP = "the operator console: video, map, targets, plan; mark targets and fly th
 
 def add_console_options(p: argparse.ArgumentParser, vehicle_default: str) -> None:
     """Options `console` and `demo` share."""
-    p.add_argument(
-        "--vehicle",
-        default=vehicle_default,
-        metavar="none|sim|URL",
-        help="none: the in-process drone; sim: start the simulated vehicle; or a MAVSDK URL such "
-        "as udpin://0.0.0.0:14540 for PX4 SITL (default: %(default)s)",
+    add_vehicle_option(p, vehicle_default)
+    p.add_argument("--config", type=Path, metavar="TOML", help="mission settings ([mission] table)")
+    add_observer_option(p)
+    add_time_scale_option(
+        p,
+        1.0,
+        "video seconds per wall-clock second; with --vehicle sim the simulator's clock too (a "
+        "vehicle at a URL runs on the wall clock: its replay runs at 1)",
     )
-    p.add_argument("--config", metavar="TOML", help="mission settings ([mission] table)")
-    p.add_argument(
-        "--observer",
-        choices=("tracker", "truth"),
-        default="tracker",
-        help="follow targets with the KCF tracker, or with the source's ground truth",
-    )
-    p.add_argument("--speed", type=float, default=1.0, help="replay speed (in-process drone only)")
     add_foxglove_option(p)
     p.add_argument(
         "--graphics",
@@ -60,7 +56,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="synthetic:SCENARIO[:SEED], " + SPEC_HELP,
     )
     p.add_argument("--topic", help="image topic of an .mcap source (default: the only one)")
-    add_console_options(p, "none")
+    add_console_options(p, "kinematic")
     add_georef_options(p)
     p.add_argument("--paused", action="store_true", help="start with the video paused")
     p.add_argument(
@@ -101,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
         config=config,
         georef=georef_from_args(args, config.altitude),
         observer=args.observer,
-        speed=args.speed,
+        time_scale=args.time_scale,
     )
     started.session.playing = not args.paused
     started.session.mark_truth = args.mark_truth

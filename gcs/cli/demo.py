@@ -50,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
         args.vehicle,
         config=config_from(args),
         observer=args.observer,
-        speed=args.speed,
+        time_scale=args.time_scale,
         duration_s=DEMO_DURATION_S,
         fallback=True,
     )

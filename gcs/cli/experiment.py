@@ -7,6 +7,7 @@ import dataclasses
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from gcs.cli.options import add_observer_option
 from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError
 from replay.output_files import check_outputs
@@ -34,12 +35,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     ):
         p = kinds.add_parser(name, help=text)
         p.add_argument("--seed", type=int, default=0, help="scene seed (monte-carlo: first seed)")
-        p.add_argument(
-            "--truth",
-            action="store_true",
-            help="observe ground truth instead of running the tracker",
-        )
-        p.add_argument("--json", help="write the figures to this file")
+        add_observer_option(p)
+        p.add_argument("--json", type=Path, help="write the figures to this file")
         if name == "monte-carlo":
             p.add_argument("--seeds", type=int, default=20, help="number of scenes (default 20)")
             p.add_argument("--targets", type=int, default=6, help="targets per scene (default 6)")
@@ -61,15 +58,15 @@ def run(args: argparse.Namespace) -> int:
     if args.experiment == "monte-carlo":
         if args.seeds < 1:
             raise ConfigError(f"--seeds must be at least 1, got {args.seeds}")
-        prepare_kernels(tracker=not args.truth)
+        prepare_kernels(tracker=not _on_truth(args))
         return _monte_carlo(args)
-    prepare_kernels(tracker=not args.truth)
+    prepare_kernels(tracker=not _on_truth(args))
     from gcs.bench.report import print_table, write_json
     from gcs.experiments import compare, paper_config, reach
     from replay.synthetic import SyntheticScene
 
     spec = load_scenario(args.experiment)
-    results = compare(lambda: SyntheticScene(spec, args.seed), paper_config(spec), args.truth)
+    results = compare(lambda: SyntheticScene(spec, args.seed), paper_config(spec), _on_truth(args))
     scene = SyntheticScene(spec, args.seed)
     single = args.experiment == "paper-single"
     rows, figures = [], {}
@@ -104,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
         )
     cols = ["drone", "reach s", "reach path m", "mission s", "distance m", "visited", "reorders"]
     print_table(
-        f"{args.experiment} seed {args.seed} ({'ground truth' if args.truth else 'tracker'})",
+        f"{args.experiment} seed {args.seed} ({'ground truth' if _on_truth(args) else 'tracker'})",
         cols,
         rows,
     )
@@ -169,7 +166,7 @@ def _monte_carlo(args: argparse.Namespace) -> int:
         stats, win_rate, _ = monte_carlo(
             spec,
             seeds,
-            args.truth,
+            _on_truth(args),
             progress=lambda k: bar.update(task, completed=k),
             settings=EngineConfig.from_toml(args.config) if args.config else None,
         )
@@ -179,7 +176,7 @@ def _monte_carlo(args: argparse.Namespace) -> int:
     ]
     print_table(
         f"monte-carlo: {args.seeds} scenes of {args.targets} targets "
-        f"({'ground truth' if args.truth else 'tracker'})",
+        f"({'ground truth' if _on_truth(args) else 'tracker'})",
         ["method", "mean s", "median s", "p95 s", "visited share", "completed"],
         rows,
     )
@@ -196,7 +193,12 @@ def _monte_carlo(args: argparse.Namespace) -> int:
             "predictive_win_rate": win_rate,
             "seeds": list(seeds),
             "targets": args.targets,
-            "truth": args.truth,
+            "observer": args.observer,
         },
     )
     return 0
+
+
+def _on_truth(args: argparse.Namespace) -> bool:
+    """--observer truth: the experiments feed ground truth instead of running the tracker."""
+    return bool(args.observer == "truth")

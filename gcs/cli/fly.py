@@ -16,7 +16,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from gcs.cli.live_option import add_foxglove_option, live_view
+from gcs.cli.options import add_observer_option, add_time_scale_option, add_vehicle_option
 from gcs.cli.synth import add_scene_options, scene_from_args
+from gcs.sim.process import SimProcess
+from gcs.vehicle_spec import KINEMATIC, SIM, check_vehicle_spec
 from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError, VehicleError
 from replay.output_files import check_outputs, write_text
@@ -39,21 +42,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     add_scene_options(p)
     p.set_defaults(fps=10.0)
-    p.add_argument(
-        "--vehicle",
-        default="udpin://0.0.0.0:14540",
-        metavar="URL",
-        help="MAVSDK URL of the vehicle, or 'kinematic' for the in-process model "
-        "(default: %(default)s)",
-    )
-    p.add_argument(
-        "--time-scale",
-        type=float,
-        default=1.0,
-        help="scene seconds per wall-clock second; set it to the simulator's --speedup",
+    add_vehicle_option(p, "udpin://0.0.0.0:14540")
+    add_time_scale_option(
+        p,
+        1.0,
+        "scene seconds per wall-clock second: a separate simulator's --time-scale, and the "
+        "clock of the one --vehicle sim starts (the kinematic drone runs as fast as it can)",
     )
     p.add_argument("--max-time", type=float, default=180.0, help="scene length, s (default 180)")
-    p.add_argument("--observer", choices=("tracker", "truth"), default="tracker")
+    add_observer_option(p)
     p.add_argument("--config", type=Path, help="mission settings TOML ([mission] table)")
     p.add_argument("--altitude", type=float, help="flight altitude above home, m")
     p.add_argument("--connect-timeout", type=float, default=10.0, help="seconds to find it")
@@ -65,6 +62,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     check_outputs({"--json": args.json}, [args.config])
+    check_vehicle_spec(args.vehicle)
     if not 0.1 <= args.time_scale <= 20.0:
         raise ConfigError(f"--time-scale must be 0.1..20, got {args.time_scale:g}")
     if args.frames is None:
@@ -87,7 +85,8 @@ def run(args: argparse.Namespace) -> int:
 
     observer = TruthObserver() if args.observer == "truth" else TrackerObserver()
     engine = MissionEngine(config, observer=observer)
-    vehicle = _vehicle(args)
+    sim = SimProcess(time_scale=args.time_scale) if args.vehicle == SIM else None
+    vehicle = _vehicle(args, sim)
     say = (lambda _text: None) if args.quiet else (lambda text: print(text, flush=True))
     progress = _Progress(say, vehicle)
     error: str | None = None
@@ -96,6 +95,8 @@ def run(args: argparse.Namespace) -> int:
             vehicle.connect()  # no vehicle at all is a plain error (exit 2), not a mission
     except VehicleError:
         vehicle.close()
+        if sim is not None:
+            sim.stop()
         raise
     try:
         with live_view(args) as live:
@@ -110,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
                 scene,
                 engine,
                 vehicle,
-                pace=None if isinstance(vehicle, KinematicVehicle) else args.time_scale,
+                time_scale=None if isinstance(vehicle, KinematicVehicle) else args.time_scale,
                 on_step=on_step,
             )
         summary = result.as_dict()
@@ -121,6 +122,8 @@ def run(args: argparse.Namespace) -> int:
     finally:
         progress.flush()
         vehicle.close()
+        if sim is not None:
+            sim.stop()
     summary["scenario"] = scene.spec.name
     summary["vehicle"] = args.vehicle
     summary["vehicle_events"] = progress.vehicle_events
@@ -131,13 +134,15 @@ def run(args: argparse.Namespace) -> int:
     return 0 if ok else 1
 
 
-def _vehicle(args: argparse.Namespace) -> Vehicle:
+def _vehicle(args: argparse.Namespace, sim: SimProcess | None) -> Vehicle:
+    """The --vehicle: the in-process model, or MAVSDK to the URL (or to the simulator `sim`)."""
     from gcs.link.mavsdk_vehicle import LinkConfig, MavsdkVehicle
     from pipeline.vehicle import KinematicVehicle
 
-    if args.vehicle == "kinematic":
+    if args.vehicle == KINEMATIC:
         return KinematicVehicle()
-    return MavsdkVehicle(LinkConfig(url=args.vehicle, connect_timeout_s=args.connect_timeout))
+    url = sim.gcs_url if sim is not None else args.vehicle
+    return MavsdkVehicle(LinkConfig(url=url, connect_timeout_s=args.connect_timeout))
 
 
 class _Progress:

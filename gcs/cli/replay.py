@@ -1,8 +1,8 @@
 """`uavgcs replay SOURCE`: the whole mission engine over a recording, a video or a stream.
 
 Frames stream from the recording (bounded memory) through the same mission loop as `fly` and the
-console, with the kinematic drone, as fast as possible unless `--pace` asks for a multiple of real
-time. Targets are marked on the first frame from its ground truth, or from `--targets FILE`.
+console, with the kinematic drone, as fast as possible unless `--time-scale` asks for a multiple
+of real time. Targets are marked on the first frame from its ground truth, or from `--targets FILE`.
 `--out` records the run to MCAP, `--report` writes a Markdown report with PNG plots, `--json` the
 summary (the `fly` keys plus frames, skipped frames and, with ground truth, tracking scores).
 """
@@ -10,11 +10,11 @@ summary (the `fly` keys plus frames, skipped frames and, with ground truth, trac
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from gcs.cli.live_option import add_foxglove_option, live_view
+from gcs.cli.options import add_observer_option, add_time_scale_option, check_time_scale
 from gcs.cli.record_sequence import add_georef_options, add_video_option, georef_from_args
 from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError
@@ -35,18 +35,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--topic", help="image topic (default: the recording's only one)")
     parser.add_argument("--start", type=float, default=0.0, metavar="S", help="seek to S seconds")
     parser.add_argument("--max-frames", type=int, metavar="N", help="stop after N frames")
-    parser.add_argument(
-        "--pace", type=float, metavar="X", help="X times real time (default: as fast as possible)"
+    add_time_scale_option(
+        parser, None, "recording seconds per wall-clock second (default: as fast as possible)"
     )
     parser.add_argument("--config", type=Path, help="mission settings (TOML, [mission] table)")
     parser.add_argument(
         "--targets", type=Path, help="JSON or TOML boxes to mark on the first frame"
     )
-    parser.add_argument(
-        "--truth-observer",
-        action="store_true",
-        help="observe the recording's ground truth instead of running the tracker",
-    )
+    add_observer_option(parser)
     add_georef_options(parser)
     parser.add_argument("--out", type=Path, metavar="RESULT.mcap", help="record the run to MCAP")
     add_video_option(parser, "the --out recording's frames")
@@ -67,8 +63,7 @@ def run(args: argparse.Namespace) -> int:
 
     from replay.open_source import open_source
 
-    if args.pace is not None and not (math.isfinite(args.pace) and args.pace > 0):
-        raise ConfigError(f"--pace must be a positive multiple of real time, got {args.pace}")
+    check_time_scale(args.time_scale)
     if args.max_frames is not None and args.max_frames <= 0:
         raise ConfigError(f"--max-frames must be positive, got {args.max_frames}")
     config = EngineConfig.from_toml(args.config) if args.config else EngineConfig()
@@ -82,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
     )
     from gcs.kernels import prepare_kernels  # the engine's stack, once the inputs are known good
 
-    prepare_kernels(tracker=not args.truth_observer)
+    prepare_kernels(tracker=args.observer == "tracker")
     from gcs.bench.report import write_json
     from gcs.replay_run import load_targets, run_replay
 
@@ -92,11 +87,11 @@ def run(args: argparse.Namespace) -> int:
             source,
             config,
             targets=targets,
-            truth_observer=args.truth_observer,
+            truth_observer=args.observer == "truth",
             out=args.out,
             video=args.video,
             live=live,
-            pace=args.pace,
+            time_scale=args.time_scale,
             max_frames=args.max_frames,
             progress=None if args.no_progress else console,
         )

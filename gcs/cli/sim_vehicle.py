@@ -9,6 +9,7 @@ import sys
 import threading
 from typing import TYPE_CHECKING
 
+from gcs.cli.options import add_time_scale_option
 from gcs.sim.faults import FaultPlan, parse_outage
 from pipeline.errors import VehicleError
 
@@ -31,7 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="URL",
         help="MAVSDK connection URL of the simulator (default: %(default)s)",
     )
-    p.add_argument("--speedup", type=float, default=1.0, help="vehicle clock speed-up (0.1..20)")
+    add_time_scale_option(p, 1.0, "vehicle seconds per wall-clock second (0.1..20, default 1)")
     p.add_argument("--duration", type=float, default=None, help="exit after this many seconds")
     p.add_argument("--status", action="store_true", help="print a one-line status every second")
     p.add_argument("--no-offboard", action="store_true", help="refuse offboard (goto only)")
@@ -71,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
     )
     config = SimConfig(
         connect=args.connect,
-        speedup=args.speedup,
+        time_scale=args.time_scale,
         telemetry_hz=args.rate,
         allow_offboard=not args.no_offboard,
         faults=faults,
@@ -86,7 +87,8 @@ def run(args: argparse.Namespace) -> int:
                 f"{config.connect}: the port is in use (another sim-vehicle or autopilot on it?)"
             ) from None
         raise VehicleError(f"{config.connect}: cannot open the link: {exc.strerror}") from None
-    print(f"sim-vehicle: autopilot on {config.connect} (speed-up {config.speedup:g})", flush=True)
+    scale = f"time scale {config.time_scale:g}"
+    print(f"sim-vehicle: autopilot on {config.connect} ({scale})", flush=True)
     try:
         sim.run(stop=stop, duration=args.duration, status=_print_status if args.status else None)
     finally:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from gcs.console.feed import FrameFeed, open_feed
@@ -30,34 +31,33 @@ def make_observer(kind: str) -> Observer:
 
 def launch(
     source: str,
-    vehicle: str = "none",
+    vehicle: str = "kinematic",
     *,
     topic: str | None = None,
     config: EngineConfig | None = None,
     observer: str = "tracker",
-    speed: float = 1.0,
+    time_scale: float = 1.0,
     duration_s: float | None = None,
     fallback: bool = False,
-    sim_speedup: float = 1.0,
     georef: GeorefOptions | None = None,
 ) -> Launch:
     """Open the feed and the vehicle and build the session; `fallback` turns a vehicle that
     cannot start into the in-process drone with a notice (the demo), instead of an error.
-    `georef` maps a video's pixels to metres (a fixed scale or the camera's field of view)."""
-    if not speed > 0:
-        raise ConfigError(f"--speed must be positive, got {speed}")
+    `georef` maps a video's pixels to metres (a fixed scale or the camera's field of view).
+    `time_scale` is the replay's speed, and the simulator's clock with `vehicle` sim."""
+    if not (time_scale > 0 and math.isfinite(time_scale)):
+        raise ConfigError(f"--time-scale must be a positive number, got {time_scale:g}")
     feed: FrameFeed = open_feed(source, topic, duration_s, georef)
     notices: list[str] = []
     try:
-        link: VehicleLink = open_link(vehicle, sim_speedup)
+        link: VehicleLink = open_link(vehicle, time_scale)
     except GcsError as exc:
         if not fallback:
             raise
         link = KinematicLink()
-        notices.append(f"{exc}; flying the in-process drone instead (--vehicle none)")
+        notices.append(f"{exc}; flying the in-process drone instead (--vehicle kinematic)")
     engine = MissionEngine(config or EngineConfig(), observer=make_observer(observer))
-    if link.fixed_speed is not None and speed != link.fixed_speed:
-        if speed != 1.0:
-            notices.append(f"the replay runs at x{link.fixed_speed:g} with a live vehicle")
-        speed = link.fixed_speed
-    return Launch(MissionSession(feed, engine, link, speed=speed), notices)
+    if link.fixed_speed is not None and time_scale != link.fixed_speed:
+        notices.append(f"the replay runs at x{link.fixed_speed:g} with a live vehicle")
+        time_scale = link.fixed_speed
+    return Launch(MissionSession(feed, engine, link, speed=time_scale), notices)

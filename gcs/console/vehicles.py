@@ -7,19 +7,13 @@ sim`) start the simulated autopilot as a child process and make sure it is gone 
 
 from __future__ import annotations
 
-import contextlib
-import ctypes
-import os
-import signal
-import socket
-import subprocess
-import sys
 import threading
-import time
 from typing import Protocol
 
 import mavsdk
 
+from gcs.sim.process import SimProcess
+from gcs.vehicle_spec import KINEMATIC, SIM, check_vehicle_spec
 from pipeline.errors import VehicleError
 from pipeline.types import Command, CommandKind
 from pipeline.vehicle import KinematicLimits, KinematicVehicle, Vehicle
@@ -47,7 +41,8 @@ class VehicleLink(Protocol):
 
 
 class KinematicLink:
-    """`--vehicle none`: the in-process point-mass drone, always linked, on the mission clock."""
+    """`--vehicle kinematic`: the in-process point-mass drone, always linked, on the mission
+    clock."""
 
     name = "in-process"
     live = False
@@ -84,7 +79,7 @@ class MavsdkLink:
         from gcs.link.mavsdk_vehicle import LinkConfig, MavsdkVehicle
 
         self.url, self.sim = url, sim
-        self.fixed_speed = sim.speedup if sim else 1.0
+        self.fixed_speed = sim.time_scale if sim else 1.0
         self.name = "sim" if sim else url
         self.vehicle = MavsdkVehicle(LinkConfig(url=url))
         self._connected = False
@@ -140,79 +135,21 @@ class MavsdkLink:
             self.sim.stop()
 
 
-def free_udp_port() -> int:
-    """A UDP port on loopback that nothing holds right now (never PX4's 14540)."""
-    while True:
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            s.bind(("127.0.0.1", 0))
-            port = int(s.getsockname()[1])
-        if port != 14540:
-            return port
+def open_link(spec: str, time_scale: float = 1.0) -> VehicleLink:
+    """`kinematic`, `sim` or a MAVSDK URL, as the --vehicle option says.
 
-
-def _die_with_parent() -> None:
-    """In the child: SIGTERM when the console dies, even by SIGKILL (Linux PR_SET_PDEATHSIG)."""
-    libc = ctypes.CDLL(None, use_errno=True)
-    libc.prctl(1, signal.SIGTERM)  # 1 = PR_SET_PDEATHSIG
-
-
-class SimProcess:
-    """`python -m gcs sim-vehicle` as a child in its own process group, stopped for the user."""
-
-    def __init__(self, port: int, speedup: float = 1.0) -> None:
-        self.port, self.speedup = port, speedup
-        url = f"udpout://127.0.0.1:{port}"
-        cmd = [sys.executable, "-m", "gcs", "sim-vehicle", "--connect", url]
-        cmd += ["--speedup", f"{speedup:g}"]
-        try:
-            self._proc = subprocess.Popen(
-                cmd,
-                stdin=subprocess.DEVNULL,
-                stdout=subprocess.DEVNULL,
-                stderr=subprocess.DEVNULL,
-                start_new_session=True,  # a Ctrl-C in the console's terminal is ours to handle
-                preexec_fn=_die_with_parent if sys.platform == "linux" else None,
-            )
-        except OSError as exc:
-            raise VehicleError(f"cannot start the simulated vehicle: {exc}") from exc
-        time.sleep(0.2)
-        if self.exited():
-            raise VehicleError(f"the simulated vehicle exited at start ({self.returncode()})")
-
-    def exited(self) -> bool:
-        return self._proc.poll() is not None
-
-    def returncode(self) -> int | None:
-        return self._proc.poll()
-
-    def stop(self, timeout: float = 5.0) -> None:
-        """SIGTERM (the simulator's clean stop), then SIGKILL its group if it lingers."""
-        if self.exited():
-            return
-        self._proc.send_signal(signal.SIGTERM)
-        try:
-            self._proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(self._proc.pid, signal.SIGKILL)
-            self._proc.wait(timeout)
-
-
-def open_link(spec: str, sim_speedup: float = 1.0) -> VehicleLink:
-    """`none`, `sim` or a MAVSDK URL, as the --vehicle option says.
-
-    `sim_speedup` runs the simulator's clock faster (tests); the replay then keeps pace with it.
+    The simulator runs its clock at `time_scale` (--time-scale); the replay then keeps pace.
     """
-    if spec == "none":
+    check_vehicle_spec(spec)
+    if spec == KINEMATIC:
         return KinematicLink()
-    if spec == "sim":
-        port = free_udp_port()
-        sim = SimProcess(port, sim_speedup)
+    if spec == SIM:
+        sim = SimProcess(time_scale=time_scale)
         try:
-            return MavsdkLink(f"udpin://127.0.0.1:{port}", sim)
+            sim.check_started()
+            return MavsdkLink(sim.gcs_url, sim)
         except Exception:
             sim.stop()
             raise
-    if "://" not in spec:
-        raise VehicleError(f"--vehicle {spec!r}: expected none, sim or a MAVSDK URL")
     return MavsdkLink(spec)
+

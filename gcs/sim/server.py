@@ -94,7 +94,7 @@ class SimConfig:
     """How the simulator runs: where it connects, how fast its clock goes, what goes wrong."""
 
     connect: str = "udpout://127.0.0.1:14540"
-    speedup: float = 1.0  # vehicle seconds per wall-clock second
+    time_scale: float = 1.0  # vehicle seconds per wall-clock second
     home: HomePoint = field(default_factory=HomePoint)
     telemetry_hz: float = 25.0  # position, velocity and attitude; the rest at 2 Hz
     allow_offboard: bool = True  # False: Offboard.start() is refused, only goto works
@@ -102,8 +102,8 @@ class SimConfig:
     autopilot: AutopilotConfig = field(default_factory=AutopilotConfig)
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.speedup) and 0.1 <= self.speedup <= 20.0):
-            raise ConfigError(f"speed-up must be 0.1..20, got {self.speedup:g}")
+        if not (math.isfinite(self.time_scale) and 0.1 <= self.time_scale <= 20.0):
+            raise ConfigError(f"--time-scale must be 0.1..20, got {self.time_scale:g}")
         if not 1.0 <= self.telemetry_hz <= 100.0:
             raise ConfigError(f"telemetry rate must be 1..100 Hz, got {self.telemetry_hz:g}")
 
@@ -189,7 +189,7 @@ class SimVehicle:
 
     def _autopilot_config(self, battery: float) -> AutopilotConfig:
         """Link timeouts are wall-clock seconds, so they shrink on the sped-up vehicle clock."""
-        base, k = self.config.autopilot, self.config.speedup
+        base, k = self.config.autopilot, self.config.time_scale
         if self.config.faults.low_battery:
             battery = min(battery, base.battery_critical + 0.05)
         return replace(
@@ -211,7 +211,7 @@ class SimVehicle:
         return time.monotonic() - self._armed_at
 
     def sim_time(self) -> float:
-        return self.elapsed() * self.config.speedup
+        return self.elapsed() * self.config.time_scale
 
     def run(
         self,
