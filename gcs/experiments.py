@@ -1,25 +1,32 @@
 """The paper's experiments as functions: the same scene flown by drones that plan differently.
 
 Each run is a full mission through the engine and the kinematic drone, on the real tracker unless
-`truth=True` feeds ground truth instead (to separate tracking error from planning error).
+`truth=True` feeds ground truth instead (to separate tracking error from planning error). Scenes
+are the seeded synthetic ones (`monte_carlo`) or windows of recorded trajectories
+(`fly_window`, one pure, picklable call per window, so a cluster can map it).
 """
 
 from __future__ import annotations
 
+import functools
 import math
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
-from pipeline.engine import MissionEngine
+from pipeline.engine import MissionEngine, MissionSummary
 from pipeline.engine_config import EngineConfig
 from pipeline.forecast import ClairvoyantForecast
 from pipeline.mission import MissionResult, StepHook, run_mission
 from pipeline.observe import TrackerObserver, TruthObserver
+from pipeline.types import Frame
 from pipeline.vehicle import KinematicLimits, KinematicVehicle
 from replay.scenario import ScenarioSpec
 from replay.synthetic import SyntheticScene
+from replay.tracks import RecordedScene, Recording, TrackFormat, Window, read_recording
 
 # Who flies: how each drone plans, and what it observes.
 METHODS: dict[str, dict] = {
@@ -32,8 +39,20 @@ METHODS: dict[str, dict] = {
 }
 
 
+class Scene(Protocol):
+    """What a mission flies over: a synthetic scene, or a window of a recording (truth only)."""
+
+    times: np.ndarray
+
+    def __iter__(self) -> Iterator[Frame]: ...
+
+    def trajectories(self) -> np.ndarray: ...
+
+    def truth_frames(self) -> Iterator[Frame]: ...
+
+
 def fly(
-    scene: SyntheticScene,
+    scene: Scene,
     config: EngineConfig,
     truth: bool = False,
     clairvoyant: bool = False,
@@ -53,9 +72,7 @@ def fly(
     return run_mission(frames, engine, KinematicVehicle(limits), on_step=on_step)
 
 
-def fly_method(
-    scene: SyntheticScene, method: str, base: EngineConfig, truth: bool
-) -> MissionResult:
+def fly_method(scene: Scene, method: str, base: EngineConfig, truth: bool) -> MissionResult:
     settings = dict(METHODS[method])
     observe_truth = settings.pop("truth", False) or truth
     clairvoyant = settings.pop("clairvoyant", False)
@@ -102,15 +119,20 @@ class MethodStats:
     visited_share: float
     completed: int
     scenes: int
+    flip_flops_per_mission: float = math.nan
+    order_changes_per_min: float = math.nan
 
     @classmethod
-    def of(cls, results: Sequence[MissionResult]) -> MethodStats:
-        times = np.array([r.summary.mission_time_s for r in results if r.summary.completed])
-        total = sum(r.summary.targets_total for r in results)
-        visited = sum(r.summary.targets_visited for r in results)
+    def of(cls, results: Sequence[MissionSummary]) -> MethodStats:
+        times = np.array([r.mission_time_s for r in results if r.completed])
+        total = sum(r.targets_total for r in results)
+        visited = sum(r.targets_visited for r in results)
+        flips = float(np.mean([r.stability.flip_flops for r in results])) if results else math.nan
+        span = sum(r.stability.seconds for r in results)
+        rate = 60.0 * sum(r.stability.changes for r in results) / span if span else math.nan
         if times.size == 0:
             nan = math.nan
-            return cls(nan, nan, nan, visited / max(total, 1), 0, len(results))
+            return cls(nan, nan, nan, visited / max(total, 1), 0, len(results), flips, rate)
         return cls(
             mean_s=float(times.mean()),
             median_s=float(np.median(times)),
@@ -118,12 +140,23 @@ class MethodStats:
             visited_share=visited / max(total, 1),
             completed=int(times.size),
             scenes=len(results),
+            flip_flops_per_mission=flips,
+            order_changes_per_min=rate,
         )
 
 
-def mission_time_or_inf(result: MissionResult) -> float:
-    s = result.summary
+def mission_time_or_inf(s: MissionSummary) -> float:
     return s.mission_time_s if s.completed and s.mission_time_s is not None else math.inf
+
+
+def win_rate(runs: dict[str, list[MissionSummary]]) -> float:
+    """Share of scenes where the predictive drone is home sooner than the comparison drone (a
+    mission that did not complete counts as never)."""
+    if "predictive" not in runs or "current_position" not in runs:
+        return math.nan
+    pairs = zip(runs["predictive"], runs["current_position"], strict=True)
+    wins = [mission_time_or_inf(p) < mission_time_or_inf(c) for p, c in pairs]
+    return float(np.mean(wins)) if wins else math.nan
 
 
 def monte_carlo(
@@ -147,10 +180,188 @@ def monte_carlo(
             runs[method].append(result)
         if progress:
             progress(k + 1)
-    stats = {m: MethodStats.of(r) for m, r in runs.items()}
-    win_rate = math.nan
-    if "predictive" in runs and "current_position" in runs:
-        pairs = zip(runs["predictive"], runs["current_position"], strict=True)
-        wins = [mission_time_or_inf(p) < mission_time_or_inf(c) for p, c in pairs]
-        win_rate = float(np.mean(wins)) if wins else math.nan
-    return stats, win_rate, runs
+    summaries = {m: [r.summary for r in rs] for m, rs in runs.items()}
+    stats = {m: MethodStats.of(r) for m, r in summaries.items()}
+    return stats, win_rate(summaries), runs
+
+
+# -- recorded trajectories -------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class TrackSource:
+    """How to read one track file (what is None is read from beside it: `read_recording`)."""
+
+    path: str
+    fmt: str | None = None
+    metres_per_pixel: float | None = None
+    scales: str | None = None
+    fps: float | None = None
+    frame_size: tuple[int, int] | None = None
+    frame_base: int | None = None
+
+    def read(self) -> Recording:
+        return _recording(self)
+
+
+@functools.lru_cache(maxsize=4)  # the windows of one file are flown one after another
+def _recording(source: TrackSource) -> Recording:
+    return read_recording(
+        source.path,
+        fmt=TrackFormat(source.fmt) if source.fmt else None,
+        metres_per_pixel=source.metres_per_pixel,
+        scales=Path(source.scales) if source.scales else None,
+        fps=source.fps,
+        frame_size=source.frame_size,
+        frame_base=source.frame_base,
+    )
+
+
+@dataclass(frozen=True)
+class WindowSpec:
+    """One window to fly, everything it depends on: a pure, picklable unit of work."""
+
+    source: TrackSource
+    window: Window
+    settings: EngineConfig = field(default_factory=EngineConfig)
+    drone_speed_ratio: float = 2.0  # drone speed over the fastest chosen target's mean speed
+    max_mission_s: float = 120.0  # the recording plays on past the window for at most this long
+    methods: tuple[str, ...] = tuple(METHODS)
+
+
+@dataclass(frozen=True)
+class WindowResult:
+    """Each drone's mission over one window."""
+
+    file: str
+    start_s: float
+    agents: tuple[int, ...]  # the recording's ids of the targets, in truth-id order
+    labels: tuple[str, ...]
+    target_speeds_m_s: tuple[float, ...]  # each target's mean speed over the window
+    drone_speed_m_s: float
+    runs: dict[str, MissionSummary]
+
+    def as_dict(self) -> dict:
+        return {
+            "file": self.file,
+            "start_s": self.start_s,
+            "target_ids": list(self.agents),
+            "labels": list(self.labels),
+            "target_speeds_m_s": list(self.target_speeds_m_s),
+            "drone_speed_m_s": self.drone_speed_m_s,
+            **{
+                m: {
+                    "mission_time_s": s.mission_time_s if s.completed else None,
+                    "completed": s.completed,
+                    "visited": f"{s.targets_visited}/{s.targets_total}",
+                    "not_visited": {str(k): v for k, v in s.not_visited.items()},
+                    "order_changes": s.stability.changes,
+                    "flip_flops": s.stability.flip_flops,
+                }
+                for m, s in self.runs.items()
+            },
+        }
+
+
+def fly_window(spec: WindowSpec) -> WindowResult:
+    """Fly every method over one window of a recording, on its ground truth: the drone at
+    `drone_speed_ratio` x the fastest chosen target's mean speed over the window, the recording
+    playing from the window's start for `max_mission_s` (or to its end)."""
+    rec, w = spec.source.read(), spec.window
+    stop = min(rec.last_frame + 1, w.start + round(spec.max_mission_s * rec.fps))
+    speeds = tuple(rec.mean_speed(a, w.start, w.start + w.length) for a in w.agents)
+    drone_speed = spec.drone_speed_ratio * max(speeds)
+    base = spec.settings.replace(drone_speed=drone_speed, auto_start=True)
+    runs = {
+        m: fly_method(RecordedScene(rec, w.agents, w.start, stop), m, base, truth=True).summary
+        for m in spec.methods
+    }
+    return WindowResult(
+        file=Path(spec.source.path).name,
+        start_s=(w.start - rec.first_frame) / rec.fps,
+        agents=w.agents,
+        labels=tuple(rec.tracks[a].label for a in w.agents),
+        target_speeds_m_s=speeds,
+        drone_speed_m_s=drone_speed,
+        runs=runs,
+    )
+
+
+def tracks_stats(
+    results: Sequence[WindowResult],
+) -> tuple[dict[str, MethodStats], float]:
+    """Per-method figures over the windows flown and the predictive drone's win rate."""
+    methods = list(results[0].runs) if results else list(METHODS)
+    runs = {m: [r.runs[m] for r in results] for m in methods}
+    return {m: MethodStats.of(r) for m, r in runs.items()}, win_rate(runs)
+
+
+@dataclass(frozen=True)
+class EdgeStudy:
+    """What recorded targets do once bound for the edge of the view, and how well each edge
+    assumption forecasts them: held velocity (`forecast_in_view` off), sliding along the edge
+    (`edge_turn_rate_deg_s` 0) or turning back in (the synthetic scenes' default)."""
+
+    file: str
+    moments: int  # times a target was bound for the edge zone within `ahead_s`
+    left: dict[float, int]  # horizon -> how many had left the view by then
+    errors: dict[str, dict[float, float]]  # forecast -> horizon -> median error of the rest, m
+
+
+def edge_study(
+    rec: Recording,
+    *,
+    horizons: Sequence[float] = (2.0, 5.0),
+    ahead_s: float = 2.0,
+    settings: EngineConfig | None = None,
+) -> EdgeStudy:
+    """Once a second along every visible run of every track, where the target (its velocity the
+    smoothed positions' over the last 0.5 s, at least 0.5 m/s) would be within the edge margin
+    in `ahead_s`: does it leave the view, and where does each forecast put it, from the true
+    velocity (no filter: the edge assumption alone)?"""
+    from pipeline.forecast import beyond
+    from replay.tracks import visible_runs
+
+    cfg, step = settings or EngineConfig(), 0.25
+    w, h = rec.frame_size
+    area = rec.georef.to_ground(np.array([[0.0, 0.0], [w, 0.0], [w, h], [0.0, h]]))
+    steer = {"held": None, "slide": 0.0, "turn back": math.radians(cfg.edge_turn_rate_deg_s)}
+    errors: dict[str, dict[float, list[float]]] = {k: {hz: [] for hz in horizons} for k in steer}
+    left = dict.fromkeys(horizons, 0)
+    moments, lag, steps = 0, round(0.5 * rec.fps), math.ceil(max(horizons) / step)
+    for track in rec.tracks.values():
+        ground = rec.georef.to_ground(track.centres)
+        for a, b in visible_runs(track.visible):
+            for i in range(a + lag, b, round(rec.fps)):
+                p, v = ground[i], (ground[i] - ground[i - lag]) / (lag / rec.fps)
+                bound = beyond(*(p + v * ahead_s), area, cfg.edge_margin)[0] >= 0
+                if not bound or math.hypot(*v) < 0.5:
+                    continue
+                moments += 1
+                paths = {k: _roll(p, v, area, cfg, s, step, steps) for k, s in steer.items()}
+                for hz in horizons:
+                    j = i + round(hz * rec.fps)
+                    if j >= b:
+                        left[hz] += 1
+                        continue
+                    for k, path in paths.items():
+                        q = p + v * hz if path is None else path[round(hz / step)]
+                        errors[k][hz].append(math.hypot(*(q - ground[j])))
+    medians = {
+        k: {hz: float(np.median(e)) if e else math.nan for hz, e in by.items()}
+        for k, by in errors.items()
+    }
+    return EdgeStudy(Path(rec.path).name, moments, left, medians)
+
+
+def _roll(
+    p: np.ndarray, v: np.ndarray, area: np.ndarray, cfg: EngineConfig, steer: float | None,
+    step: float, steps: int,
+) -> np.ndarray | None:  # fmt: skip
+    """The forecast's in-view roll-out at `steer` rad/s (None: held velocity, no roll-out)."""
+    from pipeline.forecast import roll_out
+
+    if steer is None:
+        return None
+    margin, look = cfg.edge_margin, cfg.edge_look_ahead_s
+    return roll_out(p[0], p[1], v[0], v[1], 0.0, area, margin, look, steer, step, steps)

@@ -51,6 +51,7 @@ from pipeline.snapshot import (
     Snapshot,
     TargetStatus,
 )
+from pipeline.stability import OrderLog
 from pipeline.target_book import BookConfig, Change, TargetBook, TargetState
 from pipeline.types import Command, CommandKind, Frame, Telemetry
 
@@ -129,6 +130,7 @@ class MissionEngine:
         self.auto_start = cfg.auto_start  # headless runs switch it on
         self.events: list[Event] = []
         self.replans: list[Replan] = []
+        self.order_log = OrderLog()  # how often the planned order changes (and flip-flops)
         self._visited: list[int] = []
         self._plan: Plan | None = None
         self._planned_at = -math.inf
@@ -179,6 +181,8 @@ class MissionEngine:
         if self.state is MissionState.ACTIVE:
             self._check_visits(drone, frame)
         self._plan_if_needed(drone, Flight(telemetry.velocity, HOME, self.config.drone_accel))
+        if self.state in (MissionState.IDLE, MissionState.ACTIVE, MissionState.HELD):
+            self.order_log.observe(self._t, self._plan.order if self._plan else ())
         command = self._command(drone, telemetry)
         return command, self._snapshot(command, telemetry, refused)
 
@@ -280,7 +284,10 @@ class MissionEngine:
             estimate = self.book.prediction(target_id).position
             d_est = float(np.hypot(*(estimate - drone)))
             real = truth.get(target.truth_id) if target.truth_id is not None else None
-            # With ground truth, only a real capture counts; otherwise the estimate decides.
+            # With ground truth, only a real capture counts, of a target the camera sees (the
+            # truth of one out of view is a guess); otherwise the estimate decides.
+            if real is not None and not real.in_frame:
+                continue
             d_true = float(np.hypot(*(np.array(real.position_m) - drone))) if real else None
             if (d_true if d_true is not None else d_est) > radius:
                 continue
@@ -348,7 +355,7 @@ class MissionEngine:
                 decision.reason,
             )
         )
-        self._note(self.book.judge(new.unreachable, self._plan.order))
+        self._note(self.book.judge(new.reasons, self._plan.order))
         # Told while flying only: before the start the order settles as the filters converge.
         if decision.adopt and old_order != self._plan.order and self.state is MissionState.ACTIVE:
             gain = decision.gain_s
@@ -462,6 +469,7 @@ class MissionEngine:
             visited=tuple(self._visited),
             events=tuple(self._step_events),
             refused=refused,
+            stability=self.order_log.stats,
         )
 
     def summary(self) -> MissionSummary:
@@ -476,13 +484,14 @@ class MissionEngine:
         reasons = {
             TargetState.LOST: "lost by the tracker",
             TargetState.LEFT_FRAME: "left the frame",
-            TargetState.STALE: "lost by the tracker for too long (left the frame or hidden)",
-            TargetState.UNREACHABLE: "unreachable: faster than the drone",
+            TargetState.STALE: "lost by the tracker for too long (hidden or not found)",
+            TargetState.UNREACHABLE: "unreachable: no intercept before its forecast ends",
             TargetState.TRACKING: self._abort_reason or "mission did not finish",
         }
+        left = "left the view before it was visited"
         not_visited = {
-            tid: ("unreachable: faster than the drone, then " if t.outran else "")
-            + reasons[t.state]
+            tid: ("unreachable for a while (no intercept), then " if t.outran else "")
+            + (left if t.left_view and t.state is TargetState.STALE else reasons[t.state])
             if t.state is not TargetState.UNREACHABLE
             else reasons[t.state]
             for tid, t in targets.items()
@@ -496,6 +505,7 @@ class MissionEngine:
             mission_time_s=self.mission_time,
             returned_home=self._home_at is not None,
             replans=len(self.replans),
+            stability=self.order_log.stats,
         )
 
 

@@ -12,6 +12,8 @@ from typing import Any
 
 from pipeline.errors import ConfigError
 
+SHIPPED = Path(__file__).resolve().parents[1] / "data" / "mission.toml"
+
 
 @dataclass(frozen=True)
 class EngineConfig:
@@ -78,8 +80,9 @@ class EngineConfig:
         return dataclasses.replace(self, **changes)
 
     @classmethod
-    def from_toml(cls, path: str | Path) -> EngineConfig:
-        """Read the `[mission]` table (or the top level) of a TOML file."""
+    def from_toml(cls, path: str | Path, profile: str | None = None) -> EngineConfig:
+        """Read the `[mission]` table (or the top level) of a TOML file, then the `[profile]`
+        table over it where there is one (`recorded`: settings for recorded real motion)."""
         try:
             raw = tomllib.loads(Path(path).read_text(encoding="utf-8"))
         except OSError as exc:
@@ -88,13 +91,20 @@ class EngineConfig:
             raise ConfigError(f"mission config {path} is not text (UTF-8 TOML)") from None
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError(f"mission config {path} is not valid TOML: {exc}") from exc
-        table = raw.get("mission", raw)
-        if not isinstance(table, dict):
+        top = {k: v for k, v in raw.items() if not isinstance(v, dict)}
+        table = raw.get("mission", top)
+        overlay = raw.get(profile, {}) if profile else {}
+        if not isinstance(table, dict) or not isinstance(overlay, dict):
             raise ConfigError(f"mission config {path}: [mission] must be a table of settings")
         try:
-            return cls().replace(**table)
+            return cls().replace(**table).replace(**overlay)
         except ConfigError as exc:
             raise ConfigError(f"mission config {path}: {exc}") from None
+
+    @classmethod
+    def shipped(cls, profile: str | None = None) -> EngineConfig:
+        """The settings of the shipped `data/mission.toml`, with a profile's table over them."""
+        return cls.from_toml(SHIPPED, profile)
 
     def as_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

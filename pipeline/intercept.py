@@ -20,39 +20,6 @@ import numpy as np
 
 from pipeline.errors import ConfigError
 
-
-@nb.njit(cache=True, inline="always")
-def intercept_dt(px: float, py: float, vx: float, vy: float, speed: float) -> float:
-    """Smallest t >= 0 with |p + v t| = s t for relative position p; inf when there is none.
-
-    Squaring gives (v.v - s^2) t^2 + 2 (p.v) t + p.p = 0; the roots come from the numerically stable
-    form q = -(b + sign(b) sqrt(D)) / 2, t = q / a or c / q.
-    """
-    c = px * px + py * py
-    if c == 0.0:
-        return 0.0
-    a = vx * vx + vy * vy - speed * speed
-    b = 2.0 * (px * vx + py * vy)
-    if abs(a) < 1e-12 * max(speed * speed, 1e-300):
-        # |v| = s: the linear equation b t + c = 0 has a positive root only when closing in.
-        return -c / b if b < 0.0 else np.inf
-    disc = b * b - 4.0 * a * c
-    if disc < 0.0:
-        return np.inf
-    sq = math.sqrt(disc)
-    q = -0.5 * (b + sq) if b >= 0.0 else -0.5 * (b - sq)
-    best = np.inf
-    if a != 0.0:
-        r1 = q / a
-        if 0.0 <= r1 < best:
-            best = r1
-    if q != 0.0:
-        r2 = c / q
-        if 0.0 <= r2 < best:
-            best = r2
-    return best
-
-
 # -- piecewise-linear target motion --------------------------------------------------------------
 #
 # Every solver costs tours on the same representation of where each target will be: a
@@ -89,20 +56,59 @@ def position_at(knots: np.ndarray, first: np.ndarray, j: int, t: float) -> tuple
     return _line_at(knots, segment_at(knots, first, j, t), t)
 
 
+@nb.njit(cache=True, inline="always")
+def _segment_meet(
+    knots: np.ndarray, k: int, t: float, x: float, y: float, speed: float, a: float, b: float
+) -> float:
+    """First dt in [a, b] at which a drone at (x, y) at time t, at `speed`, can be on segment k's
+    line (p_k + v_k (u - t_k) at u = t + dt); inf if it cannot.
+
+    With q the line's position at time t relative to the drone, the drone reaches it by dt iff
+    |q + v dt| <= s dt, i.e. f(dt) = (v.v - s^2) dt^2 + 2 (q.v) dt + q.q <= 0 for dt >= 0. A line
+    slower than the drone is reached from its larger root on; a faster one only between its two
+    roots (it overtakes the drone's reach, then outruns it again), so a fast segment is met only
+    if that interval overlaps the segment's own time span [a, b].
+    """
+    px, py = _line_at(knots, k, t)
+    qx, qy, vx, vy = px - x, py - y, knots[k, 3], knots[k, 4]
+    c = qx * qx + qy * qy
+    if c == 0.0:
+        return a
+    quad = vx * vx + vy * vy - speed * speed
+    lin = 2.0 * (qx * vx + qy * vy)
+    if abs(quad) < 1e-12 * max(speed * speed, 1e-300):
+        # |v| = s: f is linear, lin dt + c <= 0 from -c / lin on when closing in
+        lo, hi = (-c / lin, np.inf) if lin < 0.0 else (np.inf, np.inf)
+    else:
+        disc = lin * lin - 4.0 * quad * c
+        if disc < 0.0:
+            return np.inf  # slower lines always have real roots (quad c < 0): this one escapes
+        sq = math.sqrt(disc)
+        w = -0.5 * (lin + sq) if lin >= 0.0 else -0.5 * (lin - sq)  # stable roots w / quad, c / w
+        r1 = w / quad
+        r2 = c / w if w != 0.0 else r1
+        small, large = min(r1, r2), max(r1, r2)
+        lo, hi = (large, np.inf) if quad < 0.0 else (small, large)
+    first = max(lo, a, 0.0)
+    return first if first <= min(hi, b) else np.inf
+
+
 @nb.njit(cache=True)
 def meet_dt(
     knots: np.ndarray, first: np.ndarray, j: int, t: float, x: float, y: float, speed: float
 ) -> float:
     """Smallest dt >= 0 at which a drone at (x, y) at time t can meet target j; inf if never.
 
-    With g(u) = |p(u) - (x, y)| - s (u - t), the meeting is the first root of g. On a segment
-    slower than the drone g falls strictly (g' <= |v_k| - s < 0), so for a target slower than the
-    drone on every segment after t the root is unique: bisect the knots for the first one where
-    g <= 0, then the root lies on the segment before it and is the closed-form constant-velocity
-    intercept of that segment (`intercept_dt`, its line extended back to time t).
+    With g(u) = |p(u) - (x, y)| - s (u - t), the meeting is a root of g. Bisecting the knots after
+    t for one where g <= 0 always ends on a segment whose start has g > 0 and whose end g <= 0;
+    g is convex on a segment (a norm of an affine map minus a linear one), so it crosses zero
+    there exactly once: the intercept of that segment (`_segment_meet`). On a target slower than
+    the drone on every segment g falls strictly, so that is the first meeting; where segments are
+    faster (a jittery recorded track), it is a meeting, perhaps not the first (`first_meet_dt`
+    finds that by a scan). No knot with g <= 0: the last segment, extended for ever, decides.
     """
     k0 = segment_at(knots, first, j, t)
-    lo, hi = k0 + 1, first[j + 1]  # first knot after t with g <= 0 is in [lo, hi]; hi: none
+    lo, hi = k0 + 1, first[j + 1]  # a knot after t with g <= 0 is in [lo, hi]; hi: none
     while lo < hi:
         mid = (lo + hi) // 2
         gap = math.hypot(knots[mid, 1] - x, knots[mid, 2] - y)
@@ -111,8 +117,29 @@ def meet_dt(
         else:
             lo = mid + 1
     k = lo - 1
-    px, py = _line_at(knots, k, t)
-    return intercept_dt(px - x, py - y, knots[k, 3], knots[k, 4], speed)
+    a = 0.0 if k == k0 else knots[k, 0] - t  # the segment holding t (the first also runs back)
+    if lo == first[j + 1]:
+        return _segment_meet(knots, k, t, x, y, speed, a, np.inf)
+    b = knots[lo, 0] - t
+    dt = _segment_meet(knots, k, t, x, y, speed, a, b)
+    return dt if dt < np.inf else b  # g(b) <= 0: only round-off can miss it
+
+
+@nb.njit(cache=True)
+def first_meet_dt(
+    knots: np.ndarray, first: np.ndarray, j: int, t: float, x: float, y: float, speed: float
+) -> float:
+    """The earliest dt >= 0 at which the drone can meet target j, segment by segment (inf if on
+    none): exact however fast single segments are, at the cost of a scan (`meet_dt` bisects)."""
+    k0 = segment_at(knots, first, j, t)
+    last = first[j + 1] - 1
+    for k in range(k0, last + 1):
+        a = 0.0 if k == k0 else knots[k, 0] - t
+        b = knots[k + 1, 0] - t if k < last else np.inf
+        dt = _segment_meet(knots, k, t, x, y, speed, a, b)
+        if dt < np.inf:
+            return dt
+    return np.inf
 
 
 # -- the drone's side of a leg ----------------------------------------------------------------

@@ -15,7 +15,7 @@ import numba as nb
 import numpy as np
 
 from pipeline.errors import ConfigError
-from pipeline.intercept import check_point, meet_dt, position_at, segment_at
+from pipeline.intercept import check_point, first_meet_dt, meet_dt, position_at, segment_at
 
 
 @dataclass(frozen=True)
@@ -64,11 +64,16 @@ class Motion:
         """Velocity at time t: that of the segment holding t."""
         return self.knots[segment_at(self.knots, self._first, 0, float(t)), 3:5].copy()
 
-    def max_speed(self, t: float) -> float:
-        """The fastest this target moves from time t on (the planner leaves out those the drone
-        cannot outpace)."""
-        k = segment_at(self.knots, self._first, 0, float(t))
-        return float(np.hypot(self.knots[k:, 3], self.knots[k:, 4]).max())
+    @property
+    def horizon(self) -> float:
+        """The last time the motion says anything about: its last knot's, after which a polyline
+        only stands still (`through`); a single knot holds its velocity for ever (inf)."""
+        return float(self.knots[-1, 0]) if len(self.knots) > 1 else math.inf
+
+    def first_meet(self, t: float, drone: np.ndarray, speed: float) -> float:
+        """Seconds from t until the drone can first meet the target (inf: never), exact however
+        fast single segments are (`first_meet_dt`); `meet` is the solvers' quicker bisection."""
+        return float(first_meet_dt(self.knots, self._first, 0, float(t), drone[0], drone[1], speed))
 
     def meet(self, t: float, drone: np.ndarray, speed: float) -> float:
         """Seconds from t until a drone at `drone` flying at `speed` first meets the target (inf:

@@ -115,9 +115,9 @@ class MovingTargetPlanner:
     ) -> Plan:
         """The least mission-time tour over the targets that the drone can catch.
 
-        `targets` are (id, position, velocity) at `start_time`. Targets not slower than the drone
-        are left out (`unreachable`, with the reason): such a target can escape from most places
-        the tour might reach it from. `time_limit` is the whole call's wall-clock budget: the
+        `targets` are (id, position, velocity) at `start_time`. Targets the drone cannot meet
+        from where it is before their forecast ends are left out (`unreachable`, with the
+        reason). `time_limit` is the whole call's wall-clock budget: the
         colony gets what building the problem left of it, and is stopped inside an iteration
         when it runs out (`pipeline.aco`), so with many targets the plan degrades towards the
         greedy tour it starts from instead of running over; the greedy tour (O(n^2) intercepts,
@@ -214,9 +214,16 @@ class MovingTargetPlanner:
             tid, motion = int(entry[0]), _motion(entry, start_time)
             if tid in reasons or tid in ids:
                 raise ConfigError(f"target id {tid} is listed twice")
-            vs = motion.max_speed(start_time)
-            if vs >= s:
-                reasons[tid] = f"moves at {vs:.2f} m/s, not slower than the drone's {s:.2f} m/s"
+            # Unreachable means no intercept before the forecast ends, not a fast segment: a
+            # jittery recorded track is briefly faster than a drone that catches it easily.
+            dt = motion.first_meet(start_time, drone[:2], s)
+            if start_time + dt > motion.horizon + 1e-9 or math.isinf(dt):
+                reasons[tid] = (
+                    f"no intercept within the forecast's {motion.horizon - start_time:.0f} s at the"
+                    f" drone's {s:.2f} m/s: it outruns the drone"
+                    if math.isfinite(motion.horizon)
+                    else f"no intercept at the drone's {s:.2f} m/s: it outruns the drone"
+                )
                 continue
             ids.append(tid)
             motions.append(motion)

@@ -16,6 +16,7 @@ import numpy as np
 
 from pipeline.actions import RefusedAction
 from pipeline.planner import Plan
+from pipeline.stability import Stability
 from pipeline.target_book import TargetState
 from pipeline.types import Box, Command, Telemetry
 
@@ -90,6 +91,8 @@ class Snapshot:
     visited: tuple[int, ...]
     events: tuple[Event, ...]  # raised during this step
     refused: tuple[RefusedAction, ...] = ()  # the step's operator actions that were not taken
+    # order changes and flip-flops so far (the plan pane shows them)
+    stability: Stability = field(default_factory=lambda: Stability(0, 0, 0.0))
 
     @property
     def order(self) -> tuple[int, ...]:
@@ -105,6 +108,7 @@ class MissionSummary:
     mission_time_s: float | None  # start -> home again; None if it never got home
     returned_home: bool
     replans: int
+    stability: Stability = field(default_factory=lambda: Stability(0, 0, 0.0))  # while planning
 
     @property
     def completed(self) -> bool:

@@ -11,7 +11,7 @@ does no planning and keeps no mission state.
 from __future__ import annotations
 
 import enum
-from collections.abc import Collection, Iterable
+from collections.abc import Collection, Iterable, Mapping
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -30,7 +30,7 @@ class TargetState(enum.Enum):
     LOST = "lost"  # the tracker lost it; the filter coasts
     LEFT_FRAME = "left-frame"
     STALE = "stale"  # lost for longer than `stale_after`: left out of the plan
-    UNREACHABLE = "unreachable"  # faster than the drone: no intercept exists
+    UNREACHABLE = "unreachable"  # no intercept exists before its forecast ends
     VISITED = "visited"
 
 
@@ -62,8 +62,9 @@ class TargetRecord:
     truth_id: int | None
     marked_at: float
     visited_at: float | None = None
-    outran: bool = False  # the planner found it faster than the drone at some point
+    outran: bool = False  # the planner found no intercept for it at some point
     last_seen: float = 0.0
+    left_view: bool = False  # lost because it left the camera's view (not hidden in it)
 
 
 @dataclass(frozen=True)
@@ -132,7 +133,8 @@ class TargetBook:
         for target_id, target in self.targets.items():
             if target.state in MISSING and target.predictor.stale:
                 target.state = TargetState.STALE
-                message = f"target {target_id} lost too long, left out of the plan"
+                why = "left the view before it was visited" if target.left_view else "lost too long"
+                message = f"target {target_id} {why}: left out of the plan, the tour goes on"
                 reason = f"target {target_id} stale"
                 changes.append(Change("target-stale", message, target_id, reason))
         return changes
@@ -158,8 +160,10 @@ class TargetBook:
                 target.box, target.confidence, target.last_seen = obs.box, obs.confidence, t
                 self._watch_turn(target)
             if was in (*MISSING, TargetState.STALE):
-                message, reason = f"target {tid} re-acquired", f"target {tid} re-acquired"
+                back = "back in view" if target.left_view else "re-acquired"
+                message, reason = f"target {tid} {back}", f"target {tid} re-acquired"
                 changes.append(Change("target-reacquired", message, tid, reason))
+                target.left_view = False
             if was is not TargetState.UNREACHABLE:
                 target.state = TargetState.TRACKING
             return changes
@@ -168,7 +172,7 @@ class TargetBook:
         lost = TargetState.LEFT_FRAME if obs.state is TrackState.LEFT_FRAME else TargetState.LOST
         if was not in (TargetState.TRACKING, TargetState.UNREACHABLE):
             return []
-        target.state = lost
+        target.state, target.left_view = lost, lost is TargetState.LEFT_FRAME
         what = "left the frame" if lost is TargetState.LEFT_FRAME else "lost by the tracker"
         return [Change(f"target-{lost.value}", f"target {tid} {what}", tid)]
 
@@ -180,14 +184,15 @@ class TargetBook:
         )
         target.turning.observe(self._t, velocity, steady=not edge)
 
-    def judge(self, unreachable: Iterable[int], planned: Iterable[int]) -> list[Change]:
-        """The planner's verdict: who outruns the drone now, and who is in the tour again."""
+    def judge(self, unreachable: Mapping[int, str], planned: Iterable[int]) -> list[Change]:
+        """The planner's verdict: who it finds no intercept for now (id -> why), and who is in
+        the tour again."""
         changes = []
-        for target_id in unreachable:
+        for target_id, why in unreachable.items():
             target = self.targets[target_id]
             if target.state is not TargetState.UNREACHABLE:
                 target.state, target.outran = TargetState.UNREACHABLE, True
-                message = f"target {target_id} is faster than the drone"
+                message = f"target {target_id} cannot be caught: {why}"
                 changes.append(Change("target-unreachable", message, target_id))
         for target_id in planned:
             if self.targets[target_id].state is TargetState.UNREACHABLE:

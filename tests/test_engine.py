@@ -106,13 +106,14 @@ def test_stopping_and_reversing_targets_are_still_visited():
 def test_faster_and_leaving_targets_end_the_mission_with_reasons():
     scene = _custom(
         TargetGroup(speed_m_s=(4.0, 4.0), start_px=(320, 200), heading_deg=90.0),
-        # Fleeing north faster than the drone: no intercept exists.
+        # Fleeing north faster than the drone: no intercept exists (where the forecast holds its
+        # velocity past the edge; kept in view, it would be cornered there).
         TargetGroup(speed_m_s=(20.0, 20.0), start_px=(200, 420), heading_deg=0.0),
         # Leaves the frame through the west edge within a second.
         TargetGroup(speed_m_s=(12.0, 12.0), start_px=(40, 100), heading_deg=270.0),
         keep_in_frame=False,
     )
-    result = fly(scene, CONFIG, truth=True)
+    result = fly(scene, CONFIG.replace(forecast_in_view=False), truth=True)
     s = result.summary
     assert result.ended_by == "complete"
     assert s.returned_home
@@ -120,8 +121,8 @@ def test_faster_and_leaving_targets_end_the_mission_with_reasons():
     assert s.visits[0][0] == 1
     assert set(s.not_visited) == {2, 3}
     reasons = " ".join(s.not_visited.values())
-    assert "faster than the drone" in s.not_visited[2]
-    assert "left the frame" in reasons or "lost" in reasons
+    assert "no intercept" in s.not_visited[2]
+    assert "left the view before it was visited" in reasons
 
 
 def test_operator_adds_and_removes_targets_mid_mission():

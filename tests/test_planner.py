@@ -77,11 +77,13 @@ def test_warm_replan_follows_added_removed_and_moved_targets() -> None:
     assert second.mission_time <= cold.mission_time * 1.05
 
 
-def test_targets_not_slower_than_the_drone_are_left_out_with_a_reason() -> None:
+def test_targets_with_no_intercept_are_left_out_with_a_reason() -> None:
+    # 50 m ahead, fleeing at 12 m/s from a 10 m/s drone: never met
     targets = [*_scene(4, 4), (77, np.array([50.0, 0.0]), np.array([12.0, 0.0]))]
     plan = MovingTargetPlanner().plan((0, 0), 0.0, 10.0, targets)
     assert plan.unreachable == (77,)
-    assert "12.00 m/s" in plan.reasons[77]
+    assert "no intercept" in plan.reasons[77]
+    assert "10.00 m/s" in plan.reasons[77]
     assert 77 not in plan.order
     assert len(plan.order) == 4
 

@@ -14,6 +14,7 @@ from replay.output_files import check_outputs
 from replay.scenario import load_scenario
 
 if TYPE_CHECKING:
+    from gcs.experiments import MethodStats, WindowResult
     from pipeline.mission import MissionResult
     from replay.synthetic import SyntheticScene
 
@@ -47,6 +48,51 @@ def register(sub: argparse._SubParsersAction) -> None:
         else:
             p.add_argument("--png", type=Path, help="draw both drones' paths to this PNG")
         p.set_defaults(func=run)
+    _register_tracks(kinds)
+
+
+def _register_tracks(kinds: argparse._SubParsersAction) -> None:
+    p = kinds.add_parser(
+        "tracks",
+        help="recorded trajectories (MOT, SDD): windows flown by the four drones on ground truth",
+        description=(
+            "Windows of recorded trajectories flown by the predictive, current-position, greedy "
+            "and oracle drones on ground truth. Windows start every --step seconds where --targets "
+            "agents (not chosen before, moving at --min-speed or more) are in view throughout "
+            "--window seconds; the lowest ids are chosen. The drone flies at --drone-speed-ratio x "
+            "the fastest chosen target's mean speed; the recording plays on past the window for at "
+            "most --max-mission seconds. The format is read from the first line, an SDD file's "
+            "scale from estimated_scales.yaml and its frame size from the image beside it."
+        ),
+    )
+    p.add_argument("files", nargs="+", type=Path, metavar="FILE", help="track files")
+    p.add_argument("--format", choices=("mot", "sdd"), help="default: detected")
+    scale = p.add_mutually_exclusive_group()
+    scale.add_argument("--metres-per-pixel", type=float, help="ground scale of every file")
+    scale.add_argument("--scales", type=Path, help="SDD's estimated_scales.yaml (default: beside)")
+    p.add_argument("--fps", type=float, help="frame rate (SDD: 30)")
+    p.add_argument("--frame-size", help="WxH in pixels (default: the reference image beside)")
+    p.add_argument("--frame-base", type=int, choices=(0, 1), help="MOT first frame (detected)")
+    p.add_argument("--targets", type=int, default=4, help="targets per window (default 4)")
+    p.add_argument("--window", type=float, default=20.0, help="seconds in view (default 20)")
+    p.add_argument("--step", type=float, default=5.0, help="seconds between starts (default 5)")
+    p.add_argument("--min-speed", type=float, default=0.5, help="m/s, mean over the window")
+    p.add_argument("--drone-speed-ratio", type=float, default=2.0, help="default 2 (the paper's)")
+    p.add_argument("--max-mission", type=float, default=120.0, help="seconds (default 120)")
+    p.add_argument(
+        "--config",
+        type=Path,
+        help="mission settings for every drone ([mission], then [recorded] over it; default: "
+        "the shipped data/mission.toml)",
+    )
+    p.add_argument(
+        "--edge",
+        action="store_true",
+        help="fly nothing: measure what targets bound for the edge of the view do, and how each "
+        "edge assumption of the forecast does on them",
+    )
+    p.add_argument("--json", type=Path, help="write the figures to this file")
+    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -60,6 +106,9 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError(f"--seeds must be at least 1, got {args.seeds}")
         prepare_kernels(tracker=not _on_truth(args))
         return _monte_carlo(args)
+    if args.experiment == "tracks":
+        prepare_kernels(tracker=False)
+        return _tracks(args)
     prepare_kernels(tracker=not _on_truth(args))
     from gcs.bench.report import print_table, write_json
     from gcs.experiments import compare, paper_config, reach
@@ -155,7 +204,7 @@ def _draw(png: Path, scene: SyntheticScene, results: dict[str, MissionResult], t
 def _monte_carlo(args: argparse.Namespace) -> int:
     from rich.progress import Progress
 
-    from gcs.bench.report import print_table, write_json
+    from gcs.bench.report import write_json
     from gcs.experiments import METHODS, monte_carlo
 
     spec = load_scenario(args.scenario).with_target_count(args.targets)
@@ -170,21 +219,11 @@ def _monte_carlo(args: argparse.Namespace) -> int:
             progress=lambda k: bar.update(task, completed=k),
             settings=EngineConfig.from_toml(args.config) if args.config else None,
         )
-    rows = [
-        [m, s.mean_s, s.median_s, s.p95_s, s.visited_share, f"{s.completed}/{s.scenes}"]
-        for m, s in stats.items()
-    ]
-    print_table(
+    _print_stats(
         f"monte-carlo: {args.seeds} scenes of {args.targets} targets "
         f"({'ground truth' if _on_truth(args) else 'tracker'})",
-        ["method", "mean s", "median s", "p95 s", "visited share", "completed"],
-        rows,
-    )
-    oracle = stats["oracle"].mean_s
-    predictive = stats["predictive"].mean_s
-    print(
-        f"predictive beats current-position planning on {100 * win_rate:.1f} % of scenes; "
-        f"its mean mission time is {100 * (predictive / oracle - 1):+.1f} % from the oracle's"
+        stats,
+        win_rate,
     )
     write_json(
         args.json,
@@ -202,3 +241,156 @@ def _monte_carlo(args: argparse.Namespace) -> int:
 def _on_truth(args: argparse.Namespace) -> bool:
     """--observer truth: the experiments feed ground truth instead of running the tracker."""
     return bool(args.observer == "truth")
+
+
+def _print_stats(title: str, stats: dict[str, MethodStats], win_rate: float) -> None:
+    from gcs.bench.report import print_table
+
+    rows = [
+        [
+            m,
+            s.mean_s,
+            s.median_s,
+            s.p95_s,
+            s.visited_share,
+            f"{s.completed}/{s.scenes}",
+            s.flip_flops_per_mission,
+            s.order_changes_per_min,
+        ]
+        for m, s in stats.items()
+    ]
+    cols = ["method", "mean s", "median s", "p95 s", "visited share", "completed"]
+    print_table(title, [*cols, "flip-flops", "changes/min"], rows)
+    oracle = stats["oracle"].mean_s
+    predictive = stats["predictive"].mean_s
+    print(
+        f"predictive beats current-position planning on {100 * win_rate:.1f} % of scenes; "
+        f"its mean mission time is {100 * (predictive / oracle - 1):+.1f} % from the oracle's"
+    )
+
+
+def _frame_size(text: str | None) -> tuple[int, int] | None:
+    if text is None:
+        return None
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise ConfigError(f"--frame-size must be WxH in pixels, got {text!r}") from None
+    if w <= 0 or h <= 0:
+        raise ConfigError(f"--frame-size must be positive, got {text!r}")
+    return w, h
+
+
+def _tracks(args: argparse.Namespace) -> int:
+    from rich.progress import Progress
+
+    from gcs.bench.report import print_table, write_json
+    from gcs.experiments import METHODS, TrackSource, WindowSpec, fly_window, tracks_stats
+    from replay.tracks import find_windows
+
+    if args.targets < 1 or not args.window > 0 or not args.drone_speed_ratio > 0:
+        raise ConfigError("--targets, --window and --drone-speed-ratio must be positive")
+    # recorded motion: the [recorded] table over [mission] (data/mission.toml says why)
+    settings = (
+        EngineConfig.from_toml(args.config, "recorded")
+        if args.config
+        else EngineConfig.shipped("recorded")
+    )
+    sources = [
+        TrackSource(
+            str(path),
+            fmt=args.format,
+            metres_per_pixel=args.metres_per_pixel,
+            scales=str(args.scales) if args.scales else None,
+            fps=args.fps,
+            frame_size=_frame_size(args.frame_size),
+            frame_base=args.frame_base,
+        )
+        for path in args.files
+    ]
+    if args.edge:
+        return _edge(sources, settings, args.json)
+    specs, windows_per_file = [], {}
+    for path, source in zip(args.files, sources, strict=True):
+        found = find_windows(
+            source.read(), args.targets, args.window, step_s=args.step, min_speed=args.min_speed
+        )
+        windows_per_file[path.name] = len(found)
+        ratio, cap = args.drone_speed_ratio, args.max_mission
+        specs += [WindowSpec(source, w, settings, ratio, cap) for w in found]
+    results: list[WindowResult] = []
+    with Progress(transient=True) as bar:
+        task = bar.add_task(f"{len(specs)} windows x {len(METHODS)} drones", total=len(specs))
+        for spec in specs:
+            results.append(fly_window(spec))
+            bar.update(task, advance=1)
+    methods = list(METHODS)
+    rows = [
+        [
+            r.file,
+            r.start_s,
+            " ".join(f"{a}:{lab[:4]}" for a, lab in zip(r.agents, r.labels, strict=True)),
+            r.drone_speed_m_s,
+            *[_time_or_why(r, m) for m in methods],
+        ]
+        for r in results
+    ]
+    title = f"tracks: windows of {args.targets} targets in view for {args.window:g} s"
+    print_table(title, ["file", "start s", "targets", "drone m/s", *methods], rows)
+    empty = [name for name, n in windows_per_file.items() if n == 0]
+    if empty:
+        print(f"no such window in: {', '.join(empty)}")
+    if not results:
+        print("no window to fly")
+        write_json(args.json, {"scenes": [], "windows_per_file": windows_per_file})
+        return 0
+    stats, win_rate = tracks_stats(results)
+    _print_stats(f"tracks: {len(results)} windows (ground truth)", stats, win_rate)
+    write_json(
+        args.json,
+        {
+            **{m: dataclasses.asdict(s) for m, s in stats.items()},
+            "predictive_win_rate": win_rate,
+            "scenes": [r.as_dict() for r in results],
+            "windows_per_file": windows_per_file,
+            "targets": args.targets,
+            "window_s": args.window,
+            "drone_speed_ratio": args.drone_speed_ratio,
+        },
+    )
+    return 0
+
+
+def _edge(sources: list, settings: EngineConfig, json_path: Path | None) -> int:
+    from gcs.bench.report import print_table, write_json
+    from gcs.experiments import edge_study
+
+    studies = [edge_study(source.read(), settings=settings) for source in sources]
+    horizons = list(studies[0].left) if studies else []
+    forecasts = list(studies[0].errors) if studies else []
+    rows = [
+        [
+            st.file,
+            st.moments,
+            *[f"{100 * st.left[hz] / max(st.moments, 1):.0f} %" for hz in horizons],
+            *[st.errors[k][hz] for hz in horizons for k in forecasts],
+        ]
+        for st in studies
+    ]
+    cols = [f"left by {hz:g} s" for hz in horizons]
+    cols += [f"{k} {hz:g} s m" for hz in horizons for k in forecasts]
+    print_table(
+        "targets bound for the edge zone within 2 s: how many leave, and the median forecast "
+        "error of those still in view",
+        ["file", "moments", *cols],
+        rows,
+    )
+    write_json(json_path, {"edge": [dataclasses.asdict(st) for st in studies]})
+    return 0
+
+
+def _time_or_why(result: WindowResult, method: str) -> str:
+    s = result.runs[method]
+    if s.completed and s.mission_time_s is not None:
+        return f"{s.mission_time_s:.1f}"
+    return f"- ({s.targets_visited}/{s.targets_total})"
