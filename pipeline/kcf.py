@@ -10,6 +10,13 @@ around the target. With a Gaussian kernel the solution is diagonal in the Fourie
 Every target uses the same template grid (T x T cells), so `track_frame` runs the patches of all
 targets of a frame through one feature extraction and one batched FFT. `KCFTracker` is the
 single-target tracker with OpenCV's interface; `pipeline.tracking` builds the multi-target one.
+
+The correlation filter and a Kalman filter help each other (the paper's idea, used inside the
+tracker too): each track's constant-velocity filter (`pipeline.track_motion`) says where to look
+and how widely, the correlation peak is its measurement, and the track's own running statistics
+of the response (`pipeline.track_quality`) say whether that peak is the target: a weak one moves
+the track without teaching the model, a collapsed one marks it lost, and a lost track is found
+again only by a response as strong as the track's usual one, where its motion allows.
 """
 
 from __future__ import annotations
@@ -26,6 +33,8 @@ from pipeline.errors import ConfigError
 from pipeline.features import Pyramid, extract_features, sample_patches
 from pipeline.kcf_kernels import blend_model, cross_power
 from pipeline.scale import ScaleFilter
+from pipeline.track_motion import MotionModel
+from pipeline.track_quality import ResponseQuality
 from pipeline.types import Box
 
 
@@ -41,7 +50,7 @@ class KCFParams:
     kernel_sigma: float = 0.5  # Gaussian kernel bandwidth
     output_sigma_factor: float = 0.1  # regression target width, per geometric-mean target side
     learning_rate: float = 0.02  # model interpolation factor per frame
-    motion_gain: float = 0.5  # weight of the newest displacement in the velocity estimate
+    context_weight: float = 0.3  # weight of the target's surroundings in the learnt model (1: KCF)
     n_scales: int = 17  # samples of the 1-D scale filter
     scale_step: float = 1.02  # size ratio between neighbouring scale samples
     scale_cells: int = 6  # side of a scale sample, in cells (DSST keeps it near 512 px)
@@ -50,13 +59,20 @@ class KCFParams:
     scale_sigma_factor: float = 0.25
     min_scale: float = 0.2  # size limits relative to the initial box
     max_scale: float = 5.0
-    lost_psr: float = 4.0  # below this peak-to-sidelobe ratio the target is lost
-    lost_peak_ratio: float = 0.3  # ... or below this share of the usual peak
-    reacquire_psr: float = 6.0  # a lost target is re-acquired above both of these
-    reacquire_peak_ratio: float = 0.5
-    peak_ref_rate: float = 0.1  # how fast the usual peak follows the current one
-    redetect_grid: int = 3  # a lost target is searched in a grid of g x g windows
-    coast_frames: int = 10  # ... centred where its velocity would have taken it, up to this
+    min_side_px: float = 4.0  # ... and no box side shrinks below this
+    # Motion model (eq. 5-6 in pixels per frame), in units of the target's geometric-mean side.
+    init_speed_std: float = 1.0  # velocity std before the second frame, sides per frame
+    accel_std: float = 0.1  # white-noise acceleration, sides per frame^2 ...
+    accel_std_px: float = 2.0  # ... plus this many pixels per frame^2 (camera shake)
+    meas_std_cells: float = 0.5  # std of a confident correlation peak, in cells
+    gate: float = 13.82  # chi-square gate on the squared Mahalanobis distance (2 dof, 99.9%)
+    max_search_grid: int = 5  # at most g x g windows per target and frame
+    # Response quality against the track's running statistics (`pipeline.track_quality`).
+    quality_rate: float = 0.1  # how fast the running mean and spread follow the response
+    lost_ratio: float = 0.5  # lost below this share of the usual peak and PSR ...
+    lost_sigmas: float = 3.0  # ... or this many spreads below them, whichever is lower
+    learn_ratio: float = 0.3  # the model learns only from responses above this share
+    reacquire_ratio: float = 0.7  # a lost track takes back only a response above this share
     reuse_shift_cells: float = 1.0  # training reuses the detection patch below this move
     psr_exclusion: int = 2  # cells either side of the peak left out of the sidelobe
 
@@ -69,15 +85,22 @@ class KCFParams:
             "kernel_sigma": self.kernel_sigma > 0,
             "output_sigma_factor": self.output_sigma_factor > 0,
             "learning_rate": 0 < self.learning_rate <= 1,
-            "motion_gain": 0 <= self.motion_gain <= 1,
-            "peak_ref_rate": 0 < self.peak_ref_rate <= 1,
+            "min_side_px": self.min_side_px > 0,
+            "init_speed_std": self.init_speed_std > 0,
+            "accel_std": self.accel_std >= 0 and self.accel_std_px >= 0,
+            "meas_std_cells": self.meas_std_cells > 0,
+            "gate": self.gate > 0,
+            "max_search_grid": self.max_search_grid >= 1 and self.max_search_grid % 2 == 1,
+            "quality_rate": 0 < self.quality_rate <= 1,
+            "lost_ratio": 0 < self.lost_ratio <= self.reacquire_ratio <= 1,
+            "lost_sigmas": self.lost_sigmas > 0,
+            "learn_ratio": 0 <= self.learn_ratio <= 1,
+            "context_weight": 0 <= self.context_weight <= 1,
             "n_scales": self.n_scales >= 3 and self.n_scales % 2 == 1,
             "scale_step": self.scale_step > 1,
             "scale_cells": self.scale_cells >= 2,
             "scale_learning_rate": 0 < self.scale_learning_rate <= 1,
             "min_scale": 0 < self.min_scale <= 1 <= self.max_scale,
-            "redetect_grid": self.redetect_grid >= 1 and self.redetect_grid % 2 == 1,
-            "coast_frames": self.coast_frames >= 0,
             "reuse_shift_cells": self.reuse_shift_cells >= 0,
             "psr_exclusion": 0 <= self.psr_exclusion < self.template_cells // 4,
         }
@@ -143,15 +166,24 @@ class TargetFilter:
         self.params = p
         self.center = box.center
         self.base_size = (box.w, box.h)
-        context = p.padding * math.sqrt(box.w * box.h)
+        side = math.sqrt(box.w * box.h)
+        # Context in proportion to the target: more of a small target's surroundings (a wider
+        # window of road around a distant car) made the background outweigh it and drag the box.
+        context = p.padding * side
         self.base_window = (box.w + context, box.h + context)
         self.scale = 1.0
-        self.velocity = (0.0, 0.0)
         self.lost = False
         self.frames_lost = 0
         self.peak = 1.0
         self.psr = math.inf
-        self.peak_ref: float | None = None  # running mean of the peaks while tracking
+        self.confidence = 1.0
+        self.quality = ResponseQuality(p.quality_rate)
+        self.motion = MotionModel(
+            box.center,
+            speed_std=p.init_speed_std * side,
+            accel_std=p.accel_std * side + p.accel_std_px,
+            max_std=self._max_std(),
+        )
         t = p.template_cells
         # Regression target: a Gaussian over cyclic shifts, peak at zero shift (KCF sec. 5.1).
         tw, th = t * box.w / self.base_window[0], t * box.h / self.base_window[1]
@@ -159,6 +191,7 @@ class TargetFilter:
         shifts = np.fft.fftfreq(t, 1.0 / t)
         d2 = shifts[:, None] ** 2 + shifts[None, :] ** 2
         self.label_f = fft.rfft2(np.exp(-0.5 * d2 / sigma**2)).astype(np.complex64)
+        self.mask = _target_mask(t, tw, th, p.context_weight)
         self.xf: np.ndarray | None = None
         self.x_energy = 0.0
         self.alphaf: np.ndarray | None = None
@@ -176,20 +209,42 @@ class TargetFilter:
     def box(self) -> Box:
         return Box.from_center(*self.center, *self.size)
 
+    @property
+    def velocity(self) -> tuple[float, float]:
+        """Pixels per frame, from the motion model."""
+        return self.motion.velocity
+
+    @property
+    def meas_std(self) -> float:
+        """Std of a confident peak's position, in pixels: a share of a cell at this scale."""
+        p = self.params
+        return p.meas_std_cells * math.sqrt(self.window[0] * self.window[1]) / p.template_cells
+
+    def _max_std(self) -> float:
+        """The positional std at which the widest search grid just covers 3 sigma."""
+        reach = (self.params.max_search_grid // 2) * 0.5 + 0.25  # in windows
+        return reach * min(self.window) / 3.0
+
+    def rescale(self, change: float) -> None:
+        """Apply the scale filter's size change, within the size limits."""
+        p = self.params
+        low = max(p.min_scale, p.min_side_px / min(self.base_size))
+        self.scale = min(max(self.scale * change, low), max(p.max_scale, low))
+        self.motion.max_std = self._max_std()
+
     def search_centers(self, frame_shape: tuple[int, ...]) -> list[tuple[float, float]]:
-        """Where to look this frame: ahead by the velocity, or a grid of windows when lost."""
+        """Windows around the motion prediction covering its 3-sigma region: one window while
+        the prediction is sure, a grid half a window apart when it is not (the first frames, a
+        lost track). A window finds a target within about a quarter of it from its centre."""
         h, w = frame_shape[:2]
-        cx, cy = self.center
-        if not self.lost:
-            cx, cy = cx + self.velocity[0], cy + self.velocity[1]
-            return [(min(max(cx, 0.0), w), min(max(cy, 0.0), h))]
-        g = self.params.redetect_grid
-        ww, wh = self.window
-        offsets = [(i - g // 2) * 0.5 for i in range(g)]  # half a window apart
-        coast = min(self.frames_lost, self.params.coast_frames)  # where it would be by now
-        cx, cy = cx + coast * self.velocity[0], cy + coast * self.velocity[1]
-        cx, cy = min(max(cx, 0.0), w), min(max(cy, 0.0), h)
-        return [(cx + ox * ww, cy + oy * wh) for oy in offsets for ox in offsets]
+        cx, cy = self.motion.center
+        cx, cy = min(max(cx, 0.0), w - 1.0), min(max(cy, 0.0), h - 1.0)
+        g = self.params.max_search_grid
+        offsets = []
+        for std, win in zip(self.motion.position_std, self.window, strict=True):
+            n = min(math.ceil(max(0.0, 3.0 * std - 0.25 * win) / (0.5 * win)), g // 2)
+            offsets.append([k * 0.5 * win for k in range(-n, n + 1)])
+        return [(cx + ox, cy + oy) for oy in offsets[1] for ox in offsets[0]]
 
     def learn(self, xf: np.ndarray, kf: np.ndarray, rate: float) -> None:
         """KCF eq. 17 on the new patch (kf = its kernel autocorrelation), blended into the model
@@ -198,6 +253,31 @@ class TargetFilter:
         if self.xf is None or self.alphaf is None or rate >= 1.0:
             self.xf, self.alphaf, rate = np.zeros_like(xf), np.zeros_like(kf), 1.0
         self.x_energy = blend_model(self.xf, self.alphaf, xf, self.label_f, kf, p.lam, rate)
+
+
+def _target_mask(t: int, tw: float, th: float, context_weight: float) -> np.ndarray:
+    """T x T weights of the training patch: 1 over the target's cells, `context_weight` around.
+
+    With the whole padded window in the model, a background that fills 90 % of it outvotes the
+    target: a static ground pulls the box off a moving target, a panning one drags it along.
+    Weighing the surroundings down (a soft version of the zero-padded template of BACF, Kiani
+    Galoogahi et al., ICCV 2017) makes the response say where the target is; detection still
+    sees the whole window, so the target's context keeps some say.
+    """
+    u = np.arange(t) - t / 2 + 0.5  # cell centres relative to the patch centre
+
+    def inside(half: float) -> np.ndarray:
+        return np.clip(half + 0.5 - np.abs(u), 0.0, 1.0)  # 1 inside, a one-cell ramp at the edge
+
+    box = np.outer(inside(th / 2), inside(tw / 2))
+    return (context_weight + (1 - context_weight) * box).astype(np.float32)
+
+
+def _masked(xf: np.ndarray, masks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Spectra of patches (N, C, T, T//2+1) weighted in space by (N, T, T) masks, and energies."""
+    t = masks.shape[-1]
+    x = fft.irfft2(xf, s=(t, t), axes=(-2, -1)) * masks[:, None]
+    return fft.rfft2(x, axes=(-2, -1)), np.einsum("ncij,ncij->n", x, x).astype(np.float32)
 
 
 @functools.cache
@@ -242,7 +322,8 @@ def start_filter(image: np.ndarray, params: KCFParams, box: Box) -> TargetFilter
     """A filter trained on the first frame around `box` (image and box already checked)."""
     f = TargetFilter(params, box)
     image = Pyramid(image)
-    xf, energy = _translation_spectra(image, params, [(f.center, f.window)])
+    xf, _ = _translation_spectra(image, params, [(f.center, f.window)])
+    xf, energy = _masked(xf, f.mask[None])
     kf = gaussian_correlation(xf, xf, energy, energy, params.kernel_sigma)
     f.learn(xf[0], kf[0], 1.0)
     f.scale_filter.learn(f.scale_filter.spectrum(_scale_samples(image, params, [f])[0]), 1.0)
@@ -250,23 +331,22 @@ def start_filter(image: np.ndarray, params: KCFParams, box: Box) -> TargetFilter
 
 
 def track_frame(image: np.ndarray, filters: Sequence[TargetFilter]) -> None:
-    """Advance every filter by one frame: detect, re-detect when lost, rescale, learn.
-
-    All filters must share one KCFParams; their patches are batched per stage.
-    """
+    """Advance every filter by one frame: predict, detect (or re-detect when lost), rescale,
+    learn. All filters must share one KCFParams; their patches are batched per stage."""
     if not filters:
         return
     params = filters[0].params
     owners: list[int] = []
     windows: list[tuple[tuple[float, float], tuple[float, float]]] = []
     for i, f in enumerate(filters):
+        f.motion.predict()
         for c in f.search_centers(image.shape):
             owners.append(i)
             windows.append((c, f.window))
     pyramid = Pyramid(image, _reach(windows))
     found = _detect(pyramid, params, filters, owners, windows)
     apart = _apart([d.filter for d in found])
-    learners = [d for d in found if d.filter in apart]
+    learners = [d for d in found if d.filter in apart and d.learn]
     if not learners:
         return
     # The scale samples, taken at the new centre, also teach the scale filter: at a few per cent
@@ -276,7 +356,7 @@ def track_frame(image: np.ndarray, filters: Sequence[TargetFilter]) -> None:
         f = d.filter
         spectrum = f.scale_filter.spectrum(samples)
         d.scale_change = f.scale_filter.estimate(spectrum)
-        f.scale = min(max(f.scale * d.scale_change, params.min_scale), params.max_scale)
+        f.rescale(d.scale_change)
         f.scale_filter.learn(spectrum, params.scale_learning_rate)
     _learn_translation(pyramid, params, learners)
 
@@ -287,8 +367,8 @@ class _Detection:
 
     filter: TargetFilter
     zf: np.ndarray
-    z_energy: float
-    shift: tuple[float, float]  # (dy, dx) in cells from the window centre
+    shift: tuple[float, float]  # (dy, dx) in cells from the window centre to the new centre
+    learn: bool  # strong enough for the model to learn from
     scale_change: float = 1.0
 
 
@@ -307,31 +387,26 @@ def _learn_translation(pyramid: Pyramid, params: KCFParams, learners: list[_Dete
     ]
     fresh = [d.filter for d, r in zip(learners, reuse, strict=True) if not r]
     if fresh:
-        xf_new, e_new = _translation_spectra(pyramid, params, [(f.center, f.window) for f in fresh])
-        fresh_spectra = iter(zip(xf_new, e_new, strict=True))
+        xf_new, _ = _translation_spectra(pyramid, params, [(f.center, f.window) for f in fresh])
+        fresh_spectra = iter(xf_new)
     ky = np.fft.fftfreq(t)[:, None]
     kx = np.fft.rfftfreq(t)[None, :]
-    specs, energies = [], []
+    specs = []
     for d, reused in zip(learners, reuse, strict=True):
         if reused:
             dy, dx = d.shift
             ramp = np.exp(2j * np.pi * (ky * dy + kx * dx)).astype(np.complex64)
             specs.append(d.zf * ramp)
-            energies.append(d.z_energy)
         else:
-            spec, energy = next(fresh_spectra)
-            specs.append(spec)
-            energies.append(float(energy))
-    xf = np.stack(specs)
-    energy = np.array(energies, np.float32)
+            specs.append(next(fresh_spectra))
+    xf, energy = _masked(np.stack(specs), np.stack([d.filter.mask for d in learners]))
     kf = gaussian_correlation(xf, xf, energy, energy, params.kernel_sigma)  # all at once
-    r = params.peak_ref_rate
     for d, spec, k in zip(learners, xf, kf, strict=True):
         f = d.filter
         f.learn(spec, k, params.learning_rate)
-        # The usual peak follows only frames the model learns from: a frozen model (targets
-        # crossing) keeps its reference, so a fading response there does mark the target lost.
-        f.peak_ref = f.peak if f.peak_ref is None else (1 - r) * f.peak_ref + r * f.peak
+        # The usual response follows only frames the model learns from: weak frames (a target
+        # passing behind another) must not teach the track that weak is usual.
+        f.quality.add(f.peak, f.psr)
 
 
 def _detect(
@@ -341,8 +416,8 @@ def _detect(
     owners: list[int],
     windows: list[tuple[tuple[float, float], tuple[float, float]]],
 ) -> list[_Detection]:
-    """Correlate every search window with its filter's model (one batch); move the filters
-    whose best response is confident, mark the others lost. Returns the ones found."""
+    """Correlate every search window with its filter's model (one batch) and judge each
+    filter's best candidate; move the found filters, mark the others lost. Returns the found."""
     t = params.template_cells
     zf, z_energy = _translation_spectra(pyramid, params, windows)
     xf = np.stack([f.xf for f in filters])[owners]
@@ -351,38 +426,58 @@ def _detect(
     kzf = gaussian_correlation(xf, zf, x_energy, z_energy, params.kernel_sigma)
     responses = fft.irfft2(kzf * alphaf, s=(t, t), axes=(1, 2))  # KCF eq. 22
     peaks, psrs, dys, dxs = analyse_responses(responses, params.psr_exclusion)
-    best_of: dict[int, int] = {}  # filter -> its window with the highest peak
+    centers = [
+        (wcx + float(dxs[j]) * ww / t, wcy + float(dys[j]) * wh / t)
+        for j, ((wcx, wcy), (ww, wh)) in enumerate(windows)
+    ]
+    by_filter: dict[int, list[int]] = {}
     for j, o in enumerate(owners):
-        if o not in best_of or peaks[j] > peaks[best_of[o]]:
-            best_of[o] = j
+        by_filter.setdefault(o, []).append(j)
     found: list[_Detection] = []
     for i, f in enumerate(filters):
-        best = best_of[i]
-        peak, psr, dy, dx = (
-            float(peaks[best]),
-            float(psrs[best]),
-            float(dys[best]),
-            float(dxs[best]),
-        )
-        (wcx, wcy), (ww, wh) = windows[best]
-        new_center = (wcx + dx * ww / t, wcy + dy * wh / t)
+        best = _best_candidate(f, by_filter[i], peaks, centers, pyramid.image.shape)
+        strongest = max(by_filter[i], key=lambda j: peaks[j])
+        j = strongest if best is None else best
+        peak, psr = float(peaks[j]), float(psrs[j])
         f.peak, f.psr = peak, psr
-        if not (_accept(f, peak, psr) and _inside(new_center, pyramid.image.shape)):
+        if best is None or not _accept(f, peak, psr):
             f.lost = True
             f.frames_lost += 1
+            f.confidence = 0.5 * f.quality.confidence(peak, psr)  # a lost track's best guess
             continue
-        if f.lost:  # re-acquired: the jump from the last good box is no velocity
-            f.velocity = (0.0, 0.0)
-        else:  # exponential smoothing of the per-frame displacement
-            g = params.motion_gain
-            f.velocity = (
-                (1 - g) * f.velocity[0] + g * (new_center[0] - f.center[0]),
-                (1 - g) * f.velocity[1] + g * (new_center[1] - f.center[1]),
-            )
-        f.center = new_center
+        f.confidence = f.quality.confidence(peak, psr)
+        learn = f.quality.clears(peak, psr, params.learn_ratio)
+        # The peak is the filter's measurement (eq. 5's Z), less sure the weaker it is.
+        f.motion.update(centers[j], f.meas_std / max(f.confidence, 0.1))
+        f.center = f.motion.center
         f.lost, f.frames_lost = False, 0
-        found.append(_Detection(f, zf[best], float(z_energy[best]), (dy, dx)))
+        (wcx, wcy), (ww, wh) = windows[j]
+        shift = ((f.center[1] - wcy) * t / wh, (f.center[0] - wcx) * t / ww)
+        found.append(_Detection(f, zf[j], shift, learn))
     return found
+
+
+def _best_candidate(
+    f: TargetFilter,
+    candidates: list[int],
+    peaks: np.ndarray,
+    centers: list[tuple[float, float]],
+    frame_shape: tuple[int, ...],
+) -> int | None:
+    """The window whose peak, weighed by how likely the motion makes its position, is best;
+    None when no peak lies in the frame and within the motion's gate."""
+    best, best_score = None, -math.inf
+    for j in candidates:
+        if not _inside(centers[j], frame_shape):
+            continue
+        d2 = f.motion.mahalanobis2(centers[j], f.meas_std)
+        if d2 > f.params.gate:
+            continue
+        # A soft prior (twice the filter's std): a far peak must be much the stronger one.
+        score = float(peaks[j]) * math.exp(-d2 / 8.0)
+        if score > best_score:
+            best, best_score = j, score
+    return best
 
 
 def _apart(found: list[TargetFilter]) -> list[TargetFilter]:
@@ -401,7 +496,7 @@ def _apart(found: list[TargetFilter]) -> list[TargetFilter]:
                 continue
             overlapping.update((a, b))
             if iou > 0.5:
-                weaker = fa if filter_confidence(fa) < filter_confidence(fb) else fb
+                weaker = fa if fa.confidence < fb.confidence else fb
                 weaker.lost, weaker.frames_lost = True, 1
     return [f for k, f in enumerate(found) if k not in overlapping]
 
@@ -426,13 +521,13 @@ def _inside(center: tuple[float, float], frame_shape: tuple[int, ...]) -> bool:
 
 
 def _accept(f: TargetFilter, peak: float, psr: float) -> bool:
-    """Is this response the target? Hysteresis: re-acquiring asks for more than keeping."""
+    """Is this response the target? A track keeps it unless both its peak and PSR collapsed
+    against the track's history; a lost track takes it back only when it is about as strong as
+    the track's usual response (hysteresis)."""
     p = f.params
-    ref = f.peak_ref if f.peak_ref is not None else peak
-    ratio = peak / ref if ref > 0 else 0.0
     if f.lost:
-        return psr >= p.reacquire_psr and ratio >= p.reacquire_peak_ratio
-    return psr >= p.lost_psr and ratio >= p.lost_peak_ratio
+        return f.quality.clears(peak, psr, p.reacquire_ratio)
+    return not f.quality.collapsed(peak, psr, p.lost_ratio, p.lost_sigmas)
 
 
 def analyse_responses(
@@ -504,16 +599,11 @@ class KCFTracker:
 
     @property
     def confidence(self) -> float:
-        """0..1: the last peak relative to the usual peak of this target."""
-        return filter_confidence(self._require())
+        """0..1: the last peak and PSR relative to this target's usual ones (their product);
+        low confidence predicts a wrong box (`uavgcs bench tracking` reports how well)."""
+        return self._require().confidence
 
     def _require(self) -> TargetFilter:
         if self._filter is None:
             raise ConfigError("KCFTracker.init(image, box) must be called before update()")
         return self._filter
-
-
-def filter_confidence(f: TargetFilter) -> float:
-    """0..1 confidence of a filter's last response: its peak over the target's usual peak."""
-    ref = f.peak_ref or f.peak
-    return float(min(max(f.peak / ref, 0.0), 1.0)) if ref > 0 else 0.0

@@ -20,7 +20,6 @@ from pipeline.kcf import (
     TargetFilter,
     check_box,
     check_frame,
-    filter_confidence,
     start_filter,
     track_frame,
 )
@@ -43,7 +42,7 @@ class Track:
     track_id: int
     box: Box
     state: TrackState
-    confidence: float  # 0..1, the response peak relative to this target's usual peak
+    confidence: float  # 0..1, the response peak and PSR relative to this target's usual ones
     psr: float  # peak-to-sidelobe ratio of the last response
     peak: float  # maximum of the last response
     frames_lost: int  # consecutive frames without a confident response
@@ -112,7 +111,7 @@ class MultiTargetTracker:
             track_id=track_id,
             box=box,
             state=state,
-            confidence=filter_confidence(f),
+            confidence=f.confidence,
             psr=f.psr,
             peak=f.peak,
             frames_lost=f.frames_lost,

@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
-from gcs.bench.tracking import OURS, Stopwatch, score
+from gcs.bench.tracking import OURS, Run, Stopwatch, score, score_run
 from gcs.cli import main
 from pipeline.types import Box
 
@@ -27,6 +27,29 @@ def test_scores_follow_the_otb_definitions() -> None:
     assert s.success_auc == pytest.approx(expected)
     assert s.updates_per_s == pytest.approx(2.0)
     assert s.cpu_ms_per_update == pytest.approx(250.0)
+
+
+def test_loss_figures_and_confidence_auc() -> None:
+    start = Box(0, 0, 10, 10)
+    truth = [start, Box(0, 0, 10, 10), Box(2, 0, 10, 10), None, Box(40, 0, 10, 10)]
+    truth += [Box(80, 0, 10, 10), Box(4, 0, 40, 40)]
+    run = Run(
+        boxes=[*[Box(0, 0, 10, 10)] * 4, Box(200, 0, 10, 10), Box(200, 0, 10, 10)],
+        found=[True, False, False, True, True, False],
+        confidence=[0.9, 0.2, 0.1, 0.3, 0.4, 0.05],
+        wall_s=1.0,
+    )
+    s = score_run(run, truth, frame_size=(100, 100))
+    # Visible frames 1, 2, 4, 5 (frame 6 is four times the last good box's size): lost on 2.
+    assert s.false_loss_rate == pytest.approx(1 / 4)
+    assert s.hidden_lost_rate == 1.0  # the hidden frame 3 was reported lost
+    # Re-acquired on frame 4, 40 px from the target: wrong.
+    assert (s.reacquisitions, s.wrong_reacquisitions) == (1, 1)
+    # IoU > 0.3 on frames 1 and 2 (conf 0.9, 0.2) against frames 4, 5, 6 (0.3, 0.4, 0.05):
+    # of the 6 pairs, 0.9 ranks above all three and 0.2 above one.
+    assert s.confidence_auc == pytest.approx(4 / 6)
+    assert s.updates == 6
+    assert s.frames == 5
 
 
 def _sequence(root: Path, n: int = 12) -> None:
@@ -48,18 +71,32 @@ def _sequence(root: Path, n: int = 12) -> None:
 def test_bench_runs_end_to_end_and_writes_json(tmp_path: Path, capsys) -> None:
     _sequence(tmp_path / "seqs" / "slide")
     out = tmp_path / "b.json"
-    args = ["bench", "tracking", "--sequences", str(tmp_path / "seqs"), "--scenario", "crossing"]
+    args = ["bench", "tracking", "--data", str(tmp_path / "seqs"), "--scenario", "crossing"]
     args += ["--frames", "8", "--targets", "3", "--multi-frames", "4", "--json", str(out)]
     assert main(args) == 0
     figures = json.loads(out.read_text())
     slide = figures["sequences"]["slide"][OURS]
     assert slide["frames"] == 11
     assert slide["precision"] == 1.0
+    assert slide["false_loss_rate"] == 0.0
+    assert figures["means"]["mean (real video)"][OURS]["precision"] == 1.0
     assert set(figures["sequences"]) == {"slide", "crossing#0", "crossing#1"}
     assert any(k.startswith(OURS) for k in figures["multi_target"])
     printed = capsys.readouterr().out
     assert "P@20" in printed
     assert "ms/frame" in printed
+    assert "false loss" in printed
+
+
+def test_half_resolution_halves_frames_and_boxes(tmp_path: Path) -> None:
+    _sequence(tmp_path / "seqs" / "slide")
+    out = tmp_path / "b.json"
+    args = ["bench", "tracking", "--data", str(tmp_path / "seqs"), "--half-res"]
+    args += ["--scenario", "none", "--multi-frames", "0", "--json", str(out)]
+    assert main(args) == 0
+    figures = json.loads(out.read_text())
+    assert figures["frame_size"]["slide"] == [80, 60]
+    assert figures["sequences"]["slide"][OURS]["precision"] == 1.0
 
 
 def test_bench_says_when_a_given_sequence_folder_is_missing(tmp_path: Path, capsys) -> None:

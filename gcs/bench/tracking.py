@@ -1,37 +1,56 @@
 """`uavgcs bench tracking`: the project's KCF against OpenCV's KCF and CSRT, OTB protocol.
 
-Each tracker starts on frame 1 from the ground-truth box and tracks the rest. Scores, over the
-frames after the first that have ground truth: precision = share of frames with a centre error
-of at most 20 px; success AUC = mean over 21 IoU thresholds 0, 0.05, ..., 1 of the share of frames
-whose IoU exceeds the threshold (OTB's curve). Updates per second count `update()` calls only:
-each tracker runs alone over a sequence, every frame decoded (or rendered) before the update that
-gets it. OpenCV's trackers come from opencv-contrib-python-headless, a benchmark peer that is
-never a runtime dependency.
+Each tracker starts on frame 1 from the ground-truth box and tracks the rest, never re-initialised.
+Scores, over the frames after the first:
+- precision = share of frames with ground truth whose centre error is at most 20 px; success
+  AUC = mean over 21 IoU thresholds 0, 0.05, ..., 1 of the share of those frames whose IoU
+  exceeds the threshold (OTB's curve). Frames whose ground truth is NaN (target hidden or out of
+  view, the UAV123 convention) are left out of both.
+- false-loss rate = share of the frames where the target is plainly visible (ground truth inside
+  the frame and, centred on each other, IoU > 0.5 with the tracker's last good box: the size the
+  tracker should look for) that the tracker reports lost.
+- hidden-and-lost = share of the NaN frames that the tracker reports lost (it should).
+- re-acquisitions: frames reported found right after a lost one; a re-acquisition is wrong when
+  the target is hidden then or the box is more than 20 px from it.
+- confidence AUC = the ROC AUC of the tracker's confidence at telling frames with IoU > 0.3 from
+  frames with IoU < 0.3: 1 when the confidence predicts failure perfectly, 0.5 when it says
+  nothing. OpenCV's trackers report only found or lost, which stands in for their confidence.
+Updates per second count `update()` calls only: each tracker runs alone over a sequence, every
+frame decoded (or rendered) before the update that gets it. OpenCV's trackers come from
+opencv-contrib-python-headless, a benchmark peer that is never a runtime dependency.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
+import json
 import os
 import time
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Protocol
 
 import cv2
 import numpy as np
+from scipy.stats import rankdata
 
 from gcs.bench.report import print_table, write_json
 from pipeline.errors import SourceError
 from pipeline.kcf import KCFTracker
 from pipeline.tracking import MultiTargetTracker
 from pipeline.types import Box
-from replay.sequence import find_sequences
+from replay.sequence import ImageSequence, find_sequences
 
-DEFAULT_SEQUENCES = Path("../shared/data/tracking/uav123_10fps")
+DEFAULT_DATA = (
+    Path("../shared/data/tracking/uav123_10fps"),
+    Path("../shared/data/tracking/drone_dev"),
+)
 PRECISION_PX = 20.0
 IOU_THRESHOLDS = np.linspace(0.0, 1.0, 21)
+CONFIDENCE_IOU = 0.3  # the confidence AUC tells frames above this IoU from frames below it
+VISIBLE_SIZE_IOU = 0.5  # a target this close to the last good box's size is plainly visible
 OURS = "uavgcs KCF"
 
 
@@ -46,7 +65,43 @@ class Score:
     success_auc: float  # area under the success curve (21 IoU thresholds)
     updates_per_s: float  # wall clock
     cpu_ms_per_update: float  # process CPU time: less sensitive to other load on the machine
-    frames: int  # frames scored
+    frames: int  # frames scored (with ground truth)
+    false_loss_rate: float = float("nan")  # visible-target frames reported lost
+    hidden_lost_rate: float = float("nan")  # hidden-target frames reported lost
+    reacquisitions: int = 0
+    wrong_reacquisitions: int = 0
+    confidence_auc: float = float("nan")  # ROC AUC of confidence, IoU > 0.3 vs < 0.3
+    updates: int = 0  # update() calls timed (hidden-target frames too)
+
+
+@dataclass
+class Run:
+    """What a tracker said on every frame after the first, and the time its updates took."""
+
+    boxes: list[Box] = field(default_factory=list)
+    found: list[bool] = field(default_factory=list)
+    confidence: list[float] = field(default_factory=list)
+    wall_s: float = 0.0
+    cpu_s: float = 0.0
+
+    def to_json(self) -> dict[str, object]:
+        return {
+            "boxes": [b.as_tuple() for b in self.boxes],
+            "found": self.found,
+            "confidence": self.confidence,
+            "wall_s": self.wall_s,
+            "cpu_s": self.cpu_s,
+        }
+
+    @classmethod
+    def from_json(cls, data: dict) -> Run:
+        return cls(
+            [Box(*b) for b in data["boxes"]],
+            [bool(v) for v in data["found"]],
+            [float(v) for v in data["confidence"]],
+            float(data["wall_s"]),
+            float(data["cpu_s"]),
+        )
 
 
 class Stopwatch:
@@ -66,11 +121,13 @@ class Stopwatch:
 
 
 class _OpenCVTracker:
-    """An OpenCV tracker behind the common interface: integer boxes in, float boxes out."""
+    """An OpenCV tracker behind the common interface: integer boxes in, float boxes out; its
+    found/lost flag is its confidence (it reports nothing finer)."""
 
     def __init__(self, create: Callable[[], object]) -> None:
         self._tracker = create()
         self._box = (0.0, 0.0, 0.0, 0.0)
+        self.confidence = 1.0
 
     def init(self, image: np.ndarray, box: tuple[float, float, float, float]) -> None:
         x, y, w, h = box
@@ -81,9 +138,10 @@ class _OpenCVTracker:
         try:
             ok, box = self._tracker.update(image)  # type: ignore[attr-defined]
         except cv2.error:
-            return False, self._box
+            ok = False
         if ok:
             self._box = tuple(float(v) for v in box)
+        self.confidence = float(bool(ok))
         return bool(ok), self._box
 
 
@@ -100,8 +158,8 @@ def opencv_peers() -> tuple[dict[str, Callable[[], Tracker]], str | None]:
     if not makers:
         note = (
             f"OpenCV {cv2.__version__} here has no TrackerKCF/TrackerCSRT (they are in "
-            "opencv-contrib-python-headless; run the bench from a venv that has it, e.g. "
-            "/work/venv-bench): showing the project's tracker alone"
+            "opencv-contrib-python-headless; run the bench from a venv that has it, see the "
+            "README): showing the project's tracker alone"
         )
     return makers, note
 
@@ -113,8 +171,7 @@ def accuracy(boxes: Sequence[Box], truth: Sequence[Box | None]) -> tuple[float, 
     for box, gt in zip(boxes, truth, strict=True):
         if gt is None:
             continue
-        (cx, cy), (gx, gy) = box.center, gt.center
-        errors.append(float(np.hypot(cx - gx, cy - gy)))
+        errors.append(_centre_error(box, gt))
         ious.append(box.iou(gt))
     if not errors:
         return float("nan"), float("nan"), 0
@@ -123,55 +180,217 @@ def accuracy(boxes: Sequence[Box], truth: Sequence[Box | None]) -> tuple[float, 
     return float((err <= PRECISION_PX).mean()), float(np.mean(success)), len(errors)
 
 
-def score(boxes: Sequence[Box], truth: Sequence[Box | None], watch: Stopwatch) -> Score:
-    """Accuracy plus the update rate measured by `watch`."""
+def _centre_error(a: Box, b: Box) -> float:
+    return float(np.hypot(a.center[0] - b.center[0], a.center[1] - b.center[1]))
+
+
+def loss_figures(
+    run: Run, truth: Sequence[Box | None], frame_size: tuple[int, int] | None
+) -> tuple[float, float, int, int]:
+    """False-loss rate, hidden-and-lost rate, re-acquisitions and wrong ones (module docstring).
+
+    `truth[0]` is the first frame's (the start box); `run` covers the frames after it.
+    `frame_size` (w, h) tells a target in the frame from one outside it (None: all inside).
+    """
+    last_good = truth[0]
+    visible = false_lost = hidden = hidden_lost = reacq = wrong = 0
+    was_found = True
+    for box, found, gt in zip(run.boxes, run.found, truth[1:], strict=True):
+        if gt is None:
+            hidden += 1
+            hidden_lost += not found
+        elif _plainly_visible(gt, last_good, frame_size):
+            visible += 1
+            false_lost += not found
+        if found and not was_found:
+            reacq += 1
+            wrong += gt is None or _centre_error(box, gt) > PRECISION_PX
+        if found:
+            last_good = box
+        was_found = found
+    return (
+        false_lost / visible if visible else float("nan"),
+        hidden_lost / hidden if hidden else float("nan"),
+        reacq,
+        wrong,
+    )
+
+
+def _plainly_visible(gt: Box, last_good: Box | None, frame_size: tuple[int, int] | None) -> bool:
+    cx, cy = gt.center
+    if frame_size is not None and not (0 <= cx < frame_size[0] and 0 <= cy < frame_size[1]):
+        return False
+    if last_good is None:
+        return True
+    # Centred on each other, the IoU of two boxes is that of their sizes alone.
+    inter = min(gt.w, last_good.w) * min(gt.h, last_good.h)
+    return inter / (gt.w * gt.h + last_good.w * last_good.h - inter) > VISIBLE_SIZE_IOU
+
+
+def confidence_auc(run: Run, truth: Sequence[Box | None]) -> float:
+    """ROC AUC of the confidence telling IoU > 0.3 frames from IoU < 0.3 ones (Mann-Whitney U,
+    ties counted half); NaN when the frames are all on one side."""
+    conf, good = [], []
+    for box, c, gt in zip(run.boxes, run.confidence, truth[1:], strict=True):
+        if gt is None:
+            continue
+        iou = box.iou(gt)
+        if iou == CONFIDENCE_IOU:
+            continue
+        conf.append(c)
+        good.append(iou > CONFIDENCE_IOU)
+    pos = int(np.sum(good))
+    neg = len(good) - pos
+    if pos == 0 or neg == 0:
+        return float("nan")
+    ranks = rankdata(conf)
+    u = ranks[np.array(good)].sum() - pos * (pos + 1) / 2
+    return float(u / (pos * neg))
+
+
+def score(
+    boxes: Sequence[Box],
+    truth: Sequence[Box | None],
+    watch: Stopwatch,
+) -> Score:
+    """Accuracy plus the update rate measured by `watch` (boxes and truth frame by frame)."""
     precision, auc, frames = accuracy(boxes, truth)
     n = max(len(boxes), 1)
     rate = len(boxes) / watch.wall if watch.wall > 0 else float("inf")
-    return Score(precision, auc, rate, 1e3 * watch.cpu / n, frames)
+    return Score(precision, auc, rate, 1e3 * watch.cpu / n, frames, updates=len(boxes))
 
 
-def run_each(
-    makers: dict[str, Callable[[], Tracker]],
-    frames: Callable[[], Iterable[np.ndarray]],
-    truth: Sequence[Box | None],
-) -> dict[str, Score]:
-    """Each tracker alone over the frames (`frames()` yields them afresh); only `update()` is
-    timed, and no other tracker's threads or caches run in between."""
-    if truth[0] is None:
-        raise SourceError("the first frame has no ground-truth box to start from")
-    return {name: track_sequence(make(), frames(), truth) for name, make in makers.items()}
+def score_run(
+    run: Run, truth: Sequence[Box | None], frame_size: tuple[int, int] | None = None
+) -> Score:
+    """Every figure of one tracker's run; `truth` starts at the first (start) frame."""
+    watch = Stopwatch()
+    watch.wall, watch.cpu = run.wall_s, run.cpu_s
+    base = score(run.boxes, truth[1 : len(run.boxes) + 1], watch)
+    false_loss, hidden_lost, reacq, wrong = loss_figures(run, truth, frame_size)
+    return Score(
+        **{
+            **asdict(base),
+            "false_loss_rate": false_loss,
+            "hidden_lost_rate": hidden_lost,
+            "reacquisitions": reacq,
+            "wrong_reacquisitions": wrong,
+            "confidence_auc": confidence_auc(run, truth),
+        }
+    )
 
 
 def track_sequence(
     tracker: Tracker, frames: Iterable[np.ndarray], truth: Sequence[Box | None]
-) -> Score:
-    """Init on the first frame from its truth, update on every other frame, score."""
+) -> Run:
+    """Init on the first frame from its truth, update on every other frame."""
+    if truth[0] is None:
+        raise SourceError("the first frame has no ground-truth box to start from")
     frame_iter = iter(frames)
-    tracker.init(next(frame_iter), truth[0].as_tuple())  # type: ignore[union-attr]
-    boxes: list[Box] = []
+    tracker.init(next(frame_iter), truth[0].as_tuple())
+    run = Run()
     watch = Stopwatch()
     for image in frame_iter:  # decoded before the clock starts
         with watch:
-            _, box = tracker.update(image)
-        boxes.append(Box(*(float(v) for v in box)))
-    return score(boxes, truth[1 : len(boxes) + 1], watch)
+            found, box = tracker.update(image)
+        run.boxes.append(Box(*(float(v) for v in box)))
+        run.found.append(bool(found))
+        run.confidence.append(float(getattr(tracker, "confidence", float(bool(found)))))
+    run.wall_s, run.cpu_s = watch.wall, watch.cpu
+    return run
+
+
+@dataclass(frozen=True)
+class BenchSequence:
+    """One sequence as the bench runs it: frames made afresh per tracker, truth, a cache key."""
+
+    name: str
+    frames: Callable[[], Iterable[np.ndarray]]
+    truth: Sequence[Box | None]
+    frame_size: tuple[int, int] | None  # (w, h)
+    key: str | None = None  # identifies the frames for the peer cache (None: never cached)
+
+
+def real_sequence(seq: ImageSequence, half_res: bool) -> BenchSequence:
+    """A sequence from disk; with `half_res` every frame and box at half size (a downlink's)."""
+    assert seq.truth is not None
+    first = seq.read(0)
+    h, w = first.shape[:2]
+    key = f"{seq.paths[0].parent.resolve()}|{len(seq)}|half={half_res}"
+    if not half_res:
+        return BenchSequence(seq.name, seq.images, seq.truth, (w, h), key)
+    size = (w // 2, h // 2)
+    sx, sy = size[0] / w, size[1] / h
+
+    def frames() -> Iterable[np.ndarray]:
+        for image in seq.images():
+            yield cv2.resize(image, size, interpolation=cv2.INTER_AREA)
+
+    truth = [None if b is None else Box(b.x * sx, b.y * sy, b.w * sx, b.h * sy) for b in seq.truth]
+    return BenchSequence(seq.name, frames, truth, size, key)
+
+
+class PeerCache:
+    """Peer runs kept as JSON files, one per sequence and peer, so that tuning the project's
+    tracker does not rerun CSRT; the reported run is made without one."""
+
+    def __init__(self, folder: Path | None) -> None:
+        self.folder = folder
+        if folder is not None:
+            folder.mkdir(parents=True, exist_ok=True)
+
+    def _path(self, seq: BenchSequence, tracker: str) -> Path | None:
+        if self.folder is None or seq.key is None:
+            return None
+        digest = hashlib.sha1(f"{seq.key}|{tracker}|{cv2.__version__}".encode()).hexdigest()[:16]
+        return self.folder / f"{seq.name}-{tracker.replace(' ', '_')}-{digest}.json"
+
+    def get(self, seq: BenchSequence, tracker: str) -> Run | None:
+        path = self._path(seq, tracker)
+        if path is None or not path.is_file():
+            return None
+        return Run.from_json(json.loads(path.read_text()))
+
+    def put(self, seq: BenchSequence, tracker: str, run: Run) -> None:
+        path = self._path(seq, tracker)
+        if path is not None:
+            path.write_text(json.dumps(run.to_json()))
+
+
+def run_each(
+    makers: dict[str, Callable[[], Tracker]],
+    seq: BenchSequence,
+    cache: PeerCache | None = None,
+) -> dict[str, Score]:
+    """Each tracker alone over the sequence's frames (made afresh for each); only `update()` is
+    timed, and no other tracker's threads or caches run in between. Peers come from `cache`
+    when it holds them."""
+    scores = {}
+    for name, make in makers.items():
+        cached = cache.get(seq, name) if cache is not None and name != OURS else None
+        run = cached or track_sequence(make(), seq.frames(), seq.truth)
+        if cache is not None and cached is None and name != OURS:
+            cache.put(seq, name, run)
+        scores[name] = score_run(run, seq.truth, seq.frame_size)
+    return scores
 
 
 def synthetic_sequences(
     scenarios: Sequence[str], frames: int, seed: int
-) -> Iterable[tuple[str, list[np.ndarray], list[Box | None]]]:
-    """(name, images, truth) per target of each scenario, rendered up front."""
+) -> Iterable[BenchSequence]:
+    """One sequence per target of each scenario, rendered up front."""
     from replay.scenario import load_scenario
     from replay.synthetic import SyntheticScene
 
     for name in scenarios:
         scene = SyntheticScene(load_scenario(name), seed=seed)
         rendered = [scene.frame(i) for i in range(min(frames, len(scene)))]
+        images = [f.image for f in rendered]
+        size = (scene.spec.width, scene.spec.height)
         for k in range(scene.spec.target_count):
             truth = [_visible_truth(f.truth, k) for f in rendered]
             if truth[0] is not None:
-                yield f"{name}#{k}", [f.image for f in rendered], truth
+                yield BenchSequence(f"{name}#{k}", lambda images=images: iter(images), truth, size)
 
 
 def _visible_truth(truth: Sequence | None, k: int) -> Box | None:
@@ -240,25 +459,109 @@ def _multi_figures(watch: Stopwatch, frames: int, hits: int, scored: int) -> dic
 
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser(
-        "tracking", help="tracker precision, success AUC and speed vs OpenCV KCF and CSRT"
+        "tracking",
+        help="tracker precision, success AUC, loss figures and speed vs OpenCV KCF and CSRT",
     )
     parser.add_argument(
+        "--data",
         "--sequences",
         type=Path,
-        help=f"folder of OTB/UAV123 sequences (default {DEFAULT_SEQUENCES}, skipped if absent)",
+        action="append",
+        dest="data",
+        help="folder of OTB/UAV123 sequences, or one sequence (repeatable; default "
+        + ", ".join(str(p) for p in DEFAULT_DATA)
+        + ", those present)",
+    )
+    parser.add_argument(
+        "--half-res", action="store_true", help="frames and boxes at half size (a 640x360 downlink)"
     )
     parser.add_argument(
         "--scenario",
         action="append",
         dest="scenarios",
-        help="synthetic scenario to score per target (repeatable; default paper-single, crossing)",
+        help="synthetic scenario to score per target (repeatable; default paper-single, crossing;"
+        " 'none' for none)",
     )
     parser.add_argument("--frames", type=int, default=300, help="frames per synthetic scenario")
     parser.add_argument("--targets", type=int, default=10, help="targets of the multi-target row")
-    parser.add_argument("--multi-frames", type=int, default=150, help="frames of that row")
+    parser.add_argument(
+        "--multi-frames", type=int, default=150, help="frames of that row (0: no such row)"
+    )
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--peer-cache",
+        type=Path,
+        help="keep the peers' runs in this folder and reuse them (for tuning; report runs "
+        "without it)",
+    )
     parser.add_argument("--json", type=Path, help="write the figures to this file")
     parser.set_defaults(func=run)
+
+
+_COLUMNS = [
+    "frames",
+    "P@20",
+    "AUC",
+    "false loss",
+    "hidden+lost",
+    "re-acq (wrong)",
+    "conf AUC",
+    "updates/s",
+    "CPU ms/update",
+]
+
+
+def _row(sc: Score) -> list[object]:
+    return [
+        sc.frames,
+        sc.precision,
+        sc.success_auc,
+        sc.false_loss_rate,
+        sc.hidden_lost_rate,
+        f"{sc.reacquisitions} ({sc.wrong_reacquisitions})",
+        sc.confidence_auc,
+        sc.updates_per_s,
+        sc.cpu_ms_per_update,
+    ]
+
+
+def mean_score(scores: Sequence[Score]) -> Score:
+    """The per-sequence mean of every figure (NaNs, figures a sequence has not, left out);
+    counts are summed."""
+
+    def mean(values: Iterable[float]) -> float:
+        kept = [v for v in values if not np.isnan(v)]
+        return float(np.mean(kept)) if kept else float("nan")
+
+    return Score(
+        precision=mean(s.precision for s in scores),
+        success_auc=mean(s.success_auc for s in scores),
+        updates_per_s=mean(s.updates_per_s for s in scores),
+        cpu_ms_per_update=mean(s.cpu_ms_per_update for s in scores),
+        frames=sum(s.frames for s in scores),
+        false_loss_rate=mean(s.false_loss_rate for s in scores),
+        hidden_lost_rate=mean(s.hidden_lost_rate for s in scores),
+        reacquisitions=sum(s.reacquisitions for s in scores),
+        wrong_reacquisitions=sum(s.wrong_reacquisitions for s in scores),
+        confidence_auc=mean(s.confidence_auc for s in scores),
+        updates=sum(s.updates for s in scores),
+    )
+
+
+def _folders(args: argparse.Namespace) -> list[Path]:
+    if args.data:
+        for folder in args.data:
+            if not folder.is_dir():
+                raise SourceError(f"sequence folder {folder} does not exist")
+        return list(args.data)
+    present = [p for p in DEFAULT_DATA if p.is_dir()]
+    if not present:
+        print(
+            "note: no sequences at "
+            + ", ".join(str(p) for p in DEFAULT_DATA)
+            + " (pass --data DIR): real-video rows skipped"
+        )
+    return present
 
 
 def run(args: argparse.Namespace) -> int:
@@ -266,64 +569,101 @@ def run(args: argparse.Namespace) -> int:
     if note:
         print(note)
     makers: dict[str, Callable[[], Tracker]] = {OURS: KCFTracker, **peers}
-    figures: dict[str, object] = {"sequences": {}, "multi_target": {}}
+    cache = PeerCache(args.peer_cache) if args.peer_cache else None
+    scenarios = args.scenarios or ["paper-single", "crossing"]
+    scenarios = [s for s in scenarios if s != "none"]
 
     rows_by_seq: dict[str, dict[str, Score]] = {}
-    folder = args.sequences or DEFAULT_SEQUENCES
-    if folder.is_dir():
+    groups: dict[str, list[str]] = {}  # folder -> its sequences
+    sizes: dict[str, tuple[int, int] | None] = {}
+    for folder in _folders(args):
         for seq in find_sequences(folder):
             if not seq.truth:
                 print(f"note: {seq.name} has no ground truth, skipped")
                 continue
-            rows_by_seq[seq.name] = run_each(makers, seq.images, seq.truth)
-    elif args.sequences:
-        raise SourceError(f"sequence folder {folder} does not exist")
-    else:
-        print(f"note: no sequences at {folder} (pass --sequences DIR): real-video rows skipped")
-    for name, images, truth in synthetic_sequences(
-        args.scenarios or ["paper-single", "crossing"], args.frames, args.seed
-    ):
-        rows_by_seq[name] = run_each(makers, lambda images=images: iter(images), truth)
+            if seq.name in rows_by_seq:
+                raise SourceError(f"two sequences are named {seq.name}; rename one")
+            bench_seq = real_sequence(seq, args.half_res)
+            rows_by_seq[seq.name] = run_each(makers, bench_seq, cache)
+            groups.setdefault(str(folder), []).append(seq.name)
+            sizes[seq.name] = bench_seq.frame_size
+    for bench_seq in synthetic_sequences(scenarios, args.frames, args.seed):
+        rows_by_seq[bench_seq.name] = run_each(makers, bench_seq)
 
+    real = [s for names in groups.values() for s in names]
+    means: dict[str, dict[str, Score]] = {}
+    if len(groups) > 1:
+        for folder, names in groups.items():
+            means[f"mean ({Path(folder).name})"] = {
+                n: mean_score([rows_by_seq[s][n] for s in names]) for n in makers
+            }
+    if real:
+        means["mean (real video)"] = {
+            n: mean_score([rows_by_seq[s][n] for s in real]) for n in makers
+        }
     rows: list[list[object]] = []
-    for seq_name, scores in rows_by_seq.items():
-        for n, sc in scores.items():
-            figs = (sc.frames, sc.precision, sc.success_auc, sc.updates_per_s, sc.cpu_ms_per_update)
-            rows.append([seq_name, n, *figs])
-    real = [s for s in rows_by_seq if "#" not in s]
-    for n in makers if real else ():
-        rows.append(
-            [
-                "mean (real video)",
-                n,
-                sum(rows_by_seq[s][n].frames for s in real),
-                float(np.mean([rows_by_seq[s][n].precision for s in real])),
-                float(np.mean([rows_by_seq[s][n].success_auc for s in real])),
-                float(np.mean([rows_by_seq[s][n].updates_per_s for s in real])),
-                float(np.mean([rows_by_seq[s][n].cpu_ms_per_update for s in real])),
-            ]
-        )
+    for seq_name, scores in {**rows_by_seq, **means}.items():
+        rows.extend([seq_name, n, *_row(sc)] for n, sc in scores.items())
+    res = " at half resolution" if args.half_res else ""
     print_table(
-        "Single-target tracking: init on frame 1 from ground truth; P@20 px, success AUC "
-        "(21 IoU thresholds), update() calls per second",
-        ["sequence", "tracker", "frames", "P@20", "AUC", "updates/s", "CPU ms/update"],
+        f"Single-target tracking{res}: init on frame 1 from ground truth; P@20 px, success AUC "
+        "(21 IoU thresholds), false-loss and hidden-and-lost rates, re-acquisitions (wrong ones), "
+        "confidence ROC AUC (IoU > 0.3 vs < 0.3), update() calls per second",
+        ["sequence", "tracker", *_COLUMNS],
         rows,
     )
-    figures["sequences"] = {
-        s: {n: asdict(sc) for n, sc in scores.items()} for s, scores in rows_by_seq.items()
+    figures: dict[str, object] = {
+        "half_res": args.half_res,
+        "sequences": {
+            s: {n: asdict(sc) for n, sc in scores.items()} for s, scores in rows_by_seq.items()
+        },
+        "frame_size": sizes,
+        "means": {m: {n: asdict(sc) for n, sc in sc_.items()} for m, sc_ in means.items()},
+        "multi_target": {},
     }
+    speed = _speed_by_size(rows_by_seq, sizes, makers)
+    for size, per_tracker in speed.items():
+        line = ", ".join(f"{n} {v:.0f}" for n, v in per_tracker.items())
+        print(f"updates/s over the {size} sequences (frames / total update time): {line}")
+    figures["updates_per_s_by_size"] = speed
 
-    multi = multi_target_row(peers, args.targets, args.multi_frames, args.seed)
-    print_table(
-        f"Multi-target: {args.targets} targets, 640x480 synthetic, {args.multi_frames} frames",
-        ["tracker", "ms/frame", "CPU ms/frame", "P@20"],
-        [[n, v["ms_per_frame"], v["cpu_ms_per_frame"], v["precision"]] for n, v in multi.items()],
-    )
-    figures["multi_target"] = multi
+    if args.multi_frames > 0:
+        multi = multi_target_row(peers, args.targets, args.multi_frames, args.seed)
+        print_table(
+            f"Multi-target: {args.targets} targets, 640x480 synthetic, {args.multi_frames} frames",
+            ["tracker", "ms/frame", "CPU ms/frame", "P@20"],
+            [
+                [n, v["ms_per_frame"], v["cpu_ms_per_frame"], v["precision"]]
+                for n, v in multi.items()
+            ],
+        )
+        figures["multi_target"] = multi
     load = os.getloadavg()[0]
     print(f"load average {load:.2f} on {os.cpu_count()} cores during the run (1 min)")
     figures["load_average"] = load
+    if cache is not None:
+        figures["peer_cache"] = str(args.peer_cache)
+        print(f"note: peer runs read from or kept in {args.peer_cache}")
     if note:
         figures["note"] = note
     write_json(args.json, figures)
     return 0
+
+
+def _speed_by_size(
+    rows_by_seq: dict[str, dict[str, Score]],
+    sizes: dict[str, tuple[int, int] | None],
+    makers: dict[str, Callable[[], Tracker]],
+) -> dict[str, dict[str, float]]:
+    """Per frame size of the real sequences, each tracker's updates over its total update time."""
+    out: dict[str, dict[str, float]] = {}
+    for size in sorted({s for s in sizes.values() if s is not None}, reverse=True):
+        names = [s for s, v in sizes.items() if v == size]
+        label = f"{size[0]}x{size[1]}"
+        out[label] = {}
+        for n in makers:
+            scores = [rows_by_seq[s][n] for s in names]
+            updates = sum(sc.updates for sc in scores)
+            seconds = sum(sc.updates / sc.updates_per_s for sc in scores)
+            out[label][n] = updates / seconds if seconds > 0 else float("inf")
+    return out

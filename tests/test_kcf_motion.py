@@ -1,0 +1,120 @@
+"""The tracker's motion model at work: fast steady targets, hidden ones coming back, small ones.
+
+Hand-made frames: a smooth, blurred ground (as seen from a drone) with a sharply textured target
+pasted on it at known positions, so every assertion is against exact truth.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from pipeline.kcf import KCFTracker
+from pipeline.track_motion import MotionModel
+
+
+def _ground(width: int, height: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    noise = rng.integers(0, 255, (height, width, 3), dtype=np.uint8)
+    return cv2.GaussianBlur(noise, (0, 0), 5)
+
+
+def _texture(w: int, h: int, seed: int) -> np.ndarray:
+    return np.random.default_rng(seed).integers(0, 255, (h, w, 3), dtype=np.uint8)
+
+
+def _paste(image: np.ndarray, patch: np.ndarray, x: int, y: int) -> None:
+    h, w = patch.shape[:2]
+    image[y : y + h, x : x + w] = patch
+
+
+def _error(box: tuple[float, ...], x: float, y: float, w: float, h: float) -> float:
+    return math.hypot(box[0] + box[2] / 2 - (x + w / 2), box[1] + box[3] / 2 - (y + h / 2))
+
+
+def test_a_target_jumping_40_px_a_frame_with_steady_motion_stays_tracked() -> None:
+    ground = _ground(1400, 400, seed=1)
+    target = _texture(32, 32, seed=2)
+    tracker = KCFTracker()
+    errors = []
+    for i in range(30):  # 40 px a frame, 36 across and 17 down: a car at 10 fps
+        x, y = 40 + 36 * i, 60 + round(8.7 * i)
+        image = ground.copy()
+        _paste(image, target, x, y)
+        if i == 0:
+            tracker.init(image, (x, y, 32, 32))
+            continue
+        ok, box = tracker.update(image)
+        assert ok, f"lost at frame {i}"
+        errors.append(_error(box, x, y, 32, 32))
+    assert max(errors) < 4.0
+
+
+def test_a_hidden_target_is_reacquired_along_its_path_and_a_distractor_is_not_taken() -> None:
+    ground = _ground(640, 480, seed=3)
+    target = _texture(28, 28, seed=4)
+    distractor = np.clip(
+        target.astype(int) + np.random.default_rng(5).integers(-20, 20, target.shape), 0, 255
+    ).astype(np.uint8)
+    dx, dy = 3, 0  # 3 px a frame to the right: hidden 20 frames, it comes back 60 px on
+    hidden = range(30, 50)
+    dist_xy = (250, 330)  # a look-alike far off the path, in view all along
+    tracker = KCFTracker()
+    states = []
+    for i in range(80):
+        x, y = 60 + dx * i, 150 + dy * i
+        image = ground.copy()
+        _paste(image, distractor, *dist_xy)
+        if i not in hidden:
+            _paste(image, target, x, y)
+        if i == 0:
+            tracker.init(image, (x, y, 28, 28))
+            continue
+        ok, box = tracker.update(image)
+        states.append((i, ok, _error(box, x, y, 28, 28), _error(box, *dist_xy, 28, 28)))
+    assert all(ok and err < 2.0 for i, ok, err, _ in states if i < hidden.start)
+    assert not any(ok for i, ok, _, _ in states if hidden.start + 2 <= i < hidden.stop)
+    assert all(d > 50.0 for _, _, _, d in states)  # never near the distractor
+    back = next(i for i, ok, _, _ in states if ok and i >= hidden.stop)
+    assert back <= hidden.stop + 2
+    assert all(ok and err < 2.0 for i, ok, err, _ in states if i >= back)
+
+
+def test_a_small_textured_target_is_held_within_3_px_over_200_frames() -> None:
+    ground = _ground(640, 480, seed=6)
+    target = _texture(10, 8, seed=7)
+    tracker = KCFTracker()
+    errors = []
+    for i in range(201):  # 3 px a frame, diagonally
+        x, y = 20 + round(2.4 * i), 20 + round(1.8 * i)
+        image = ground.copy()
+        _paste(image, target, x, y)
+        if i == 0:
+            tracker.init(image, (x, y, 10, 8))
+            continue
+        ok, box = tracker.update(image)
+        assert ok, f"lost at frame {i}"
+        errors.append(_error(box, x, y, 10, 8))
+        assert min(box[2], box[3]) >= 4.0  # the scale never shrinks it to nothing
+    assert max(errors) <= 3.0
+
+
+def test_the_motion_model_predicts_constant_velocity_and_its_covariance_grows_when_coasting() -> (
+    None
+):
+    m = MotionModel((100.0, 50.0), speed_std=10.0, accel_std=1.0, max_std=30.0)
+    for k in range(1, 15):
+        m.predict()
+        m.update((100.0 + 4.0 * k, 50.0 - 2.0 * k), meas_std=0.5)
+    assert m.velocity[0] == pytest.approx(4.0, abs=0.1)
+    assert m.velocity[1] == pytest.approx(-2.0, abs=0.1)
+    sure = m.position_std[0]
+    m.predict()
+    assert m.center[0] == pytest.approx(100.0 + 4.0 * 15, abs=0.3)
+    assert m.mahalanobis2((160.0, 20.0), 0.5) < 1.0 < m.mahalanobis2((175.0, 20.0), 0.5)
+    for _ in range(50):
+        m.predict()
+    assert sure < m.position_std[0] <= 30.0 + 1e-9  # widened, up to the cap
