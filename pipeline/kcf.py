@@ -443,12 +443,14 @@ def _detect(
         if best is None or not _accept(f, peak, psr):
             f.lost = True
             f.frames_lost += 1
-            f.confidence = 0.5 * f.quality.confidence(peak, psr)  # a lost track's best guess
+            f.confidence = 0.5 * f.quality.confidence(peak)  # a lost track's best guess
             continue
-        f.confidence = f.quality.confidence(peak, psr)
+        f.confidence = f.quality.confidence(peak)
         learn = f.quality.clears(peak, psr, params.learn_ratio)
-        # The peak is the filter's measurement (eq. 5's Z), less sure the weaker it is.
-        f.motion.update(centers[j], f.meas_std / max(f.confidence, 0.1))
+        # The peak is the filter's measurement (eq. 5's Z), less sure the weaker it is against
+        # the track's usual response.
+        strength = f.quality.strength(peak, psr)
+        f.motion.update(centers[j], f.meas_std / max(strength, 0.1))
         f.center = f.motion.center
         f.lost, f.frames_lost = False, 0
         (wcx, wcy), (ww, wh) = windows[j]
@@ -599,8 +601,8 @@ class KCFTracker:
 
     @property
     def confidence(self) -> float:
-        """0..1: the last peak and PSR relative to this target's usual ones (their product);
-        low confidence predicts a wrong box (`uavgcs bench tracking` reports how well)."""
+        """0..1: the last peak relative to this target's first ones, halved when lost; low
+        confidence predicts a wrong box (`uavgcs bench tracking` reports how well)."""
         return self._require().confidence
 
     def _require(self) -> TargetFilter:

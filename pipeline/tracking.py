@@ -42,7 +42,7 @@ class Track:
     track_id: int
     box: Box
     state: TrackState
-    confidence: float  # 0..1, the response peak and PSR relative to this target's usual ones
+    confidence: float  # 0..1, the response peak relative to this target's first ones
     psr: float  # peak-to-sidelobe ratio of the last response
     peak: float  # maximum of the last response
     frames_lost: int  # consecutive frames without a confident response
