@@ -87,3 +87,30 @@ def test_camera_table_of_a_mission_config(tmp_path):
     with pytest.raises(ConfigError, match="unknown camera settings: fov"):
         CameraConfig.from_toml(path)
     assert not CameraConfig.from_toml(None).known
+
+
+def test_the_mission_loop_maps_each_frame_from_its_own_telemetry(tmp_path):
+    """A video with a telemetry georeference: the frames the engine sees are mapped from the
+    vehicle's reported altitude (45 m), not the camera's planned-hover assumption (30 m)."""
+    from pipeline.engine import MissionEngine
+    from pipeline.engine_config import EngineConfig
+    from pipeline.mission import run_mission
+    from pipeline.observe import TruthObserver
+    from pipeline.vehicle import KinematicVehicle
+    from replay.video_source import VideoFrameSource
+    from tests.video_fixtures import scene_video
+
+    path = tmp_path / "v.mp4"
+    scene_video(path, seconds=1.0)
+    camera = TelemetryCamera(CameraConfig(hfov_deg=90.0), altitude=30.0)
+    source = VideoFrameSource(path, georeference=camera)
+    assert next(iter(source)).georef.metres_per_pixel == pytest.approx(60.0 / W)  # no telemetry
+    seen: list[float] = []
+    engine = MissionEngine(EngineConfig(altitude=45.0), observer=TruthObserver())
+    run_mission(
+        source, engine, KinematicVehicle(), targets=[], georeference=camera,
+        on_step=lambda frame, snap: seen.append(frame.georef.metres_per_pixel),
+    )  # fmt: skip
+    assert len(seen) == 30
+    # s = 2 h tan(f/2) / W at the telemetry's h = 45 m
+    assert seen == pytest.approx([2 * 45.0 * math.tan(math.radians(45.0)) / W] * 30)
