@@ -69,7 +69,7 @@ class McapFrameSource:
     """Iterate it for `Frame`s; `seek(seconds)` sets where the next pass starts.
 
     Frames come as fast as they decode; pacing them to the wall clock is the mission loop's job
-    (`pipeline.mission.run_mission(pace=...)`). Frame timestamps are seconds since the
+    (`pipeline.mission.run_mission(time_scale=...)`). Frame timestamps are seconds since the
     recording's first message, whatever the seek point.
     """
 

@@ -70,7 +70,7 @@ def test_a_client_subscribes_and_decodes_an_image_and_annotations(tmp_path):
         thread = threading.Thread(target=client, daemon=True)
         thread.start()
         assert ready.wait(20)
-        run_replay(McapFrameSource(path), EngineConfig(), live=live, pace=4.0)
+        run_replay(McapFrameSource(path), EngineConfig(), live=live, time_scale=4.0)
         thread.join(30)
     channels, got = result["out"]
     assert channels[IMAGE_TOPIC]["schemaName"] == "foxglove.CompressedImage"
