@@ -115,7 +115,8 @@ def test_faster_and_leaving_targets_end_the_mission_with_reasons():
     )
     result = fly(scene, CONFIG.replace(forecast_in_view=False), truth=True)
     s = result.summary
-    assert result.ended_by == "complete"
+    assert result.ended_by == "home"  # home and landed, but two targets were never visited
+    assert not result.completed
     assert s.returned_home
     assert s.targets_visited == 1
     assert s.visits[0][0] == 1
