@@ -12,6 +12,7 @@ def test_bench_pipeline_writes_figures(tmp_path: Path, capsys):
     out = tmp_path / "pipeline.json"
     assert main(["bench", "pipeline", "--frames", "40", "--json", str(out)]) == 0
     figures = json.loads(out.read_text())
+    assert figures["live_view_us_per_frame"] >= 0
     for key in ("full", "full_live_view", "truth", "render"):
         assert figures[key]["frames"] == 40
         assert figures[key]["frames_per_s"] > 0

@@ -17,7 +17,9 @@ from gcs.bench.report import print_table, write_json
 from gcs.cli.synth import add_scene_options, scene_from_args
 from gcs.experiments import fly, paper_config
 from gcs.live_view import LiveView
+from pipeline.engine import Snapshot
 from pipeline.engine_config import EngineConfig
+from pipeline.types import Frame
 from replay.mcap_steps import live_steps
 from replay.synthetic import SyntheticScene
 
@@ -54,13 +56,24 @@ def run(args: argparse.Namespace) -> int:
         return scene
 
     fly(SyntheticScene(spec.replace(duration_s=1.0), args.seed), config)  # compile numba kernels
+    # CPU seconds of the loop's thread inside the live view's step recording (thread time: the
+    # wall clock would also count the other threads and processes it waited for)
+    spent = [0.0]
     with LiveView("127.0.0.1", 0) as live:  # a free port; nobody connects
         steps = live_steps(live)
+        assert steps is not None
+
+        def record(frame: Frame, snap: Snapshot) -> None:
+            t0 = time.thread_time()
+            steps.record(frame, snap)
+            spent[0] += time.thread_time() - t0
+
         watched = _timed(
             "engine + KCF tracker, live view without a client",
             fresh(),
-            lambda s: fly(s, config, on_step=steps.record).frames,  # type: ignore[union-attr]
+            lambda s: fly(s, config, on_step=record).frames,
         )
+    live_us = 1e6 * spent[0] / max(watched[1], 1)
     rows = [
         _timed("engine + KCF tracker", fresh(), lambda s: fly(s, config).frames),
         watched,
@@ -73,10 +86,12 @@ def run(args: argparse.Namespace) -> int:
         ["loop", "frames", "frames/s", "x real time", "CPU ms/frame"],
         rows,
     )
+    print(f"live view without a client: {live_us:.1f} us CPU per frame spent recording the step")
     keys = ("full", "full_live_view", "truth", "render")
     write_json(args.json, {
         "scenario": spec.name,
         "targets": spec.target_count,
+        "live_view_us_per_frame": live_us,
         **{k: {"frames": r[1], "frames_per_s": r[2], "realtime_factor": r[3],
                "cpu_ms_per_frame": r[4]} for k, r in zip(keys, rows, strict=True)},
     })  # fmt: skip
