@@ -130,3 +130,26 @@ def test_record_sequence_and_replay_write_video(tmp_path):
     assert json.loads(summary.read_text())["frames"] == 20
     (video,) = [c for c in inspect_mcap(out).channels if c.video]
     assert (video.codec, video.message_count) == ("h264", 20)
+
+
+def test_json_encoded_compressed_video_replays(tmp_path):
+    """CompressedVideo in JSON (data as base64), as Foxglove's JSON schemas write it."""
+    import base64
+
+    units = list(iter_units(AccessUnitEncoder("h264", keyframe_interval=10), scene(0.5)))
+    path = tmp_path / "json.mcap"
+    with path.open("wb") as f:
+        writer = Writer(f)
+        writer.start()
+        schema = writer.register_schema("foxglove.CompressedVideo", "jsonschema", b"{}")
+        channel = writer.register_channel("/cam", "json", schema)
+        for unit in units:
+            ns = round(unit.timestamp * 1e9)
+            body = {"frame_id": "cam", "format": "h264",
+                    "data": base64.b64encode(unit.data).decode()}  # fmt: skip
+            writer.add_message(channel, log_time=ns, publish_time=ns,
+                               data=json.dumps(body).encode())  # fmt: skip
+        writer.finish()
+    frames = list(McapFrameSource(path, metres_per_pixel=0.25))
+    assert len(frames) == len(units) == 15
+    assert inspect_mcap(path).channels[0].codec == "h264"
