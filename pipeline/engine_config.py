@@ -63,6 +63,9 @@ class EngineConfig:
     auto_start_after: float = 1.0  # ... and observed this long, so their filters have a velocity
     land_at_home: bool = True  # land when home is reached after the last target ...
     land_speed: float = 1.0  # ... once slower than this there, m/s (LAND stops where it is)
+    # What a run stopped by a signal or the operator's quit leaves a flying vehicle doing:
+    # "return" home by the autopilot's RTL, or "land" where it is.
+    safe_stop: str = "return"
 
     def __post_init__(self) -> None:
         """Every value checked by its declared type (a TOML string is no boolean, a float no
@@ -72,6 +75,8 @@ class EngineConfig:
             _check_setting(f.name, f.type, getattr(self, f.name))
         if self.planner not in ("aco", "exact", "greedy"):
             raise ConfigError(f"planner must be aco, exact or greedy, got {self.planner!r}")
+        if self.safe_stop not in ("return", "land"):
+            raise ConfigError(f"safe_stop must be return or land, got {self.safe_stop!r}")
 
     def replace(self, **changes: Any) -> EngineConfig:
         unknown = set(changes) - {f.name for f in dataclasses.fields(self)}

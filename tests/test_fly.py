@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import json
+import threading
+import time
 from pathlib import Path
 
 import pytest
-from vehicle_fixtures import free_udp_port, running_sim
+from vehicle_fixtures import free_udp_port, running_sim, wait_until
 
 from gcs.cli import main
 
@@ -101,3 +103,44 @@ def test_no_vehicle_is_one_clear_line(tmp_path: Path, capsys) -> None:
     err = capsys.readouterr().err
     assert "no autopilot answered" in err
     assert "Traceback" not in err
+
+
+def test_a_failsafe_return_ends_the_mission_and_no_new_take_off(tmp_path: Path, capsys) -> None:
+    """Critical battery: the vehicle returns and lands by itself. That ends the mission with why;
+    it is not an autopilot restart to take off again from."""
+    with running_sim(tmp_path, "--battery", "16", time_scale=TIME_SCALE) as sim:
+        code, s = fly(tmp_path, sim.gcs_url, targets=4)
+        landed = wait_until(lambda: "READY            disarmed" in sim.output(), 30, 0.2)
+        log = sim.output()
+    out = capsys.readouterr().out
+    assert code == 1
+    assert s["ended_by"] == "vehicle"
+    assert "by itself" in s["error"]
+    assert "battery critical" in s["error"]
+    assert "taking off again" not in out
+    assert landed, log[-2000:]
+    assert "arm refused" not in log
+    assert "restarts=0" in log.splitlines()[-1]
+
+
+def test_a_dead_simulator_is_an_error_saying_when_and_what(tmp_path: Path, capsys) -> None:
+    """The simulator is killed mid-flight: `fly` gives up after --link-lost with the dead link
+    in the JSON, and MAVSDK's "Sending message failed" is said once, not at every send."""
+    with running_sim(tmp_path, time_scale=TIME_SCALE) as sim:
+
+        def kill_mid_mission() -> None:
+            if wait_until(lambda: "OFFBOARD" in sim.output(), 90, 0.1):
+                time.sleep(1.0)
+                sim.proc.kill()
+
+        killer = threading.Thread(target=kill_mid_mission, daemon=True)
+        killer.start()
+        code, s = fly(tmp_path, sim.gcs_url, "--link-lost", "3", targets=4)
+        killer.join(timeout=5)
+    out = capsys.readouterr()
+    assert code == 1
+    assert s["ended_by"] == "vehicle error"
+    assert "link lost: nothing heard from the vehicle for 3 s, since" in s["error"]
+    assert "mission time" in s["error"]
+    text = out.out + out.err
+    assert text.count("Sending message failed") <= 2  # once as it came, once counted at the end

@@ -185,3 +185,57 @@ def test_until_a_landing_is_acked_the_stream_brakes_where_the_vehicle_is(tmp_pat
         sp = v._current_setpoint()
         assert sp.position is not None
         assert math.dist(sp.position[:2], here) < 1.0
+
+
+def test_an_outage_during_the_take_off_waits_for_the_link(tmp_path: Path) -> None:
+    """The link goes silent 1 s after arming, mid-climb, for longer than the take-off may take:
+    the wait for the altitude pauses while the link is down and the take-off goes on after."""
+    with (
+        running_sim(tmp_path, "--outage", "1:6", time_scale=2.0) as sim,
+        link_to(sim, ready_timeout_s=3.0) as v,
+    ):
+        v.start(10.0)
+        events = v.events()
+        assert any("link lost" in e for e in events), events
+        assert v.telemetry().altitude == pytest.approx(10.0, abs=1.0)
+        assert v.control is ControlMode.OFFBOARD
+
+
+def test_a_link_lost_for_good_during_the_take_off_is_an_error_saying_when(tmp_path: Path) -> None:
+    with (
+        running_sim(tmp_path, "--outage", "1:60", time_scale=2.0) as sim,
+        link_to(sim, ready_timeout_s=3.0, link_lost_abort_s=3.0) as v,
+        pytest.raises(VehicleError, match=r"link lost: nothing heard .* for 3 s, since"),
+    ):
+        v.start(10.0)
+
+
+def test_a_failsafe_landing_ends_the_mission_with_no_take_off_and_no_setpoints(
+    tmp_path: Path,
+) -> None:
+    """The vehicle returns and lands on a critical battery: the link reports the mission ended by
+    the vehicle (with what it said), takes off no more, and streams nothing to it on the ground."""
+    with running_sim(tmp_path, "--battery", "16", time_scale=4.0) as sim, link_to(sim) as v:
+        v.start(10.0)
+
+        errors: list[str] = []
+
+        def ended() -> bool:
+            try:
+                v.advance(0.0)
+            except VehicleError as exc:
+                errors.append(str(exc))
+            return bool(errors)
+
+        assert wait_until(ended, 60), v.events()
+        assert "mission ended by the vehicle" in errors[0]
+        assert v.ended_by_vehicle is not None
+        assert "battery critical" in v.ended_by_vehicle
+        assert wait_until(lambda: not v.telemetry().armed, 20)
+        time.sleep(2.5)  # the simulator's setpoint rate counts the last second
+        tel = v.telemetry()
+        assert not tel.armed
+        assert not tel.in_air
+        status = [line for line in sim.output().splitlines() if line.startswith("t=")]
+        assert "sp= 0.0Hz" in status[-1], status[-6:]
+        assert "disarmed" in status[-1]

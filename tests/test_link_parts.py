@@ -8,7 +8,7 @@ import pytest
 
 from gcs.link.control import Control, ControlMode, Override
 from gcs.link.recovery import LinkChange, LinkWatch, Remedy, Verdict, check_vehicle, remedy
-from gcs.link.telemetry import enu_to_ned, ned_to_enu
+from gcs.link.telemetry import enu_to_ned, ned_to_enu, rebooted
 
 
 def test_ned_and_enu_swap_the_horizontal_axes_and_flip_the_vertical() -> None:
@@ -44,12 +44,23 @@ def test_the_link_is_lost_after_the_timeout_and_restored_when_heard_again() -> N
 def test_a_restart_or_a_hold_is_recovered_from_and_a_failsafe_left_alone() -> None:
     offboard = ControlMode.OFFBOARD
     assert check_vehicle(offboard, None, True, True, "OFFBOARD") is Verdict.FINE
-    assert check_vehicle(offboard, None, False, False, "HOLD") is Verdict.RECOVER  # rebooted
+    assert check_vehicle(offboard, None, False, False, "HOLD") is Verdict.RECOVER  # down
     assert check_vehicle(offboard, None, True, True, "HOLD") is Verdict.RECOVER
     assert check_vehicle(offboard, None, True, True, "RETURN_TO_LAUNCH") is Verdict.FAILSAFE
     assert check_vehicle(offboard, Override.RETURN, True, True, "RETURN_TO_LAUNCH") is (
         Verdict.FINE  # the operator's own RTL
     )
-    assert remedy(offboard, False, False, "HOLD") is Remedy.TAKE_OFF
-    assert remedy(offboard, True, True, "HOLD") is Remedy.REENTER
-    assert remedy(ControlMode.GOTO, True, True, "HOLD") is Remedy.NOTHING
+    goto = ControlMode.GOTO
+    assert check_vehicle(goto, None, True, True, "LAND") is Verdict.FAILSAFE
+    assert check_vehicle(goto, None, True, True, "HOLD") is Verdict.FINE  # goto flies in HOLD
+    # Down on the ground: a restart only when the boot time says so, else it landed by itself.
+    assert remedy(offboard, False, False, "HOLD", True) is Remedy.TAKE_OFF
+    assert remedy(offboard, False, False, "READY", False) is Remedy.ENDED
+    assert remedy(offboard, True, True, "HOLD", False) is Remedy.REENTER
+    assert remedy(goto, True, True, "HOLD", False) is Remedy.NOTHING
+
+
+def test_a_restart_is_a_boot_time_that_went_back() -> None:
+    assert rebooted(120_000, 800)
+    assert not rebooted(120_000, 119_500)  # reports a little out of order
+    assert not rebooted(120_000, 121_000)

@@ -77,9 +77,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except GcsError as exc:
         print(f"uavgcs {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:  # Ctrl-C, or a stop signal (gcs.interrupt) not handled
         print(f"uavgcs {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return int(getattr(exc, "exit_code", 130))
     except Exception as exc:  # a bug: one clear line unless --debug asks for the traceback
         if args.debug:
             raise

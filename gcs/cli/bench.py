@@ -16,6 +16,7 @@ BENCHES = (
     "gcs.bench.tracking",
     "gcs.bench.replay",
     "gcs.bench.vehicle",
+    "gcs.bench.soak",
     "gcs.bench.pipeline",
     "gcs.console.bench",
 )

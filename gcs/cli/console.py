@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import os
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -71,6 +73,19 @@ def config_from(args: argparse.Namespace) -> EngineConfig:
     return EngineConfig.from_toml(args.config) if args.config else EngineConfig()
 
 
+def _finished(app: ConsoleApp) -> int:
+    """The exit code; what a stop signal did is said once the screen is gone."""
+    stopper = app.stopper
+    if stopper is not None and stopper.signal_name:
+        what = stopper.outcome or "stopping"
+        print(f"uavgcs: {stopper.signal_name}: {what}", file=sys.stderr, flush=True)
+        sys.stdout.flush()
+        # Stopped by a signal, with the link and the simulator closed: end now, not after
+        # Python's own teardown (MAVSDK's instances take seconds to destroy at exit).
+        os._exit(app.return_code or 1)
+    return app.return_code or 0
+
+
 def console_app(args: argparse.Namespace, started: Launch, **kwargs) -> ConsoleApp:
     """The app on `started`'s session, its video drawn as --graphics asks.
 
@@ -101,16 +116,18 @@ def run(args: argparse.Namespace) -> int:
     )
     started.session.playing = not args.paused
     started.session.mark_truth = args.mark_truth
-    run_app(args, started)
-    return 0
+    return run_app(args, started)
 
 
-def run_app(args: argparse.Namespace, started: Launch, **kwargs) -> None:
-    """Run the console app; with --foxglove, the session's steps stream to a live view too."""
+def run_app(args: argparse.Namespace, started: Launch, **kwargs) -> int:
+    """Run the console app; with --foxglove, the session's steps stream to a live view too.
+    The exit code: 128 + the signal's number when a stop signal ended it."""
     with live_view(args) as live:
         if live is not None:
             from replay.mcap_steps import live_steps
 
             started.session.on_step = live_steps(live).record  # type: ignore[union-attr]
             started.notices.append(live.describe())
-        console_app(args, started, **kwargs).run()
+        app = console_app(args, started, **kwargs)
+        app.run()
+    return _finished(app)

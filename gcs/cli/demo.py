@@ -56,5 +56,4 @@ def run(args: argparse.Namespace) -> int:
     )
     started.session.mark_truth = True
     autostart = None if args.no_autostart else max(0.0, args.start_after)
-    run_app(args, started, autostart_s=autostart)
-    return 0
+    return run_app(args, started, autostart_s=autostart)

@@ -4,6 +4,9 @@ The targets are marked on the first frame from its ground truth, the engine trac
 plans as in the console, and the vehicle at `--vehicle` (the simulator, PX4 SITL or a drone) flies
 it. Progress and vehicle messages print as they happen; a summary prints at the end and `--json`
 saves it. The exit code is 0 only when every target was visited, the vehicle got home and landed.
+SIGINT, SIGTERM and SIGHUP stop the run safely: a flying vehicle is sent home (or down, per the
+mission's `safe_stop`), the summary says `ended_by: "interrupted"`, and the exit code is 128 + the
+signal's number.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ from typing import TYPE_CHECKING
 from gcs.cli.live_option import add_foxglove_option, live_view
 from gcs.cli.options import add_observer_option, add_time_scale_option, add_vehicle_option
 from gcs.cli.synth import add_scene_options, scene_from_args
+from gcs.interrupt import Interrupted, stop_on_signals
 from gcs.sim.process import SimProcess
 from gcs.vehicle_spec import KINEMATIC, SIM, check_vehicle_spec
 from pipeline.engine_config import EngineConfig
@@ -54,6 +58,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--config", type=Path, help="mission settings TOML ([mission] table)")
     p.add_argument("--altitude", type=float, help="flight altitude above home, m")
     p.add_argument("--connect-timeout", type=float, default=10.0, help="seconds to find it")
+    p.add_argument(
+        "--link-lost",
+        type=float,
+        default=30.0,
+        metavar="S",
+        help="end the mission with an error once the link has been lost this long (default 30)",
+    )
     p.add_argument("--json", type=Path, help="write the summary to this file")
     p.add_argument("--quiet", action="store_true", help="print only the summary")
     add_foxglove_option(p)
@@ -65,6 +76,8 @@ def run(args: argparse.Namespace) -> int:
     check_vehicle_spec(args.vehicle)
     if not 0.1 <= args.time_scale <= 20.0:
         raise ConfigError(f"--time-scale must be 0.1..20, got {args.time_scale:g}")
+    if not 2.0 <= args.link_lost <= 3600.0:
+        raise ConfigError(f"--link-lost must be 2..3600 s, got {args.link_lost:g}")
     if args.frames is None:
         if not (args.max_time > 0 and math.isfinite(args.max_time)):
             raise ConfigError(f"--max-time must be a positive number of s, got {args.max_time:g}")
@@ -90,46 +103,52 @@ def run(args: argparse.Namespace) -> int:
     say = (lambda _text: None) if args.quiet else (lambda text: print(text, flush=True))
     progress = _Progress(say, vehicle)
     error: str | None = None
-    try:
-        if isinstance(vehicle, MavsdkVehicle):
-            vehicle.connect()  # no vehicle at all is a plain error (exit 2), not a mission
-    except VehicleError:
-        vehicle.close()
-        if sim is not None:
-            sim.stop()
-        raise
-    try:
-        with live_view(args) as live:
-            steps = live_steps(live)
+    stop: Interrupted | None = None
+    with stop_on_signals():
+        try:
+            if isinstance(vehicle, MavsdkVehicle):
+                vehicle.connect()  # no vehicle at all is a plain error (exit 2), not a mission
+            try:
+                with live_view(args) as live:
+                    steps = live_steps(live)
 
-            def on_step(frame: Frame, snap: Snapshot) -> None:
-                progress.step(frame, snap)
-                if steps is not None:
-                    steps.record(frame, snap)
+                    def on_step(frame: Frame, snap: Snapshot) -> None:
+                        progress.step(frame, snap)
+                        if steps is not None:
+                            steps.record(frame, snap)
 
-            result = run_mission(
-                scene,
-                engine,
-                vehicle,
-                time_scale=None if isinstance(vehicle, KinematicVehicle) else args.time_scale,
-                on_step=on_step,
-            )
-        summary = result.as_dict()
-    except VehicleError as exc:
-        error = str(exc)
-        say(f"vehicle error: {error}")
-        summary = _aborted(engine, vehicle, error)
-    finally:
-        progress.flush()
-        vehicle.close()
-        if sim is not None:
-            sim.stop()
+                    live_vehicle = not isinstance(vehicle, KinematicVehicle)
+                    result = run_mission(
+                        scene,
+                        engine,
+                        vehicle,
+                        time_scale=args.time_scale if live_vehicle else None,
+                        on_step=on_step,
+                    )
+                summary = result.as_dict()
+            except VehicleError as exc:
+                error = str(exc)
+                say(f"vehicle error: {error}")
+                summary = _aborted(engine, vehicle, error)
+        except Interrupted as exc:
+            stop = exc
+            say(f"{exc.name}: stopping")
+            summary = _partial(engine, vehicle, "interrupted", None)
+            summary["stopped_by"] = exc.name
+            summary["safe_stop"] = _safe_stop(vehicle, config.safe_stop)
+        finally:
+            vehicle.close()
+            progress.flush()
+            if sim is not None:
+                sim.stop()
     summary["scenario"] = scene.spec.name
     summary["vehicle"] = args.vehicle
     summary["vehicle_events"] = progress.vehicle_events
     _print_summary(summary)
     if args.json:
         write_text(args.json, json.dumps(summary, indent=2, default=str) + "\n")
+    if stop is not None:
+        return stop.exit_code
     ok = summary["completed"] and summary["landed"] and error is None
     return 0 if ok else 1
 
@@ -142,7 +161,11 @@ def _vehicle(args: argparse.Namespace, sim: SimProcess | None) -> Vehicle:
     if args.vehicle == KINEMATIC:
         return KinematicVehicle()
     url = sim.gcs_url if sim is not None else args.vehicle
-    return MavsdkVehicle(LinkConfig(url=url, connect_timeout_s=args.connect_timeout))
+    return MavsdkVehicle(
+        LinkConfig(
+            url=url, connect_timeout_s=args.connect_timeout, link_lost_abort_s=args.link_lost
+        )
+    )
 
 
 class _Progress:
@@ -175,15 +198,33 @@ class _Progress:
             self._say(f"  vehicle: {text}")
 
 
-def _aborted(engine: MissionEngine, vehicle: Vehicle, error: str) -> dict:
-    """The summary of a mission the vehicle broke off; the vehicle is told to land if it can."""
+def _safe_stop(vehicle: Vehicle, how: str) -> str:
+    """Command a flying MAVLink vehicle home (or down); what happened, for the summary."""
     from gcs.link.mavsdk_vehicle import MavsdkVehicle
 
-    if isinstance(vehicle, MavsdkVehicle):
+    if not isinstance(vehicle, MavsdkVehicle):
+        return "in-process vehicle: nothing to command"
+    return vehicle.safe_stop(how, budget_s=2.5)  # the whole stop is to take under 5 s
+
+
+def _aborted(engine: MissionEngine, vehicle: Vehicle, error: str) -> dict:
+    """The summary of a mission the vehicle broke off; the vehicle is told to land if it can,
+    unless it ended the mission itself (a failsafe return or landing is left alone)."""
+    from gcs.link.mavsdk_vehicle import MavsdkVehicle
+
+    ended_by = "vehicle error"
+    if isinstance(vehicle, MavsdkVehicle) and vehicle.ended_by_vehicle:
+        ended_by = "vehicle"
+    elif isinstance(vehicle, MavsdkVehicle):
         try:
             vehicle.abort()
         except VehicleError as exc:
             error += f"; landing it failed too: {exc}"
+    return _partial(engine, vehicle, ended_by, error)
+
+
+def _partial(engine: MissionEngine, vehicle: Vehicle, ended_by: str, error: str | None) -> dict:
+    """The summary of a mission that did not run to its end."""
     s = engine.summary()
     return {
         "targets_total": s.targets_total,
@@ -194,7 +235,7 @@ def _aborted(engine: MissionEngine, vehicle: Vehicle, error: str) -> dict:
         "returned_home": s.returned_home,
         "landed": False,
         "completed": False,
-        "ended_by": "vehicle error",
+        "ended_by": ended_by,
         "error": error,
         "visits": [{"target_id": i, "time_s": t} for i, t in s.visits],
         "not_visited": {str(k): v for k, v in s.not_visited.items()},
@@ -214,6 +255,8 @@ def _print_summary(s: dict) -> None:
         f"  landed           {'yes' if s['landed'] else 'no'}",
     ]
     lines += [f"  not visited {k}: {why}" for k, why in s["not_visited"].items()]
+    if s.get("stopped_by"):
+        lines.append(f"  stopped by {s['stopped_by']}: {s['safe_stop']}")
     if s.get("error"):
         lines.append(f"  error: {s['error']}")
     print("\n".join(lines), file=sys.stdout, flush=True)

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 
 from gcs.cli.options import add_time_scale_option
 from gcs.sim.faults import FaultPlan, parse_outage
-from pipeline.errors import VehicleError
+from pipeline.errors import ConfigError, VehicleError
 
 if TYPE_CHECKING:
     from gcs.sim.server import SimStatus
@@ -50,22 +50,40 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="link silent from T1 to T2",
     )
     f.add_argument(
+        "--outage-every",
+        type=parse_outage,
+        default=None,
+        metavar="P:D",
+        help="link silent for the last D s of every P s",
+    )
+    f.add_argument(
         "--restart-at", type=float, default=None, metavar="T", help="autopilot reboots at T"
     )
     f.add_argument(
         "--low-battery", action="store_true", help="start near the critical battery level"
+    )
+    f.add_argument(
+        "--battery", type=float, default=100.0, metavar="PCT", help="charge at power-up (1..100)"
+    )
+    f.add_argument(
+        "--swap-battery", action="store_true", help="a full battery after every landing (soaks)"
     )
     f.add_argument("--seed", type=int, default=0, help="seed of the packet-loss dice")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from gcs.sim.autopilot import AutopilotConfig
     from gcs.sim.server import SimConfig, SimVehicle
+
+    if not 1.0 <= args.battery <= 100.0:  # also refuses NaN
+        raise ConfigError(f"--battery must be 1..100 per cent, got {args.battery:g}")
 
     faults = FaultPlan(
         packet_loss=args.packet_loss / 100.0,
         latency_s=args.latency_ms / 1000.0,
         outage=args.outage,
+        outage_every=args.outage_every,
         restart_at=args.restart_at,
         low_battery=args.low_battery,
         seed=args.seed,
@@ -76,6 +94,9 @@ def run(args: argparse.Namespace) -> int:
         telemetry_hz=args.rate,
         allow_offboard=not args.no_offboard,
         faults=faults,
+        autopilot=AutopilotConfig(
+            battery_start=args.battery / 100.0, swap_battery=args.swap_battery
+        ),
     )
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())

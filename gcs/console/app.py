@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import asyncio
 import math
-import signal
 import threading
 import time
 from collections.abc import Sequence
@@ -27,6 +26,7 @@ from gcs.console.mapview import MapPane
 from gcs.console.panels import EventLog, PlanPane, StatusLine, TargetsTable, VehiclePane
 from gcs.console.refusals import Unavailable
 from gcs.console.session import SPEEDS, MissionSession, SessionView
+from gcs.console.stopping import ConsoleStopper
 from gcs.console.video import VideoPane
 from pipeline.engine import (
     AddTarget,
@@ -89,6 +89,7 @@ class ConsoleApp(App[None]):
         self._notices = tuple(notices)
         self.graphics = graphics
         self._thread: threading.Thread | None = None
+        self.stopper: ConsoleStopper | None = None
         self._shown = -1
         self._text_shown = -math.inf
         self.view: SessionView | None = None
@@ -126,13 +127,26 @@ class ConsoleApp(App[None]):
             self.set_timer(max(self._autostart_s, 0.05), self._autostart)
         self.set_interval(1.0 / UI_HZ, self.poll)
         loop = asyncio.get_running_loop()
-        for sig in (signal.SIGHUP, signal.SIGTERM):  # terminal closed, or asked to stop:
-            loop.add_signal_handler(sig, self.exit)  # exit the normal way, stopping the vehicle
+        # SIGINT, SIGTERM, SIGHUP (terminal closed): the vehicle left safe, gone within 5 s.
+        self.stopper = ConsoleStopper(
+            self.session,
+            lambda code: loop.call_soon_threadsafe(lambda: self.exit(return_code=code)),
+            self._loop_closed,
+        )
         if self._autorun:
             self._thread = threading.Thread(target=self.session.run, name="mission-loop")
             self._thread.start()
 
+    def _loop_closed(self, timeout: float) -> bool:
+        """Wait up to `timeout` s for the mission loop to end (it closes the link last)."""
+        if self._thread is None:
+            return False
+        self._thread.join(timeout)
+        return not self._thread.is_alive()
+
     def on_unmount(self) -> None:
+        if self.stopper is not None:
+            self.stopper.restore()
         self.session.stop()
         if self._thread is not None:
             self._thread.join(timeout=15.0)

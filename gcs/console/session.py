@@ -154,6 +154,12 @@ class MissionSession:
         self._stop.set()
         self._wake.set()
 
+    def safe_stop(self) -> str:
+        """Stop the loop and leave the vehicle safe, home or down as the mission's `safe_stop`
+        says; what happened, for the operator."""
+        self.stop()
+        return self.link.safe_stop(self.engine.config.safe_stop)
+
     @property
     def speed(self) -> float:
         """The replay speed: mission time per wall-clock second."""

@@ -7,10 +7,7 @@ sim`) start the simulated autopilot as a child process and make sure it is gone 
 
 from __future__ import annotations
 
-import threading
 from typing import Protocol
-
-import mavsdk
 
 from gcs.sim.process import SimProcess
 from gcs.vehicle_spec import KINEMATIC, SIM, check_vehicle_spec
@@ -36,6 +33,10 @@ class VehicleLink(Protocol):
     def status(self) -> str: ...
 
     def messages(self) -> list[str]: ...
+
+    def safe_stop(self, how: str) -> str:
+        """Leave the vehicle safe as the console stops: home ("return") or down ("land")."""
+        ...
 
     def close(self) -> None: ...
 
@@ -66,6 +67,9 @@ class KinematicLink:
     def messages(self) -> list[str]:
         return []
 
+    def safe_stop(self, how: str) -> str:
+        return "in-process drone: nothing to command"
+
     def close(self) -> None:
         self.vehicle.close()
 
@@ -85,16 +89,6 @@ class MavsdkLink:
         self._connected = False
         self._landed = False
         self._failure: str | None = None
-        self._core_log: list[str] = []
-        self._log_lock = threading.Lock()
-        # MAVSDK's core prints to the terminal, under the console's screen: route it to the log.
-        mavsdk.log_subscribe(self._on_core_log)
-
-    def _on_core_log(self, level: mavsdk.LogLevel, message: str, _file: str | None, _line: int):
-        if level >= mavsdk.LogLevel.WARN:
-            with self._log_lock:
-                self._core_log.append(f"mavsdk: {message}")
-        return True  # handled: keep it off the terminal
 
     def connect(self) -> None:
         self._failure = None
@@ -124,13 +118,15 @@ class MavsdkLink:
         return "connected" if self.vehicle.link_ok else "LOST"
 
     def messages(self) -> list[str]:
-        with self._log_lock:
-            core, self._core_log = self._core_log, []
-        return core + self.vehicle.events()
+        return self.vehicle.events()  # MAVSDK's own warnings among them, once each
+
+    def safe_stop(self, how: str) -> str:
+        if not self._connected:
+            return "not connected: nothing to command"
+        return self.vehicle.safe_stop(how)
 
     def close(self) -> None:
         self.vehicle.close()
-        mavsdk.log_unsubscribe()
         if self.sim is not None:
             self.sim.stop()
 

@@ -9,6 +9,7 @@ on it and waits for the result with a timeout (`run`), pokes it (`call_soon`), o
 from __future__ import annotations
 
 import asyncio
+import concurrent.futures
 import contextlib
 import threading
 from collections.abc import Callable, Coroutine
@@ -27,6 +28,8 @@ class LoopThread:
         self._thread = threading.Thread(target=self.loop.run_forever, name=name, daemon=True)
         self._thread.start()
         self.closed = False
+        self._lock = threading.Lock()
+        self._running: set[concurrent.futures.Future] = set()  # what run() callers wait on
 
     def run(self, coro: Coroutine[Any, Any, T], timeout: float) -> T:
         """Run `coro` on the loop and wait for its result; a VehicleError after `timeout` s."""
@@ -34,11 +37,28 @@ class LoopThread:
             coro.close()
             raise VehicleError("the vehicle link is closed")
         fut = asyncio.run_coroutine_threadsafe(coro, self.loop)
+        with self._lock:
+            self._running.add(fut)
         try:
             return fut.result(timeout)
         except TimeoutError:
             fut.cancel()
             raise VehicleError(f"the vehicle did not answer within {timeout:g} s") from None
+        except concurrent.futures.CancelledError:
+            raise VehicleError("stopped: the run is ending") from None
+        except BaseException:  # a stop signal: a take-off left running would fly on after it
+            fut.cancel()
+            raise
+        finally:
+            with self._lock:
+                self._running.discard(fut)
+
+    def cancel_running(self) -> None:
+        """Cancel every coroutine a `run()` caller waits on (their callers get a VehicleError)."""
+        with self._lock:
+            running = list(self._running)
+        for fut in running:
+            fut.cancel()
 
     def call_soon(self, fn: Callable[[], object]) -> None:
         """Run `fn` on the loop's thread at its next turn."""

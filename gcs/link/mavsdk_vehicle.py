@@ -5,8 +5,12 @@ event loop in its own thread, keeps the latest telemetry under a lock, and strea
 setpoints from the latest `Command` at `setpoint_hz` (PX4 needs > 2 Hz before and while in
 offboard). When the vehicle refuses offboard it flies the same commands with goto_location
 (DO_REPOSITION). It watches the link (no heartbeat or position for `link_timeout_s` -> link_ok
-False), re-enters offboard when the link comes back, and after an autopilot restart arms and
-takes off again. Every refusal carries MAVSDK's result name, as a `VehicleError` or an event.
+False), re-enters offboard when the link comes back (waiting for it up to `link_lost_abort_s`,
+then an error saying when it went), and after an autopilot restart arms and takes off again. A
+restart is what the autopilot's boot time says (SYSTEM_TIME going backwards), never "disarmed on
+the ground": a vehicle that returned or landed by itself (a failsafe) ends the mission with why,
+and gets no new take-off and no setpoints. `safe_stop` leaves the vehicle safe when a run stops.
+Every refusal carries MAVSDK's result name, as a `VehicleError` or an event.
 
 It is the wiring of named parts: the thread/asyncio bridge (`gcs.link.bridge`), the telemetry
 cache with the one NED <-> ENU conversion (`gcs.link.telemetry`), the control mode and override
@@ -36,6 +40,7 @@ from mavsdk.plugins.offboard import PositionNedYaw, VelocityNedYaw
 
 from gcs.link.bridge import LoopThread
 from gcs.link.control import Control, ControlMode, Override
+from gcs.link.mavsdk_log import repeats, route_mavsdk_log
 from gcs.link.recovery import LinkChange, LinkWatch, Remedy, Verdict, check_vehicle, remedy
 from gcs.link.setpoints import Setpoint, SetpointLimits, setpoint_for
 from gcs.link.telemetry import RawTelemetry, TelemetryCache, enu_to_ned
@@ -55,6 +60,9 @@ class LinkConfig:
     connect_timeout_s: float = 10.0
     ready_timeout_s: float = 20.0  # health checks, arming and take-off, each
     link_timeout_s: float = 1.5  # no heartbeat or position this long: the link is lost
+    # ... and lost this long, the mission gives up on it (an error saying when and what). Waits
+    # for the vehicle (take-off, offboard) pause while the link is down, up to this.
+    link_lost_abort_s: float = 30.0
     setpoint_hz: float = 20.0
     limits: SetpointLimits = field(default_factory=SetpointLimits)
     recover_after_restart: bool = True  # re-arm and take off when the autopilot rebooted
@@ -80,6 +88,8 @@ class MavsdkVehicle:
         self._hold_at = (0.0, 0.0)
         self._mission_alt = 10.0
         self._error: VehicleError | None = None
+        self.ended_by_vehicle: str | None = None  # why, when the vehicle ended the mission itself
+        self._mission_t = 0.0  # the mission time of the last advance()
         self._events: list[str] = []
         self._sent: list[float] = []  # monotonic times of streamed setpoints (last 30 s)
         self._last_goto: tuple[float, tuple[float, float, float]] | None = None
@@ -90,6 +100,7 @@ class MavsdkVehicle:
         self._mavsdk: Mavsdk | None = None
         self._tasks: list[asyncio.Future] = []
         self._wake: asyncio.Event | None = None
+        self._unroute_log = route_mavsdk_log(self._event)  # MAVSDK's warnings, once each
 
     # ---- the Vehicle protocol --------------------------------------------------------------
 
@@ -103,7 +114,11 @@ class MavsdkVehicle:
             raise VehicleError(f"take-off altitude must be 1..500 m, got {altitude:g}")
         self.connect()
         self._mission_alt = altitude
-        self._run(self._take_off(altitude), 3 * self.config.ready_timeout_s)
+        self._run(self._take_off(altitude), self._take_off_budget())
+
+    def _take_off_budget(self) -> float:
+        """Health checks, arming and the climb each get `ready_timeout_s`, plus a link outage."""
+        return 3 * self.config.ready_timeout_s + self.config.link_lost_abort_s
 
     def command(self, cmd: Command) -> None:
         with self._lock:
@@ -124,13 +139,38 @@ class MavsdkVehicle:
 
     def advance(self, t: float) -> Telemetry:
         """The latest telemetry, stamped with mission time `t` (the caller paces the clock)."""
+        self._mission_t = t
+        dead = self._dead_link()
+        if dead is not None:
+            self._fail(dead)
         with self._lock:
             err, self._error = self._error, None
         if err is not None:
             raise err
         return self.telemetry(t)
 
+    def _dead_link(self) -> str | None:
+        """The error of a link lost for longer than `link_lost_abort_s` (None while within it)."""
+        if self._watch.ok or not self._watch.linked:
+            return None
+        with self._lock:
+            silent = time.monotonic() - self._telemetry.raw.heard
+            tel = self.telemetry()
+        if silent < self.config.link_lost_abort_s:
+            return None
+        since = time.strftime("%H:%M:%S UTC", time.gmtime(time.time() - silent))
+        e, n = tel.position
+        return (
+            f"link lost: nothing heard from the vehicle for {silent:.0f} s, since {since} "
+            f"(mission time {self._mission_t:.1f} s); last seen at ({e:.1f}, {n:.1f}) m, "
+            f"{tel.altitude:.1f} m up, in {tel.flight_mode}"
+        )
+
     def close(self) -> None:
+        if not self._bridge.closed:
+            self._unroute_log()
+            for text, n in repeats().items():
+                self._event(f"MAVSDK said {text!r} {n} more times")
         self._bridge.close(self._shutdown())
 
     def __enter__(self) -> MavsdkVehicle:
@@ -203,7 +243,53 @@ class MavsdkVehicle:
             self._state.took_off()
             self._run(self._enter_control(), self.config.ready_timeout_s)
         else:
-            self._run(self._take_off(self._mission_alt), 3 * self.config.ready_timeout_s)
+            self._run(self._take_off(self._mission_alt), self._take_off_budget())
+
+    def safe_stop(self, how: str = "return", budget_s: float = 3.0) -> str:
+        """Leave the vehicle safe when the run stops: what the link was doing (a take-off, a
+        recovery) is cancelled; a flying vehicle goes home by the autopilot's RTL (`how`
+        "return") or down where it is ("land"), the command sent again until the vehicle acks
+        it, the link is declared lost (the vehicle's own failsafe has it then) or `budget_s`
+        passes; one armed on the ground is disarmed. What happened is returned for the summary."""
+        if self._mavsdk is None:
+            return "not connected to a vehicle"
+        self._bridge.cancel_running()
+        recovery = self._recovery
+        if recovery is not None:
+            self._bridge.call_soon(recovery.cancel)
+        self._state.to_autopilot(Override.RETURN if how == "return" else Override.LAND)
+        deadline = time.monotonic() + budget_s
+        tel = self.telemetry()
+        if not (tel.armed or tel.in_air):
+            return "on the ground, disarmed: nothing to command"
+        # Telemetry lags the vehicle: one climbing off the ground may still read "landed".
+        if not tel.in_air and tel.altitude < 0.3 and tel.flight_mode != "TAKEOFF":
+            try:
+                self._run(self._action("disarm", lambda a: a.disarm()), budget_s / 2)
+                return "armed on the ground: disarmed"
+            except VehicleError:
+                pass  # it is taking off after all (disarming is refused in the air)
+        what = "return to launch" if how == "return" else "land"
+        self._event(f"stopping: {what}")
+        tries = 0
+        while True:
+            if not self._watch.ok:
+                return f"{what} not acknowledged: the link is lost, the vehicle's failsafe has it"
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return f"{what} not acknowledged within {budget_s:g} s ({tries} tries)"
+            tries += 1
+            try:
+                call = (lambda a: a.return_to_launch()) if how == "return" else (lambda a: a.land())
+                self._run(self._action(what, call), left)
+                return f"{what} acknowledged" + (f" (try {tries})" if tries > 1 else "")
+            except VehicleError as exc:
+                tel = self.telemetry()
+                if tel.flight_mode in ("RETURN_TO_LAUNCH", "LAND"):
+                    return f"{what}: the vehicle is already in {tel.flight_mode}"
+                if "TIMEOUT" not in str(exc) and "did not answer" not in str(exc):
+                    return f"{what} failed: {exc}"
+                time.sleep(0.1)
 
     # ---- state for callers -----------------------------------------------------------------
 
@@ -289,6 +375,7 @@ class MavsdkVehicle:
             (telemetry.subscribe_health(), cache.on_health),
             (telemetry.subscribe_status_text(), cache.on_status_text),
             (direct.subscribe_message("HEARTBEAT"), lambda _m: cache.heard()),
+            (direct.subscribe_message("SYSTEM_TIME"), cache.on_system_time),
         ]
         self._tasks = [asyncio.ensure_future(self._pump(gen, fn)) for gen, fn in streams]
         self._tasks.append(asyncio.ensure_future(self._control_loop()))
@@ -315,6 +402,8 @@ class MavsdkVehicle:
 
     async def _take_off(self, altitude: float) -> None:
         await self._wait_ready()
+        with self._lock:
+            self._telemetry.raw.rebooted = False
         await self._call("arm", self._action_p.arm())
         await self._call("set take-off altitude", self._action_p.set_takeoff_altitude(altitude))
         await self._call("take-off", self._action_p.takeoff())
@@ -352,11 +441,18 @@ class MavsdkVehicle:
             await asyncio.sleep(0.1)
 
     async def _until(self, pred: Callable[[RawTelemetry], bool], what: str) -> None:
+        """Wait for the vehicle; time with the link down does not count (the vehicle may be doing
+        it unseen), until the link is given up on."""
         deadline = time.monotonic() + self.config.ready_timeout_s
         while True:
             with self._lock:
                 if pred(self._telemetry.raw):
                     return
+            if not self._watch.ok:
+                dead = self._dead_link()
+                if dead is not None:
+                    raise VehicleError(f"waiting to {what}: {dead}")
+                deadline += 0.05
             if time.monotonic() > deadline:
                 limit = self.config.ready_timeout_s
                 raise VehicleError(f"vehicle did not {what} within {limit:g} s")
@@ -420,8 +516,11 @@ class MavsdkVehicle:
         while True:
             self._watch_link()
             mode = self._state.mode
+            raw = self._telemetry.raw
             try:
-                if mode is ControlMode.OFFBOARD or (
+                if not (raw.armed and raw.in_air):
+                    pass  # nothing to steer: never stream to a landed or disarmed vehicle
+                elif mode is ControlMode.OFFBOARD or (
                     mode is ControlMode.IDLE and self._state.flying
                 ):
                     await self._send_setpoint()
@@ -522,10 +621,29 @@ class MavsdkVehicle:
         """While flying: notice an autopilot that rebooted, or left offboard by itself."""
         verdict = check_vehicle(self._state.mode, self._state.override, armed, in_air, mode)
         if verdict is Verdict.FAILSAFE:
-            self._state.enter(ControlMode.AUTOPILOT)
-            self._event(f"vehicle switched to {mode} by itself (failsafe): not overriding")
+            self._vehicle_ended(f"the vehicle switched to {mode} by itself")
         elif verdict is Verdict.RECOVER:
             self._spawn_recovery()
+
+    def _vehicle_ended(self, what: str) -> None:
+        """The vehicle ended the mission itself: say why, and leave it to its autopilot."""
+        self._state.to_autopilot()
+        said = "; ".join(self._telemetry.raw.texts)
+        why = f"{what} (the vehicle said: {said})" if said else what
+        self.ended_by_vehicle = why
+        self._fail(f"mission ended by the vehicle: {why}; not overriding it")
+
+    async def _restarted(self, since: float) -> bool:
+        """Whether the autopilot rebooted: its boot time went backwards. Waits up to 3 s for a
+        SYSTEM_TIME sent after `since` (monotonic s), as PX4 sends one a second."""
+        deadline = time.monotonic() + 3.0
+        while time.monotonic() < deadline:
+            with self._lock:
+                r = self._telemetry.raw
+                if r.rebooted or r.boot_seen > since:
+                    return r.rebooted
+            await asyncio.sleep(0.1)
+        return self._telemetry.raw.rebooted
 
     def _spawn_recovery(self) -> None:
         self._recovering = True
@@ -534,12 +652,19 @@ class MavsdkVehicle:
     async def _recover(self) -> None:
         """Back in control after a link loss, a failsafe hold, or an autopilot restart."""
         try:
+            since = time.monotonic()
             await asyncio.sleep(0.5)  # let fresh telemetry arrive
             with self._lock:
                 r = self._telemetry.raw
-                todo = remedy(self._state.mode, r.armed, r.in_air, r.mode)
+                down = not r.armed and not r.in_air
+            restarted = down and await self._restarted(since)
+            with self._lock:
+                r = self._telemetry.raw
+                todo = remedy(self._state.mode, r.armed, r.in_air, r.mode, restarted)
                 mode = r.mode
-            if todo is Remedy.TAKE_OFF:
+            if todo is Remedy.ENDED:
+                self._vehicle_ended(f"the vehicle landed and disarmed by itself (in {mode})")
+            elif todo is Remedy.TAKE_OFF:
                 if not self.config.recover_after_restart:
                     self._fail("the autopilot restarted and is disarmed on the ground")
                     self._state.landed_by_restart()

@@ -9,6 +9,7 @@ vehicle's north-east-down frame and are turned into east-north-up once, on arriv
 
 from __future__ import annotations
 
+import json
 import math
 import threading
 import time
@@ -55,6 +56,10 @@ class RawTelemetry:
     home_ok: bool = False
     armable: bool = False
     heard: float = -math.inf  # monotonic time of the last heartbeat or position
+    boot_ms: int | None = None  # the autopilot's time since boot (SYSTEM_TIME)
+    boot_seen: float = -math.inf  # monotonic time it came
+    rebooted: bool = False  # the boot time went backwards since this was last cleared
+    texts: tuple[str, ...] = ()  # the vehicle's last few status texts
 
 
 class TelemetryCache:
@@ -184,4 +189,25 @@ class TelemetryCache:
             self.raw.armable = bool(h.is_armable)
 
     def on_status_text(self, s: Any) -> None:
+        with self.lock:
+            self.raw.texts = (*self.raw.texts[-2:], s.text)
         self._on_event(f"vehicle: {s.text}")
+
+    def on_system_time(self, msg: Any) -> None:
+        """SYSTEM_TIME (MAVLink direct): the autopilot's boot time, which a reboot restarts."""
+        try:
+            boot_ms = int(json.loads(msg.fields_json)["time_boot_ms"])
+        except (ValueError, KeyError, TypeError):
+            return
+        with self.lock:
+            r = self.raw
+            if r.boot_ms is not None and rebooted(r.boot_ms, boot_ms):
+                r.rebooted = True
+                self._on_event("the autopilot's boot time went back: it restarted")
+            r.boot_ms, r.boot_seen = boot_ms, time.monotonic()
+
+
+def rebooted(before_ms: int, now_ms: int) -> bool:
+    """A boot time more than a second behind the last one: the autopilot started again (reports
+    can arrive out of order by a little; a real restart starts again from zero)."""
+    return now_ms < before_ms - 1000

@@ -42,6 +42,7 @@ class AutopilotConfig:
     setpoint_fresh_s: float = 0.5  # offboard is only entered with setpoints this recent
     land_disarm_s: float = 2.0  # disarm this long after touchdown (PX4 COM_DISARM_LAND)
     takeoff_alt: float = 2.5  # metres, until the ground station sets MIS_TAKEOFF_ALT
+    swap_battery: bool = False  # a full battery after every landing (long soak runs)
 
 
 @dataclass(frozen=True, slots=True)
@@ -291,3 +292,6 @@ class Autopilot:
                 self.armed = False
                 self.mode = Mode.READY
                 self.messages.append("landed: disarmed")
+                if self.config.swap_battery:
+                    self.battery, self._rtl_for_battery = 1.0, False
+                    self.messages.append("battery swapped")

@@ -20,6 +20,7 @@ class FaultPlan:
     packet_loss: float = 0.0  # share of datagrams dropped, each direction, 0..1
     latency_s: float = 0.0  # added one-way delay
     outage: tuple[float, float] | None = None  # no datagram passes from t1 to t2
+    outage_every: tuple[float, float] | None = None  # (period P, length D): silent D s every P s
     restart_at: float | None = None  # the autopilot reboots at this time
     restart_down_s: float = 2.0  # and is silent for this long while it boots
     low_battery: bool = False  # start with a battery near its critical level
@@ -34,6 +35,10 @@ class FaultPlan:
             t1, t2 = self.outage
             if not (math.isfinite(t1) and math.isfinite(t2) and 0.0 <= t1 < t2):
                 raise ConfigError(f"an outage needs 0 <= T1 < T2, got {t1:g}:{t2:g}")
+        if self.outage_every is not None:
+            period, length = self.outage_every
+            if not (math.isfinite(period) and math.isfinite(length) and 0 < length < period):
+                raise ConfigError(f"periodic outages need 0 < D < P, got {period:g}:{length:g}")
         if self.restart_at is not None and not (
             math.isfinite(self.restart_at) and self.restart_at >= 0
         ):
@@ -41,10 +46,16 @@ class FaultPlan:
 
     @property
     def network_faults(self) -> bool:
-        return self.packet_loss > 0 or self.latency_s > 0 or self.outage is not None
+        outages = self.outage is not None or self.outage_every is not None
+        return self.packet_loss > 0 or self.latency_s > 0 or outages
 
     def in_outage(self, t: float) -> bool:
-        return self.outage is not None and self.outage[0] <= t < self.outage[1]
+        if self.outage is not None and self.outage[0] <= t < self.outage[1]:
+            return True
+        if self.outage_every is not None and t >= 0:
+            period, length = self.outage_every
+            return t % period >= period - length  # the last D s of every period
+        return False
 
 
 def parse_outage(text: str) -> tuple[float, float]:

@@ -1,0 +1,213 @@
+"""`uavgcs bench soak --minutes N`: missions back to back against the simulator, under faults.
+
+One simulator process (10 % packet loss each way, the link silent for the last `--outage` s of
+every `--outage-every` s, a fresh battery after each landing) and one MAVSDK link for the whole
+run, as a ground station that stays up all day; a new engine for every mission on the next seed
+of a synthetic scene, with ground truth as the observer (the soak is about the link, the vehicle
+and memory, not the tracker). Each mission is complete (every target visited, home, landed) or
+aborted, with why. Measured: memory (resident set of this process) at start and end, the longest
+gap between setpoints streamed while a mission was flying offboard, and re-plans per minute.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import contextlib
+import tempfile
+import time
+from pathlib import Path
+
+from gcs.bench.report import print_table, write_json
+from pipeline.errors import ConfigError, VehicleError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("soak", help="missions back to back against the simulator under faults")
+    p.add_argument("--minutes", type=float, default=5.0, help="how long to run (default 5)")
+    p.add_argument("--loss", type=float, default=10.0, metavar="PCT", help="packet loss, %%")
+    p.add_argument("--outage-every", type=float, default=60.0, metavar="S", help="outage period")
+    p.add_argument("--outage", type=float, default=4.0, metavar="S", help="outage length")
+    p.add_argument(
+        "--time-scale", type=float, default=2.0, help="simulator clock x real time (default 2)"
+    )
+    p.add_argument("--scenario", default="paper-multi", help="synthetic scene (%(default)s)")
+    p.add_argument("--targets", type=int, default=4, help="targets per mission (default 4)")
+    p.add_argument("--seed", type=int, default=0, help="first scene seed; mission k uses seed+k")
+    p.add_argument("--json", help="write the figures (and every mission) to this file")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if not 0.1 <= args.minutes <= 24 * 60:
+        raise ConfigError(f"--minutes must be 0.1..1440, got {args.minutes:g}")
+    if not 0.0 <= args.loss < 100.0:
+        raise ConfigError(f"--loss must be 0..99 per cent, got {args.loss:g}")
+    if not 0.0 < args.outage < args.outage_every:
+        raise ConfigError("need 0 < --outage < --outage-every")
+    if args.targets < 1:
+        raise ConfigError(f"--targets must be at least 1, got {args.targets}")
+    from gcs.kernels import prepare_kernels
+
+    prepare_kernels(tracker=False)
+    from gcs.link.mavsdk_vehicle import LinkConfig, MavsdkVehicle
+    from gcs.sim.process import sim_process
+
+    faults = [
+        "--packet-loss", f"{args.loss:g}", "--seed", str(args.seed),
+        "--outage-every", f"{args.outage_every:g}:{args.outage:g}", "--swap-battery",
+    ]  # fmt: skip
+    with (
+        tempfile.TemporaryDirectory() as tmp,
+        sim_process(Path(tmp) / "sim.log", faults, args.time_scale) as sim,
+    ):
+        links = _Links(lambda: MavsdkVehicle(LinkConfig(url=sim.gcs_url)))
+        try:
+            figures = _soak(args, links)
+        finally:
+            links.close()
+    _report(args, figures)
+    return 0
+
+
+class _Links:
+    """The link the soak flies through; after an aborted mission, a new one (reconnected)."""
+
+    def __init__(self, make) -> None:
+        self._make = make
+        self.vehicle = make()
+        self.vehicle.connect()
+        self.made = 1
+
+    def replace(self) -> None:
+        """Land the vehicle if it flies, wait for it down, and connect a new link to it."""
+        with contextlib.suppress(VehicleError):  # in an outage: the wait below covers it
+            self.vehicle.abort()
+        self.vehicle.wait_for(lambda t: not t.in_air and not t.armed, 120.0)
+        self.vehicle.close()
+        self.vehicle = self._make()
+        for _ in range(10):  # an outage may be under way
+            try:
+                self.vehicle.connect()
+                break
+            except VehicleError:
+                self.vehicle.close()
+                self.vehicle = self._make()
+        self.made += 1
+
+    def close(self) -> None:
+        self.vehicle.close()
+
+
+def _soak(args: argparse.Namespace, links: _Links) -> dict:
+    from gcs.link.control import ControlMode
+    from pipeline.engine import MissionEngine, MissionState
+    from pipeline.engine_config import EngineConfig
+    from pipeline.mission import run_mission
+    from pipeline.observe import TruthObserver
+    from replay.scenario import load_scenario
+    from replay.synthetic import SyntheticScene
+
+    config = EngineConfig(altitude=10.0)
+    rss_start = _rss_mb()
+    t0 = time.monotonic()
+    end = t0 + 60.0 * args.minutes
+    missions: list[dict] = []
+    gaps: list[float] = []
+    while time.monotonic() < end:
+        seed = args.seed + len(missions)
+        spec = load_scenario(args.scenario).with_target_count(args.targets)
+        spec = spec.replace(fps=10.0, duration_s=180.0)  # as `uavgcs fly` runs it
+        scene = SyntheticScene(spec, seed=seed)
+        vehicle = links.vehicle
+        engine = MissionEngine(config, observer=TruthObserver())
+        polled = [time.monotonic()]
+
+        def on_step(_frame, snap, polled=polled, vehicle=vehicle) -> None:
+            # Gaps between setpoints streamed while the mission flies offboard (the stream is
+            # off, by design, during take-off, landing and between missions).
+            now = time.monotonic()
+            flying = snap.mission is MissionState.ACTIVE
+            if flying and vehicle.control is ControlMode.OFFBOARD and now - polled[0] > 2.0:
+                gaps.extend(vehicle.setpoint_intervals(since=polled[0]))
+                polled[0] = now
+            elif not flying or vehicle.control is not ControlMode.OFFBOARD:
+                polled[0] = now
+
+        started = time.monotonic()
+        record: dict = {"seed": seed}
+        try:
+            result = run_mission(
+                scene, engine, vehicle, time_scale=args.time_scale, on_step=on_step
+            )
+            s = result.summary
+            record |= {"completed": s.completed and result.landed, "ended_by": result.ended_by}
+            if not record["completed"]:
+                record["why"] = f"ended by {result.ended_by}, {s.targets_visited}/{s.targets_total}"
+            record["replans"] = s.replans
+        except VehicleError as exc:
+            record |= {"completed": False, "ended_by": "vehicle error", "why": str(exc)}
+            record["replans"] = engine.summary().replans
+            record["events"] = vehicle.events()
+            links.replace()
+        record["wall_s"] = time.monotonic() - started
+        record.setdefault("events", vehicle.events())
+        missions.append(record)
+    minutes = (time.monotonic() - t0) / 60.0
+    aborted = [m for m in missions if not m["completed"]]
+    return {
+        "minutes": minutes,
+        "missions": len(missions),
+        "completed": len(missions) - len(aborted),
+        "aborted": len(aborted),
+        "aborted_why": dict(collections.Counter(_short(m["why"]) for m in aborted)),
+        "rss_start_mb": rss_start,
+        "rss_end_mb": _rss_mb(),
+        "setpoint_gap_max_ms": max(gaps) * 1000.0 if gaps else None,
+        "setpoint_gaps": len(gaps),
+        "replans_per_minute": sum(m["replans"] for m in missions) / minutes,
+        "links_made": links.made,
+        "faults": {
+            "packet_loss_pct": args.loss,
+            "outage_s": args.outage,
+            "outage_every_s": args.outage_every,
+        },
+        "time_scale": args.time_scale,
+        "scenario": args.scenario,
+        "targets": args.targets,
+        "mission_list": missions,
+    }
+
+
+def _short(why: str) -> str:
+    """A reason without its numbers and times, so like aborts count together."""
+    head = why.split(":")[0]
+    return head[:80]
+
+
+def _rss_mb() -> float:
+    """This process's resident set (Linux /proc), MB."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+def _report(args: argparse.Namespace, f: dict) -> None:
+    why = "; ".join(f"{k} x{n}" for k, n in f["aborted_why"].items()) or "-"
+    print_table(
+        f"Soak: {f['minutes']:.1f} min of {args.scenario} missions ({args.targets} targets) "
+        f"against the simulator, {args.loss:g} % loss, {args.outage:g} s outage every "
+        f"{args.outage_every:g} s",
+        ["measure", "value"],
+        [
+            ["missions", f["missions"]],
+            ["completed", f["completed"]],
+            ["aborted (why)", f"{f['aborted']} ({why})"],
+            ["memory at start, MB", f["rss_start_mb"]],
+            ["memory at end, MB", f["rss_end_mb"]],
+            ["longest setpoint gap flying offboard, ms", f["setpoint_gap_max_ms"]],
+            ["re-plans per minute", f["replans_per_minute"]],
+        ],
+    )
+    write_json(args.json, f)
