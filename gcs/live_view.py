@@ -19,29 +19,11 @@ from typing import TYPE_CHECKING
 
 import foxglove
 
-from pipeline.errors import ConfigError, GcsError
+from pipeline.errors import GcsError
 from replay.mcap_channels import ChannelSpec
 
 if TYPE_CHECKING:
     from foxglove.websocket import ChannelView
-
-DEFAULT_HOST = "127.0.0.1"
-
-
-def parse_address(text: str) -> tuple[str, int]:
-    """`PORT` or `HOST:PORT` (`[::1]:PORT` for IPv6) -> (host, port); port 0 picks a free one."""
-    host, sep, port = text.rpartition(":")
-    if not sep:
-        host, port = DEFAULT_HOST, text
-    host = host.strip("[]") or DEFAULT_HOST
-    try:
-        number = int(port)
-    except ValueError:
-        raise ConfigError(f"--foxglove {text!r}: expected [HOST:]PORT, e.g. 8765") from None
-    if not 0 <= number <= 65535:
-        raise ConfigError(f"--foxglove {text!r}: the port must be 0..65535")
-    return host, number
-
 
 class _Subscriptions:
     """The server's listener: how many client subscriptions each topic has (server thread)."""
@@ -64,7 +46,7 @@ class _Subscriptions:
 class LiveView:
     """A running Foxglove WebSocket server with its own logging context (its channels only)."""
 
-    def __init__(self, host: str = DEFAULT_HOST, port: int = 8765, *, name: str = "uavgcs") -> None:
+    def __init__(self, host: str = "127.0.0.1", port: int = 8765, *, name: str = "uavgcs") -> None:
         self._context = foxglove.Context()
         self._subscribed = _Subscriptions()
         try:
@@ -79,11 +61,6 @@ class LiveView:
             raise GcsError(f"cannot start the Foxglove live view on {host}:{port}: {exc}") from None
         self.host, self.port = host, self._server.port
         self._channels: dict[str, foxglove.Channel] = {}
-
-    @classmethod
-    def start(cls, address: str) -> LiveView:
-        host, port = parse_address(address)
-        return cls(host, port)
 
     @property
     def url(self) -> str:

@@ -7,6 +7,7 @@ JPEG frame and the protobuf ImageAnnotations, as Foxglove's own app would.
 
 from __future__ import annotations
 
+import argparse
 import asyncio
 import json
 import struct
@@ -18,10 +19,10 @@ import pytest
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 from foxglove_schemas_protobuf.ImageAnnotations_pb2 import ImageAnnotations
 
-from gcs.live_view import LiveView, parse_address
+from gcs.cli.live_option import parse_address
+from gcs.live_view import LiveView
 from gcs.replay_run import run_replay
 from pipeline.engine_config import EngineConfig
-from pipeline.errors import ConfigError
 from replay.mcap_channels import ANNOTATIONS_TOPIC, IMAGE_TOPIC
 from replay.mcap_source import McapFrameSource
 from replay.mcap_writer import MissionRecorder, record_frames, step_channels
@@ -96,9 +97,9 @@ def test_foxglove_addresses():
     assert parse_address("8765") == ("127.0.0.1", 8765)
     assert parse_address("0.0.0.0:9000") == ("0.0.0.0", 9000)
     assert parse_address("[::1]:9000") == ("::1", 9000)
-    with pytest.raises(ConfigError, match="expected \\[HOST:\\]PORT"):
+    with pytest.raises(argparse.ArgumentTypeError, match="expected \\[HOST:\\]PORT"):
         parse_address("localhost:http")
-    with pytest.raises(ConfigError, match=r"0\.\.65535"):
+    with pytest.raises(argparse.ArgumentTypeError, match=r"0\.\.65535"):
         parse_address("70000")
 
 
