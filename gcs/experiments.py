@@ -8,20 +8,24 @@ are the seeded synthetic ones (`monte_carlo`) or windows of recorded trajectorie
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
+from gcs.batch.runner import Unit
 from pipeline.engine import MissionEngine, MissionSummary
 from pipeline.engine_config import EngineConfig
+from pipeline.errors import ConfigError
 from pipeline.forecast import ClairvoyantForecast
 from pipeline.mission import MissionResult, StepHook, run_mission
 from pipeline.observe import TrackerObserver, TruthObserver
+from pipeline.stability import Stability
 from pipeline.types import Frame
 from pipeline.vehicle import KinematicLimits, KinematicVehicle
 from replay.scenario import ScenarioSpec
@@ -79,9 +83,23 @@ def fly_method(scene: Scene, method: str, base: EngineConfig, truth: bool) -> Mi
     return fly(scene, base.replace(**settings), truth=observe_truth, clairvoyant=clairvoyant)
 
 
+# The colony's iteration budget in experiments, in place of the live wall-clock budget: the same
+# scene then gets the same plans in any process and under any load, so a run on a cluster gives
+# the serial run's figures to the bit. 10 is the most iterations a re-plan of 12 targets ran
+# within the live 0.05 s here (82 re-plans, 2 scenes; most stop at the stall limit after 1-2).
+# At up to `exact_max` (9) targets the planner is exact and no budget applies.
+EXPERIMENT_PLANNER_ITERATIONS = 10
+
+
 def paper_config(spec: ScenarioSpec, settings: EngineConfig | None = None) -> EngineConfig:
-    """Mission settings of the paper's experiments: the scenario's drone speed, headless start."""
-    return (settings or EngineConfig()).replace(drone_speed=spec.drone_speed_m_s, auto_start=True)
+    """Mission settings of the paper's experiments: the scenario's drone speed, headless start,
+    and an iteration budget for the planner unless the settings give one."""
+    base = settings or EngineConfig()
+    return base.replace(
+        drone_speed=spec.drone_speed_m_s,
+        auto_start=True,
+        planner_iterations=base.planner_iterations or EXPERIMENT_PLANNER_ITERATIONS,
+    )
 
 
 @dataclass(frozen=True)
@@ -123,7 +141,7 @@ class MethodStats:
     order_changes_per_min: float = math.nan
 
     @classmethod
-    def of(cls, results: Sequence[MissionSummary]) -> MethodStats:
+    def of(cls, results: Sequence[MissionSummary | Run]) -> MethodStats:
         times = np.array([r.mission_time_s for r in results if r.completed])
         total = sum(r.targets_total for r in results)
         visited = sum(r.targets_visited for r in results)
@@ -145,11 +163,11 @@ class MethodStats:
         )
 
 
-def mission_time_or_inf(s: MissionSummary) -> float:
+def mission_time_or_inf(s: MissionSummary | Run) -> float:
     return s.mission_time_s if s.completed and s.mission_time_s is not None else math.inf
 
 
-def win_rate(runs: dict[str, list[MissionSummary]]) -> float:
+def win_rate(runs: Mapping[str, Sequence[MissionSummary | Run]]) -> float:
     """Share of scenes where the predictive drone is home sooner than the comparison drone (a
     mission that did not complete counts as never)."""
     if "predictive" not in runs or "current_position" not in runs:
@@ -159,30 +177,76 @@ def win_rate(runs: dict[str, list[MissionSummary]]) -> float:
     return float(np.mean(wins)) if wins else math.nan
 
 
-def monte_carlo(
+@dataclass(frozen=True)
+class Run:
+    """What the figures read of one mission, rebuilt from its batch unit's JSON result (the
+    journal keeps results as JSON, so a resumed run sums the same figures)."""
+
+    mission_time_s: float | None
+    completed: bool
+    targets_total: int
+    targets_visited: int
+    stability: Stability
+
+    @classmethod
+    def of(cls, result: Mapping[str, Any]) -> Run:
+        return cls(
+            result["mission_time_s"],
+            result["completed"],
+            result["targets_total"],
+            result["targets_visited"],
+            Stability(**result["stability"]),
+        )
+
+
+def fly_scene(
+    spec: ScenarioSpec, seed: int, method: str, base: EngineConfig, truth: bool
+) -> dict[str, Any]:
+    """One Monte Carlo unit: the seeded scene flown by one drone, as JSON-able figures."""
+    result = fly_method(SyntheticScene(spec, seed), method, base, truth)
+    stability = dataclasses.asdict(result.summary.stability)
+    # `completed` as the engine's summary has it, which the figures have always counted
+    return {
+        "seed": seed,
+        "method": method,
+        **result.as_dict(),
+        "completed": result.summary.completed,
+        "stability": stability,
+    }
+
+
+def monte_carlo_units(
     spec: ScenarioSpec,
     seeds: Sequence[int],
     truth: bool = False,
     methods: Sequence[str] = tuple(METHODS),
-    progress: Callable[[int], None] | None = None,
     settings: EngineConfig | None = None,
-) -> tuple[dict[str, MethodStats], float, dict[str, list[MissionResult]]]:
-    """Every method on every seeded scene; returns stats, predictive's win rate and the runs.
-
-    `settings` are the mission settings every drone starts from (default the engine's).
-    """
+) -> list[Unit]:
+    """Every method on every seeded scene, one unit each (`settings`: every drone's start)."""
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        raise ConfigError(f"unknown method {unknown[0]!r}: choose from {', '.join(METHODS)}")
     base = paper_config(spec, settings)
-    runs: dict[str, list[MissionResult]] = {m: [] for m in methods}
-    for k, seed in enumerate(seeds):
-        for method, result in compare(
-            lambda s=seed: SyntheticScene(spec, s), base, truth, methods
-        ).items():
-            runs[method].append(result)
-        if progress:
-            progress(k + 1)
-    summaries = {m: [r.summary for r in rs] for m, rs in runs.items()}
-    stats = {m: MethodStats.of(r) for m, r in summaries.items()}
-    return stats, win_rate(summaries), runs
+    return [
+        Unit(f"seed {seed} {method}", fly_scene, (spec, seed, method, base, truth))
+        for seed in seeds
+        for method in methods
+    ]
+
+
+def monte_carlo_figures(
+    results: Iterable[Mapping[str, Any]], methods: Sequence[str] = tuple(METHODS)
+) -> tuple[dict[str, MethodStats], float]:
+    """Each method's stats over the units' results, and predictive's win rate over the scenes
+    both it and the current-position drone flew (a failed unit leaves its scene out)."""
+    by_method: dict[str, dict[int, Run]] = {m: {} for m in methods}
+    for r in results:
+        by_method.setdefault(r["method"], {})[r["seed"]] = Run.of(r)
+    stats = {m: MethodStats.of([run for _, run in sorted(by_method[m].items())]) for m in methods}
+    pred, curr = by_method.get("predictive", {}), by_method.get("current_position", {})
+    both = sorted(pred.keys() & curr.keys())
+    pairs = {"predictive": [pred[s] for s in both], "current_position": [curr[s] for s in both]}
+    return stats, win_rate(pairs) if both else math.nan
 
 
 # -- recorded trajectories -------------------------------------------------------------------------

@@ -374,7 +374,13 @@ class MissionEngine:
         if cfg.planner == "greedy":  # a baseline: always the soonest-caught target next
             return self.planner.greedy(drone, self._t, cfg.drone_speed, targets, flight)
         return self.planner.plan(
-            drone, self._t, cfg.drone_speed, targets, cfg.planner_time_limit, flight=flight
+            drone,
+            self._t,
+            cfg.drone_speed,
+            targets,
+            cfg.planner_time_limit,
+            flight=flight,
+            iterations=cfg.planner_iterations or None,
         )
 
     # -- commanding -----------------------------------------------------------------------------

@@ -50,7 +50,11 @@ class EngineConfig:
     # model).
     drone_accel: float = 6.0
     planner: str = "aco"  # "aco" (improved ant colony), "exact" (Held-Karp) or "greedy"
-    planner_time_limit: float = 0.05  # wall-clock budget of one re-plan, s
+    planner_time_limit: float = 0.05  # wall-clock budget of one re-plan, s ...
+    # ... or, when > 0, an iteration budget in its place: the colony then plans the same on a busy
+    # machine as on an idle one, which batch experiments need (a wall budget makes their results
+    # depend on the load). The stall limits still end a settled colony sooner.
+    planner_iterations: int = 0
     replan_period: float = 1.0  # re-plan at least this often while flying, s
     replan_drift: float = 5.0  # re-plan when a planned intercept point moved this far, m ...
     replan_min_interval: float = 0.25  # ... but no more often than this, s
@@ -133,6 +137,7 @@ _RANGES: dict[str, tuple[float, float]] = {
     "turn_edge_s": (0.0, 60.0),
     "drone_accel": (0.0, 1e6),  # m/s^2; 1e6 is the point model (turns cost nothing)
     "planner_time_limit": (0.0, 60.0),  # s
+    "planner_iterations": (0, 100_000),  # colony iterations (0: the wall-clock budget)
     "replan_period": (0.0, 3600.0),  # s
     "replan_drift": (0.0, 10_000.0),  # m
     "replan_min_interval": (0.0, 3600.0),  # s

@@ -112,6 +112,7 @@ class MovingTargetPlanner:
         time_limit: float = 0.5,
         warm: bool = True,
         flight: Flight | None = None,
+        iterations: int | None = None,
     ) -> Plan:
         """The least mission-time tour over the targets that the drone can catch.
 
@@ -121,14 +122,18 @@ class MovingTargetPlanner:
         colony gets what building the problem left of it, and is stopped inside an iteration
         when it runs out (`pipeline.aco`), so with many targets the plan degrades towards the
         greedy tour it starts from instead of running over; the greedy tour (O(n^2) intercepts,
-        about 1 ms for 150 targets) and the problem itself are the floor.
+        about 1 ms for 150 targets) and the problem itself are the floor. `iterations`, when
+        given, caps the colony's iterations instead of the clock, so that the plan does not
+        depend on how busy the machine is (batch experiments compare runs across processes).
         """
         t0 = time.perf_counter()
         if not (time_limit > 0 and math.isfinite(time_limit)):
             raise ConfigError(f"time limit must be positive seconds, got {time_limit}")
+        if iterations is not None and iterations < 1:
+            raise ConfigError(f"iterations must be at least 1, got {iterations}")
         s, ids, prob, reasons = self._problem(start_pos, start_time, speed, targets, flight)
         n = len(ids)
-        iterations = 0
+        ran = 0  # colony iterations run
         if n == 0:
             order_idx: list[int] = []
             solver = "exact"
@@ -142,23 +147,25 @@ class MovingTargetPlanner:
             params = self.params
             if warm and init_order is not None:
                 params = replace(params, ants=min(params.ants, self.warm_ants), ls_best=1)
+            left = max(time_limit - (time.perf_counter() - t0), 1e-6)  # what building it left
             res = solve_moving(
                 prob,
                 seed=self.seed + self._calls,
                 params=params,
-                time_limit=max(time_limit - (time.perf_counter() - t0), 1e-6),
+                time_limit=None if iterations else left,
+                iterations=iterations,
                 stall_limit=self.warm_stall if init_order is not None else self.cold_stall,
                 init_order=init_order,
                 init_tau=init_tau,
             )
             order_idx = [int(v) - 1 for v in res.tour[1:]]
-            iterations = res.iterations
+            ran = res.iterations
             self._tau, self._tau_ids = res.tau, ids
             solver = "aco"
         self._calls += 1
         self._order = tuple(ids[k] for k in order_idx)
         plan = self._costed(start_time, s, ids, prob, order_idx, reasons, solver)
-        return replace(plan, iterations=iterations, plan_time_s=time.perf_counter() - t0)
+        return replace(plan, iterations=ran, plan_time_s=time.perf_counter() - t0)
 
     def evaluate(
         self,

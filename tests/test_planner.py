@@ -179,3 +179,18 @@ def test_an_unhit_budget_leaves_the_colony_as_it_was() -> None:
     problem = MovingTargets.build(np.zeros(2), 10.0, pos, vel)
     counted = solve_moving(problem, seed=5, params=PLANNER_PARAMS, iterations=timed.iterations)
     assert timed.order == tuple(targets[int(v) - 1][0] for v in counted.tour[1:])
+
+
+def test_an_iteration_budget_does_not_depend_on_the_clock() -> None:
+    """Batch experiments plan with `iterations`: a wall budget however short does not cut it."""
+    targets = _scene(12, 7)
+    runs = [
+        MovingTargetPlanner(exact_max=0, cold_stall=50).plan(
+            (0, 0), 0.0, 10.0, targets, time_limit=limit, warm=False, iterations=6
+        )
+        for limit in (1e-9, 10.0)
+    ]
+    assert runs[0].iterations == runs[1].iterations == 6
+    assert runs[0].order == runs[1].order
+    with pytest.raises(ConfigError, match="iterations must be at least 1"):
+        MovingTargetPlanner().plan((0, 0), 0.0, 10.0, targets, iterations=0)

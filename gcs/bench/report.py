@@ -22,11 +22,12 @@ def print_table(title: str, columns: Sequence[str], rows: Sequence[Sequence[Any]
     for col in columns:
         table.add_column(col, justify="left" if col == columns[0] else "right")
     for row in rows:
-        table.add_row(*(_cell(v) for v in row))
+        table.add_row(*(cell(v) for v in row))
     Console(width=max(100, 14 * len(columns))).print(table)
 
 
-def _cell(value: Any) -> str:
+def cell(value: Any) -> str:
+    """A table cell: floats to 4 significant digits, None as a dash."""
     if value is None:
         return "-"
     if isinstance(value, float):
@@ -43,10 +44,13 @@ def write_json(path: str | Path | None, figures: Mapping[str, Any]) -> None:
         "_meta",
         {"uavgcs": __version__, "python": platform.python_version(), "machine": platform.machine()},
     )
-    write_text(path, json.dumps(body, indent=2, default=_jsonable) + "\n")
+    write_text(path, json.dumps(body, indent=2, default=jsonable) + "\n")
 
 
-def _jsonable(value: Any) -> Any:
+def jsonable(value: Any) -> Any:
+    """What `json.dumps` cannot write itself: numpy values and arrays, paths."""
     if hasattr(value, "tolist"):
         return value.tolist()
+    if isinstance(value, Path):
+        return str(value)
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")

@@ -24,6 +24,7 @@ SUBCOMMANDS = (
     "gcs.cli.info",
     "gcs.cli.record_sequence",
     "gcs.cli.replay",
+    "gcs.cli.replay_batch",
     "gcs.cli.sim_vehicle",
     "gcs.cli.fly",
     "gcs.cli.experiment",

@@ -7,6 +7,7 @@ import dataclasses
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from gcs.cli.batch_options import add_batch_options, batch_figures, print_batch_notes, run_from_args
 from gcs.cli.options import add_observer_option
 from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError
@@ -45,6 +46,12 @@ def register(sub: argparse._SubParsersAction) -> None:
             p.add_argument(
                 "--config", type=Path, help="mission settings for every drone ([mission] table)"
             )
+            p.add_argument(
+                "--methods",
+                default="predictive,current_position,greedy,oracle",
+                help="drones to fly, comma separated (default: all four)",
+            )
+            add_batch_options(p)
         else:
             p.add_argument("--png", type=Path, help="draw both drones' paths to this PNG")
         p.set_defaults(func=run)
@@ -97,7 +104,12 @@ def _register_tracks(kinds: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     check_outputs(
-        {"--json": args.json, "--png": getattr(args, "png", None)}, [getattr(args, "config", None)]
+        {
+            "--json": args.json,
+            "--png": getattr(args, "png", None),
+            "--resume": getattr(args, "resume", None),
+        },
+        [getattr(args, "config", None)],
     )
     from gcs.kernels import prepare_kernels
 
@@ -202,29 +214,30 @@ def _draw(png: Path, scene: SyntheticScene, results: dict[str, MissionResult], t
 
 
 def _monte_carlo(args: argparse.Namespace) -> int:
-    from rich.progress import Progress
-
     from gcs.bench.report import write_json
-    from gcs.experiments import METHODS, monte_carlo
+    from gcs.experiments import monte_carlo_figures, monte_carlo_units, paper_config
 
     spec = load_scenario(args.scenario).with_target_count(args.targets)
     spec = spec.replace(duration_s=max(spec.duration_s, 60.0))  # long enough to get home
     seeds = range(args.seed, args.seed + args.seeds)
-    with Progress(transient=True) as bar:
-        task = bar.add_task(f"{args.seeds} scenes x {len(METHODS)} drones", total=args.seeds)
-        stats, win_rate, _ = monte_carlo(
-            spec,
-            seeds,
-            _on_truth(args),
-            progress=lambda k: bar.update(task, completed=k),
-            settings=EngineConfig.from_toml(args.config) if args.config else None,
-        )
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    settings = EngineConfig.from_toml(args.config) if args.config else None
+    units = monte_carlo_units(spec, seeds, _on_truth(args), methods, settings)
+    header = {
+        "batch": "monte-carlo",
+        "scenario": dataclasses.asdict(spec),
+        "truth": _on_truth(args),
+        "settings": paper_config(spec, settings).as_dict(),
+    }
+    report = run_from_args(args, units, header, f"{args.seeds} scenes x {len(methods)} drones")
+    stats, win_rate = monte_carlo_figures(report.results.values(), methods)
     _print_stats(
         f"monte-carlo: {args.seeds} scenes of {args.targets} targets "
         f"({'ground truth' if _on_truth(args) else 'tracker'})",
         stats,
         win_rate,
     )
+    print_batch_notes(report)
     write_json(
         args.json,
         {
@@ -233,9 +246,11 @@ def _monte_carlo(args: argparse.Namespace) -> int:
             "seeds": list(seeds),
             "targets": args.targets,
             "observer": args.observer,
+            **batch_figures(report),
+            "runs": list(report.results.values()),
         },
     )
-    return 0
+    return 130 if report.interrupted else (1 if report.failures else 0)
 
 
 def _on_truth(args: argparse.Namespace) -> bool:
@@ -261,12 +276,11 @@ def _print_stats(title: str, stats: dict[str, MethodStats], win_rate: float) -> 
     ]
     cols = ["method", "mean s", "median s", "p95 s", "visited share", "completed"]
     print_table(title, [*cols, "flip-flops", "changes/min"], rows)
-    oracle = stats["oracle"].mean_s
-    predictive = stats["predictive"].mean_s
-    print(
-        f"predictive beats current-position planning on {100 * win_rate:.1f} % of scenes; "
-        f"its mean mission time is {100 * (predictive / oracle - 1):+.1f} % from the oracle's"
-    )
+    if "predictive" in stats and "current_position" in stats:
+        print(f"predictive beats current-position planning on {100 * win_rate:.1f} % of scenes")
+    if "predictive" in stats and "oracle" in stats:
+        gap = stats["predictive"].mean_s / stats["oracle"].mean_s - 1
+        print(f"predictive's mean mission time is {100 * gap:+.1f} % from the oracle's")
 
 
 def _frame_size(text: str | None) -> tuple[int, int] | None:
