@@ -14,6 +14,7 @@ import pytest
 
 from pipeline.kcf import KCFTracker
 from pipeline.track_motion import MotionModel
+from pipeline.track_quality import ResponseQuality
 
 
 def _ground(width: int, height: int, seed: int) -> np.ndarray:
@@ -118,3 +119,18 @@ def test_the_motion_model_predicts_constant_velocity_and_its_covariance_grows_wh
     for _ in range(50):
         m.predict()
     assert sure < m.position_std[0] <= 30.0 + 1e-9  # widened, up to the cap
+
+
+def test_loss_is_judged_against_the_track_s_own_history() -> None:
+    steady, weak = ResponseQuality(0.1), ResponseQuality(0.1)
+    for k in range(30):
+        steady.add(0.8 + 0.01 * (k % 3), 20.0 + (k % 3))  # a crisp textured car
+        weak.add(0.3 + 0.02 * (k % 3), 6.0 + 0.5 * (k % 3))  # a person walking at 10 fps
+    # The same response is a collapse for one track and an ordinary frame for the other.
+    assert steady.collapsed(0.3, 6.0, share=0.5, sigmas=3.0)
+    assert not weak.collapsed(0.3, 6.0, share=0.5, sigmas=3.0)
+    assert not steady.collapsed(0.3, 15.0, share=0.5, sigmas=3.0)  # both must collapse
+    assert weak.clears(0.29, 6.0, share=0.7)
+    assert not weak.clears(0.15, 6.0, share=0.7)  # too weak to re-acquire on
+    assert steady.confidence(0.4) == pytest.approx(0.4 / 0.81, rel=0.01)
+    assert steady.confidence(2.0) == 1.0
