@@ -151,6 +151,7 @@ def _soak(args: argparse.Namespace, links: _Links) -> dict:
             record["events"] = vehicle.events()
             links.replace()
         record["wall_s"] = time.monotonic() - started
+        record["rss_mb"] = _rss_mb()  # after each mission: where memory grows
         record.setdefault("events", vehicle.events())
         missions.append(record)
     minutes = (time.monotonic() - t0) / 60.0

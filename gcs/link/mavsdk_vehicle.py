@@ -132,8 +132,10 @@ class MavsdkVehicle:
             and previous is not CommandKind.LAND
             and self._state.override is None
         ):
-            self._land_or_landed()
+            # The autopilot flies from the moment LAND is sent: the vehicle in LAND is ours, not
+            # a failsafe of its own, even before the ack comes back.
             self._state.to_autopilot()
+            self._land_or_landed()
         elif self._wake is not None:
             self._bridge.call_soon(self._wake.set)
 
@@ -527,7 +529,9 @@ class MavsdkVehicle:
                 elif mode is ControlMode.GOTO:
                     await self._send_goto()
             except MavsdkError as exc:
-                self._fail(f"setpoint refused by the vehicle: {_reason(exc)}")
+                # A send lost in an outage is the link's, not a refusal: the next tick sends again.
+                if self._watch.ok or _reason(exc) != "TIMEOUT":
+                    self._fail(f"setpoint refused by the vehicle: {_reason(exc)}")
             self._wake.clear()
             # A fixed rate (not period after each send), catching up at most one tick.
             due = max(due + period, time.monotonic())
