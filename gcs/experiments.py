@@ -32,6 +32,8 @@ from replay.scenario import ScenarioSpec
 from replay.synthetic import SyntheticScene
 from replay.tracks import RecordedScene, Recording, TrackFormat, Window, read_recording
 
+FrameHook = Callable[[int], None]
+
 # Who flies: how each drone plans, and what it observes.
 METHODS: dict[str, dict] = {
     "predictive": {"use_prediction": True, "planner": "aco"},  # the paper's experimental drone
@@ -76,11 +78,19 @@ def fly(
     return run_mission(frames, engine, KinematicVehicle(limits), on_step=on_step)
 
 
-def fly_method(scene: Scene, method: str, base: EngineConfig, truth: bool) -> MissionResult:
+def fly_method(
+    scene: Scene,
+    method: str,
+    base: EngineConfig,
+    truth: bool,
+    on_frame: FrameHook | None = None,
+) -> MissionResult:
     settings = dict(METHODS[method])
     observe_truth = settings.pop("truth", False) or truth
     clairvoyant = settings.pop("clairvoyant", False)
-    return fly(scene, base.replace(**settings), truth=observe_truth, clairvoyant=clairvoyant)
+    config = base.replace(**settings)
+    step = (lambda frame, _snap: on_frame(frame.index)) if on_frame else None
+    return fly(scene, config, truth=observe_truth, clairvoyant=clairvoyant, on_step=step)
 
 
 # The colony's iteration budget in experiments, in place of the live wall-clock budget: the same
@@ -124,9 +134,17 @@ def compare(
     base: EngineConfig,
     truth: bool,
     methods: Sequence[str] = ("predictive", "current_position"),
+    on_frame: Callable[[str, int], None] | None = None,
 ) -> dict[str, MissionResult]:
-    """Fly a fresh copy of the same seeded scene once per method."""
-    return {m: fly_method(scene_factory(), m, base, truth) for m in methods}
+    """Fly a fresh copy of the same seeded scene once per method; `on_frame(method, index)`
+    after every frame of each."""
+    return {
+        m: fly_method(
+            scene_factory(), m, base, truth,
+            on_frame=(lambda i, m=m: on_frame(m, i)) if on_frame else None,
+        )
+        for m in methods
+    }  # fmt: skip
 
 
 @dataclass(frozen=True)

@@ -15,13 +15,13 @@ import time
 from collections.abc import Callable
 from typing import Any, TextIO
 
-NOTICE_AFTER_S = 1.5  # a cached load takes about 1 s on a busy two-core machine: quiet then
+NOTICE_AFTER_S = 2.5  # a cached load takes 1-2 s on a busy two-core machine: quiet then
 
 # (what the step does, the module whose `compile_kernels` it runs)
 STEPS = (
-    ("compiling the KCF tracker's kernels", "pipeline.tracking"),
-    ("compiling the target forecast's kernels", "pipeline.forecast"),
-    ("compiling the tour planner's kernels", "pipeline.planner"),
+    ("preparing the KCF tracker's kernels", "pipeline.tracking"),
+    ("preparing the target forecast's kernels", "pipeline.forecast"),
+    ("preparing the tour planner's kernels", "pipeline.planner"),
 )
 
 
@@ -36,7 +36,10 @@ def prepare_kernels(*, tracker: bool = True, stream: TextIO | None = None) -> No
     loading = "loading the tracker, predictor and planner"
     modules = _timed(out, loading, _import, [m for _, m in steps])
     for k, ((what, _), module) in enumerate(zip(steps, modules, strict=True), 1):
-        note = f"{what} ({k}/{len(steps)}; first start only, numba caches them on disk)"
+        note = (
+            f"{what} ({k}/{len(steps)}): numba compiles them on the first start (about a "
+            "minute in all) and loads them from its disk cache after"
+        )
         _timed(out, note, module.compile_kernels)
 
 

@@ -6,11 +6,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from pipeline.errors import GcsError
-from replay.output_files import replacing, write_text
-from replay.plots import plot_paths
+from replay.output_files import write_text
+from replay.plots import Flight, plot_mission, plot_tracking_error
 
 if TYPE_CHECKING:
     from gcs.replay_run import ReplayOutcome
@@ -20,8 +19,9 @@ TRACKING_ERROR = "tracking_error.png"
 
 
 def write_report(folder: Path, outcome: ReplayOutcome) -> Path:
-    """report.md plus trajectories.png (drone and targets over the first frame) and, with
-    ground truth, tracking_error.png (centre error of each target over time)."""
+    """report.md plus trajectories.png (the paper's Fig. 4 layout: drone and estimated target
+    tracks in ground metres over the first frame) and, with ground truth, tracking_error.png
+    (centre error of each target over time). Target ids are the console's and the engine's."""
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -29,20 +29,19 @@ def write_report(folder: Path, outcome: ReplayOutcome) -> Path:
     s = outcome.summary
     figures = []
     if outcome.first_frame is not None:
-        tracks = {
-            tid: np.array([(e, n) for _, e, n in points])
-            for tid, points in outcome.target_tracks.items()
-        }
-        plot_paths(
+        tracks = {tid: np.array(points) for tid, points in outcome.target_tracks.items()}
+        t = s["mission_time_s"]
+        note = f"mission {t:.1f} s" if t is not None else "mission not finished"
+        plot_mission(
             folder / TRAJECTORIES,
-            outcome.first_frame,
-            {"drone": outcome.result.path},
             tracks,
+            [Flight.of("drone", outcome.result, note=note)],
             title=f"{Path(s['recording']).name}: drone path and estimated target tracks",
+            background=outcome.first_frame,
         )
         figures.append(("Trajectories", TRAJECTORIES))
     if outcome.tracking_errors:
-        _plot_errors(folder / TRACKING_ERROR, outcome.tracking_errors)
+        plot_tracking_error(folder / TRACKING_ERROR, outcome.tracking_errors)
         figures.append(("Tracking error", TRACKING_ERROR))
     path = folder / "report.md"
     write_text(path, _markdown(s, figures))
@@ -92,19 +91,3 @@ def _markdown(s: dict, figures: list[tuple[str, str]]) -> str:
     for title, name in figures:
         lines += [f"## {title}", "", f"![{title}]({name})", ""]
     return "\n".join(lines)
-
-
-def _plot_errors(out: Path, errors: dict[int, list[tuple[float, float]]]) -> None:
-    fig = Figure(figsize=(8, 4), dpi=110)
-    ax = fig.subplots()
-    for target_id, series in sorted(errors.items()):
-        t, err = np.array(series).T
-        ax.plot(t, err, lw=1.2, label=f"T{target_id}")
-    ax.axhline(20.0, color="black", ls="--", lw=0.8, label="20 px")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("centre error (px)")
-    ax.set_title("Tracker box centre against ground truth", fontsize=10)
-    ax.legend(fontsize=8, ncol=4)
-    fig.tight_layout()
-    with replacing(out) as temp:
-        fig.savefig(temp)

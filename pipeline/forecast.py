@@ -101,8 +101,9 @@ class KalmanForecast:
 class ClairvoyantForecast:
     """The true future trajectory of every target: an upper bound for experiments, never flight.
 
-    `tracks[i, k]` is truth target k's ground position at `times[i]` (a synthetic scene knows
-    them all in advance); each target's motion is the polyline through them.
+    `tracks[i, k]` is the ground position of truth target k + 1 (ids start at 1) at `times[i]`
+    (a synthetic scene knows them all in advance); each target's motion is the polyline through
+    them.
     """
 
     def __init__(self, times: np.ndarray, tracks: np.ndarray) -> None:
@@ -111,9 +112,9 @@ class ClairvoyantForecast:
     def motion(
         self, t: float, prediction: Prediction, truth_id: int | None, area: np.ndarray | None
     ) -> Motion:
-        if truth_id is None or not 0 <= truth_id < len(self._motions):
+        if truth_id is None or not 1 <= truth_id <= len(self._motions):
             raise ConfigError("the clairvoyant forecast needs targets bound to the scene's truth")
-        return self._motions[truth_id]
+        return self._motions[truth_id - 1]
 
 
 @nb.njit(cache=True)

@@ -42,6 +42,10 @@ class MissionResult:
     ended_by: str
     path: list[tuple[float, float, float]] = field(default_factory=list)  # (t, east, north)
     order_changes: list[tuple[int, tuple[int, ...]]] = field(default_factory=list)
+    # Where each target was caught: target id -> (time, east, north) of the drone at the visit
+    catches: dict[int, tuple[float, float, float]] = field(default_factory=dict)
+    # The first plan's intercept points (target id -> east, north): where the drone aimed
+    first_intercepts: dict[int, tuple[float, float]] = field(default_factory=dict)
 
     @property
     def completed(self) -> bool:
@@ -137,6 +141,8 @@ def run_mission(
     distance, count, ended_by = 0.0, 0, "source ended"
     telemetry: Telemetry | None = None
     last_order: tuple[int, ...] | None = None
+    catches: dict[int, tuple[float, float, float]] = {}
+    first_intercepts: dict[int, tuple[float, float]] = {}
     # the next frames are read while the engine works on this one
     ahead = prefetched(frames) if read_ahead else _unbuffered(frames)
     try:
@@ -154,6 +160,13 @@ def run_mission(
             if snap.mission is MissionState.ACTIVE and snap.order != last_order:  # while flying
                 order_changes.append((frame.index, snap.order))
                 last_order = snap.order
+                if not first_intercepts:
+                    first_intercepts = {
+                        s.target_id: s.intercept_point for s in snap.targets if s.intercept_point
+                    }
+            for s in snap.targets:
+                if s.visited_at is not None and s.target_id not in catches:
+                    catches[s.target_id] = (frame.timestamp, *telemetry.position)
             if on_step is not None:
                 pending = list(on_step(frame, snap) or ())
             if snap.mission in (MissionState.LANDING, MissionState.COMPLETE):
@@ -165,7 +178,17 @@ def run_mission(
     if telemetry is not None and engine.state in (MissionState.LANDING, MissionState.COMPLETE):
         landed = _land(vehicle, telemetry, landing_timeout_s, clock)
         ended_by = "complete" if landed and engine.summary().completed else "home"
-    return MissionResult(engine.summary(), distance, landed, count, ended_by, path, order_changes)
+    return MissionResult(
+        engine.summary(),
+        distance,
+        landed,
+        count,
+        ended_by,
+        path,
+        order_changes,
+        catches,
+        first_intercepts,
+    )
 
 
 def _unbuffered(frames: Iterable[Frame]) -> Generator[Frame, None, None]:

@@ -22,7 +22,6 @@ still gives the same bytes.
 
 from __future__ import annotations
 
-import colorsys
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from importlib.metadata import PackageNotFoundError, version
@@ -85,6 +84,7 @@ from replay.mcap_channels import (
     truth_to_json,
 )
 from replay.output_files import partial_path
+from replay.palette import target_colour_unit
 from replay.video_encode import AccessUnit, AccessUnitEncoder
 
 Point = tuple[float, float]
@@ -98,8 +98,8 @@ def software_version() -> str:
 
 
 def track_color(track_id: int, alpha: float = 1.0) -> Color:
-    """A stable, well-separated colour per id: hues stepped by the golden ratio."""
-    r, g, b = colorsys.hsv_to_rgb((track_id * 0.618033988749895) % 1.0, 0.85, 1.0)
+    """The target's colour in the console and the plots (`replay.palette`), for Foxglove."""
+    r, g, b = target_colour_unit(track_id)
     return Color(r=r, g=g, b=b, a=alpha)
 
 

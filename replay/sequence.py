@@ -72,7 +72,7 @@ def _truth(
     in_frame = 0 <= cx < shape[1] and 0 <= cy < shape[0]
     return (
         TruthTarget(
-            target_id=0,
+            target_id=1,  # the sequence's one target, id 1 as the tracker's first
             box=box,
             velocity_px=(vx, vy),
             position_m=(float(pos[0]), float(pos[1])),

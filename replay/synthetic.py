@@ -267,7 +267,7 @@ class SyntheticScene:
             cx, cy = centre[k]
             out.append(
                 TruthTarget(
-                    target_id=k,
+                    target_id=k + 1,  # ids start at 1, as the tracker's and the console's
                     box=box,
                     velocity_px=(float(ve / s - drift[0]), float(-vn / s - drift[1])),
                     position_m=(float(self._pos[i, k, 0]), float(self._pos[i, k, 1])),

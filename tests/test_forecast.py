@@ -99,7 +99,7 @@ def test_clairvoyant_forecast_is_the_scenes_truth_at_future_frames() -> None:
             assert motion.at(scene.times[i]) == pytest.approx(truth.position_m, abs=1e-9)
     # between frames it moves on the straight line joining them
     k, t = 2, 0.5 * (scene.times[now] + scene.times[now + 1])
-    mid = forecast.motion(t, pred, k, None).at(t)
+    mid = forecast.motion(t, pred, k + 1, None).at(t)  # truth ids start at 1
     ends = scene.trajectories()[now : now + 2, k]
     assert mid == pytest.approx(ends.mean(axis=0))
     with pytest.raises(ConfigError):

@@ -16,22 +16,51 @@ from gcs import __version__
 from replay.output_files import write_text
 
 
-def print_table(title: str, columns: Sequence[str], rows: Sequence[Sequence[Any]]) -> None:
-    """Print rows under a title; floats get 4 significant digits, None prints as a dash."""
+def print_table(
+    title: str,
+    columns: Sequence[str],
+    rows: Sequence[Sequence[Any]],
+    explain: Mapping[str, str] | None = None,
+) -> None:
+    """Print rows under a title, one precision per column, and what each column means.
+
+    A column of floats gets the decimals that give its largest value 4 significant digits
+    (at most 3), so 5.3 and 7.733 print as 5.300 and 7.733, never side by side; None prints
+    as a dash. `explain` (column -> meaning) is printed under the table, one line a column.
+    """
     table = Table(title=title, title_justify="left")
     for col in columns:
         table.add_column(col, justify="left" if col == columns[0] else "right")
-    for row in rows:
-        table.add_row(*(cell(v) for v in row))
-    Console(width=max(100, 14 * len(columns))).print(table)
+    decimals = [_decimals([row[k] for row in rows]) for k in range(len(columns))]
+    cells = [[cell(v, d) for v, d in zip(row, decimals, strict=True)] for row in rows]
+    for row in cells:
+        table.add_row(*row)
+    widths = [max(len(c), *(len(r[k]) for r in cells)) for k, c in enumerate(columns)]
+    console = Console(width=max(100, sum(widths) + 3 * len(columns) + 1))  # rows never wrap
+    console.print(table)
+    for col, meaning in (explain or {}).items():
+        console.print(f"  {col}: {meaning}", highlight=False)
 
 
-def cell(value: Any) -> str:
-    """A table cell: floats to 4 significant digits, None as a dash."""
+def _decimals(values: Sequence[Any]) -> int:
+    """Decimals for a column: 4 significant digits on its largest finite float, 0 to 3."""
+    floats = [abs(v) for v in values if isinstance(v, float) and math.isfinite(v)]
+    if not floats:
+        return 3
+    top = max(floats)
+    digits = 1 if top < 1 else math.floor(math.log10(top)) + 1
+    return max(0, min(3, 4 - digits))
+
+
+def cell(value: Any, decimals: int | None = None) -> str:
+    """A table cell: floats with `decimals` (a column's, see `_decimals`), or to 4 significant
+    digits when none is given; None as a dash."""
     if value is None:
         return "-"
     if isinstance(value, float):
-        return "nan" if math.isnan(value) else f"{value:.4g}"
+        if math.isnan(value):
+            return "nan"
+        return f"{value:.4g}" if decimals is None else f"{value:.{decimals}f}"
     return str(value)
 
 

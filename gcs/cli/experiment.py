@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
+import sys
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -103,10 +106,12 @@ def _register_tracks(kinds: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    png = getattr(args, "png", None)
     check_outputs(
         {
             "--json": args.json,
-            "--png": getattr(args, "png", None),
+            "--png": png,
+            "--png (order panels)": _orders_png(png, args),
             "--resume": getattr(args, "resume", None),
         },
         [getattr(args, "config", None)],
@@ -127,8 +132,12 @@ def run(args: argparse.Namespace) -> int:
     from replay.synthetic import SyntheticScene
 
     spec = load_scenario(args.experiment)
-    results = compare(lambda: SyntheticScene(spec, args.seed), paper_config(spec), _on_truth(args))
     scene = SyntheticScene(spec, args.seed)
+    with _drones_progress(len(scene)) as on_frame:
+        results = compare(
+            lambda: SyntheticScene(spec, args.seed), paper_config(spec), _on_truth(args),
+            on_frame=on_frame,
+        )  # fmt: skip
     single = args.experiment == "paper-single"
     rows, figures = [], {}
     for method, result in results.items():
@@ -157,7 +166,7 @@ def run(args: argparse.Namespace) -> int:
                 s.mission_time_s,
                 result.distance_m,
                 f"{s.targets_visited}/{s.targets_total}",
-                len(changes) - 1,
+                max(0, len(changes) - 1),
             ]
         )
     cols = ["drone", "reach s", "reach path m", "mission s", "distance m", "visited", "reorders"]
@@ -165,21 +174,67 @@ def run(args: argparse.Namespace) -> int:
         f"{args.experiment} seed {args.seed} ({'ground truth' if _on_truth(args) else 'tracker'})",
         cols,
         rows,
+        explain=PAPER_COLUMNS,
     )
     for method, row in figures.items():
-        changes = ", ".join(f"frame {c['frame']}: {c['order']}" for c in row["order_changes"])
-        print(f"{LABELS[method]} visiting order: {changes}")
+        changes = ", ".join(
+            f"frame {c['frame']}: {' -> '.join(map(str, c['order']))}" for c in row["order_changes"]
+        )
+        print(f"{LABELS[method]} visiting order (target ids): {changes}")
     a, b = figures["predictive"], figures["current_position"]
     key = "reach_time_s" if single else "mission_time_s"
     if a[key] and b[key]:
         saved = 100.0 * (b[key] - a[key]) / b[key]
         print(f"prediction saves {saved:.1f} % of the {'time to reach' if single else 'mission'}")
         figures["saving_percent"] = saved
-    if args.png:
-        _draw(args.png, scene, results, args.experiment)
-        print(f"paths drawn to {args.png}")
+    if png:
+        for path in _draw(png, _orders_png(png, args), scene, results, args.experiment):
+            print(f"figure: {path}")
     write_json(args.json, {"experiment": args.experiment, "seed": args.seed, **figures})
     return 0
+
+
+PAPER_COLUMNS = {
+    "reach s": "mission time when the drone caught its first target (the paper's Fig. 4 figure)",
+    "reach path m": "distance flown until then",
+    "mission s": "take-off to home again, every target visited (- : it did not get home)",
+    "distance m": "the whole flight's length",
+    "visited": "targets caught of those marked",
+    "reorders": "times the planned visiting order changed in flight (visits taken out; Fig. 5)",
+}
+
+
+def _orders_png(png: Path | None, args: argparse.Namespace) -> Path | None:
+    """paper-multi's second figure (Fig. 5, the order panels) beside --png: NAME-orders.png."""
+    if png is None or args.experiment != "paper-multi":
+        return None
+    return png.with_name(f"{png.stem}-orders{png.suffix}")
+
+
+@contextlib.contextmanager
+def _drones_progress(frames: int) -> Iterator[Callable[[str, int], None]]:
+    """A progress bar per drone on a terminal (stderr); a line per drone otherwise."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+    console = Console(stderr=True)
+    if not console.is_terminal:
+        seen: set[str] = set()
+
+        def say(method: str, _index: int) -> None:
+            if method not in seen:
+                seen.add(method)
+                print(f"experiment: flying the {LABELS[method]} drone", file=sys.stderr)
+
+        yield say
+        return
+    bar = Progress(
+        TextColumn("{task.description:<36}"), BarColumn(), MofNCompleteColumn(),
+        TextColumn("frames"), console=console, transient=True,
+    )  # fmt: skip
+    tasks = {m: bar.add_task(LABELS[m], total=frames) for m in LABELS}
+    with bar:
+        yield lambda method, index: bar.update(tasks[method], completed=index + 1)
 
 
 def _order_changes(result: MissionResult) -> list[tuple[int, tuple[int, ...]]]:
@@ -196,21 +251,50 @@ def _pending(previous: tuple[int, ...], order: tuple[int, ...]) -> bool:
     return tuple(t for t in previous if t in order) != order
 
 
-def _draw(png: Path, scene: SyntheticScene, results: dict[str, MissionResult], title: str) -> None:
+def _draw(
+    png: Path,
+    orders_png: Path | None,
+    scene: SyntheticScene,
+    results: dict[str, MissionResult],
+    title: str,
+) -> list[Path]:
+    """Fig. 4's layout to `png`; for paper-multi also Fig. 5's (order panels) to `orders_png`."""
     import numpy as np
 
-    from replay.plots import plot_paths
+    from replay.plots import Flight, plot_mission, plot_order_panels
 
     last = min(len(scene) - 1, max(r.frames for r in results.values()))
+    times = np.asarray(scene.times)
     tracks = {}
     if scene.spec.target_count:
-        pos = np.array([[t.position_m for t in scene.truth(i)] for i in range(last + 1)])
-        tracks = {k: pos[:, k] for k in range(pos.shape[1])}
-    paths = {LABELS[m]: r.path for m, r in results.items()}
-    notes = {
-        LABELS[m]: f"{r.summary.mission_time_s or float('nan'):.1f} s" for m, r in results.items()
-    }
-    plot_paths(png, scene.frame(0), paths, tracks, f"{title}: drone paths and target tracks", notes)
+        pos = scene.trajectories()[: last + 1]
+        tracks = {
+            k + 1: np.column_stack([times[: last + 1], pos[:, k]]) for k in range(pos.shape[1])
+        }  # truth ids start at 1, as the engine's marks in truth order
+    flights = []
+    for method, result in results.items():
+        t = result.summary.mission_time_s
+        note = f"mission {t:.1f} s" if t is not None else "did not get home"
+        flights.append(Flight.of(LABELS[method], result, times, note))
+    plot_mission(png, tracks, flights, f"{title}: drone paths and target tracks", scene.frame(0))
+    if orders_png is None:
+        return [png]
+    moments = _moments(results, times)
+    plot_order_panels(orders_png, tracks, flights, moments, f"{title}: visiting order over time")
+    return [png, orders_png]
+
+
+def _moments(results: dict[str, MissionResult], times, panels: int = 4) -> list[float]:
+    """The panels' times: the first plan, then moments the experimental drone changed its order
+    (the paper's frames 50, 70 and 90 were such), spread over the flight, at most `panels`."""
+    changes = [f for f, _ in _order_changes(results["predictive"])]
+    if not changes:
+        return [float(times[0])]
+    rest = changes[1:]
+    if len(rest) > panels - 1:
+        step = (len(rest) - 1) / (panels - 2)
+        rest = [rest[round(j * step)] for j in range(panels - 1)]
+    return [float(times[f]) for f in (changes[0], *rest)]
 
 
 def _monte_carlo(args: argparse.Namespace) -> int:

@@ -16,34 +16,20 @@ from rich.segment import Segment
 from rich.style import Style
 from textual.strip import Strip
 
-Rgb = tuple[int, int, int]
+from replay.palette import Rgb, target_colour
+
+__all__ = ["Rgb", "target_colour"]  # the console's colours are every output's (replay.palette)
+
 UPPER_HALF = "▀"
 _STYLE_CACHE: dict[tuple[int, int, int], Style] = {}
 _CACHE_LIMIT = 65536
 
-# Ten colours that stay apart on terrain and on the dark map, one per target id (mod 10).
-PALETTE: tuple[Rgb, ...] = (
-    (255, 90, 90),
-    (80, 200, 255),
-    (120, 255, 120),
-    (255, 170, 40),
-    (220, 120, 255),
-    (255, 255, 90),
-    (60, 255, 220),
-    (255, 120, 200),
-    (170, 200, 60),
-    (150, 160, 255),
-)
 LOST: Rgb = (255, 60, 0)
 DIM: Rgb = (140, 140, 140)
 DRONE: Rgb = (255, 255, 255)
 PATH: Rgb = (255, 220, 0)
 SELECTION: Rgb = (255, 255, 255)
 BACKGROUND: Rgb = (12, 12, 16)  # around the letterboxed video
-
-
-def target_colour(target_id: int) -> Rgb:
-    return PALETTE[target_id % len(PALETTE)]
 
 
 def _style(fg: int, bg: int, bold: bool = False) -> Style:

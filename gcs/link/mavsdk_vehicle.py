@@ -52,6 +52,14 @@ _AUTOPILOT_OVERRIDES = (Override.RETURN, Override.LAND, Override.ABORT)
 T = TypeVar("T")
 
 
+# What MAVSDK's add_any_connection accepts, said when it refuses a URL
+URL_FORMS = (
+    "accepted forms: udpin://IP:PORT (listen, as for PX4 SITL: udpin://0.0.0.0:14540), "
+    "udpout://HOST:PORT (send to), tcpin://IP:PORT, tcpout://HOST:PORT, "
+    "serial:///dev/ttyUSB0:57600"
+)
+
+
 @dataclass(frozen=True)
 class LinkConfig:
     """Where the vehicle is and how the link behaves; times are wall-clock seconds."""
@@ -349,7 +357,7 @@ class MavsdkVehicle:
             await mavsdk.add_any_connection(cfg.url)
         except MavsdkError as exc:
             mavsdk.destroy()
-            raise VehicleError(f"cannot open {cfg.url}: {exc}") from None
+            raise VehicleError(f"cannot open {cfg.url}: {exc}; {URL_FORMS}") from None
         system = await mavsdk.first_autopilot(timeout_s=cfg.connect_timeout_s)
         if system is None:
             mavsdk.destroy()
