@@ -303,6 +303,23 @@ class MissionEngine:
         ):
             self._go_home("every reachable target done: returning home")
 
+    def _landed_event(self) -> None:
+        """"mission complete" only when every marked target was visited; otherwise the mission
+        ended early, and the event says how far it got and why (the operator's return, targets
+        lost or unreachable), so no face reports an early return as a complete mission."""
+        total, visited = len(self.book.targets), len(self._visited)
+        if visited == total:
+            self._event("mission-complete", "landed: mission complete", visited=visited)
+            return
+        why = self._abort_reason or "the other targets were lost or unreachable"
+        self._event(
+            "mission-ended-early",
+            f"landed: ended early, {visited} of {total} visited ({why})",
+            visited=visited,
+            total=total,
+            reason=why,
+        )
+
     def _go_home(self, message: str) -> None:
         self.state, self._plan = MissionState.RETURNING, None
         self._event("returning", message)
@@ -405,7 +422,7 @@ class MissionEngine:
         if self.state is MissionState.LANDING:
             if not telemetry.in_air and telemetry.altitude < 0.5:
                 self.state = MissionState.COMPLETE
-                self._event("mission-complete", "landed: mission complete")
+                self._landed_event()
             return Command(CommandKind.LAND)
         if self.state is not MissionState.ACTIVE or not self._plan or not self._plan.order:
             return Command(CommandKind.HOLD)

@@ -497,7 +497,7 @@ def test_a_live_vehicle_loop_that_falls_behind_skips_video_to_keep_up() -> None:
     after = session.latest()
     assert after.video_s == pytest.approx(before.video_s + 3.0, abs=0.1)
     assert after.snapshot.time == pytest.approx(before.snapshot.time + 3.0, abs=0.1)
-    assert any("skipping video" in line.text for line in session.drain())
+    assert any("slower than real time" in line.text for line in session.drain())
     replay = make_session(playing=True, truth=True)  # the in-process drone waits for the loop
     replay.clock = clock()
     replay.tick()

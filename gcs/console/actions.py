@@ -28,7 +28,8 @@ ACTIONS: tuple[OperatorAction, ...] = (
         "Mark a target",
         "Selection box on the video: arrows move, "
         "shift+arrows or +/- resize, enter confirms, escape cancels. Or drag a box "
-        "with the mouse.",
+        "with the mouse. Not once the video has ended.",
+        "mark",
     ),
     OperatorAction(
         "delete",
@@ -130,6 +131,14 @@ ACTIONS: tuple[OperatorAction, ...] = (
         "Double the replay speed (up to x8).",
         "speed",
         footer=False,
+    ),
+    OperatorAction(
+        "cycle_panes",
+        "w",
+        "panes",
+        "Switch panes",
+        "On a small terminal: show the map in place of the targets (under 100 columns), then the "
+        "events in place of the plan (under 30 rows), then back.",
     ),
     OperatorAction("help", "question_mark,f1", "help", "Help", "Show the keys and what they do."),
     OperatorAction("quit", "q", "quit", "Quit", "Stop the mission loop and exit."),

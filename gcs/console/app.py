@@ -41,12 +41,19 @@ from pipeline.engine import (
 
 UI_HZ = 15.0  # video, map and status line
 TEXT_HZ = 2.0  # the text panes: a table update re-renders it whole (a third of a refresh at 4 Hz)
-NARROW = 100  # below this many columns the map pane folds away
-SHORT = 30  # below this many rows the event log folds away
+NARROW = 100  # below this many columns the map shares its place with the targets (w switches)
+SHORT = 30  # below this many rows the event log shares its place with the plan (w switches)
+LARGE = (160, 50)  # from this many columns and rows the panes grow
+PANES = ("", "pane-map", "pane-log")  # what w cycles through on a small terminal
+FOOTER_FIRST = ("help", "quit")  # a narrow footer is cut from the right: these stay in view
 
 
 class ConsoleApp(App[None]):
-    """Video, map, targets, vehicle, plan and log around one mission session."""
+    """Video, map, targets, vehicle, plan and log around one mission session.
+
+    Notices (toasts) stack at the top left, over the picture and never over a text pane, so no
+    state the operator reads is hidden; each is also a line of the event log.
+    """
 
     TITLE = "uavgcs console"
     COMMANDS = App.COMMANDS | {OperatorCommands}
@@ -64,12 +71,21 @@ class ConsoleApp(App[None]):
     Screen.narrow #map { display: none; }
     Screen.narrow #side { width: 42; }
     Screen.narrow #targets { height: 1fr; }
+    Screen.narrow.pane-map #map { display: block; }
+    Screen.narrow.pane-map #targets { display: none; }
     Screen.short #log { display: none; }
     Screen.short #bottom { height: 7; }
+    Screen.short.pane-log #log { display: block; }
+    Screen.short.pane-log #plan { display: none; }
+    Screen.large #targets { height: 1fr; }
+    Screen.large #map { height: 2fr; }
+    Screen.large #bottom { height: 12; }
+    ToastRack { dock: top; align: left top; margin-top: 2; margin-bottom: 0; }
+    Toast { max-width: 44; }
     """
     BINDINGS: ClassVar[list[BindingType]] = [
         Binding(a.keys, a.action, a.label, show=a.footer, priority=a.action == "quit")
-        for a in ACTIONS
+        for a in sorted(ACTIONS, key=lambda a: a.action not in FOOTER_FIRST)
     ]
 
     def __init__(
@@ -93,6 +109,7 @@ class ConsoleApp(App[None]):
         self._shown = -1
         self._text_shown = -math.inf
         self.view: SessionView | None = None
+        self._pane = 0  # index into PANES
 
     def compose(self) -> ComposeResult:
         yield StatusLine(id="status")
@@ -159,6 +176,27 @@ class ConsoleApp(App[None]):
     def _fold(self, width: int, height: int) -> None:
         self.screen.set_class(width < NARROW, "narrow")
         self.screen.set_class(height < SHORT, "short")
+        self.screen.set_class(width >= LARGE[0] and height >= LARGE[1], "large")
+
+    def action_cycle_panes(self) -> None:
+        """On a small terminal: targets -> map (narrow) -> events (short) -> targets."""
+        small = [p for p in PANES if self._pane_fits(p)]
+        if len(small) == 1:
+            self.notify("every pane is on the screen already", timeout=2)
+            return
+        current = PANES[self._pane] if PANES[self._pane] in small else ""
+        nxt = small[(small.index(current) + 1) % len(small)]
+        for name in PANES[1:]:
+            self.screen.set_class(name == nxt, name)
+        self._pane = PANES.index(nxt)
+
+    def _pane_fits(self, pane: str) -> bool:
+        """Whether `pane` is one w switches to at this size (it only swaps what is folded)."""
+        if pane == "pane-map":
+            return self.size.width < NARROW
+        if pane == "pane-log":
+            return self.size.height < SHORT
+        return True
 
     # -- the view --------------------------------------------------------------------------------
 
@@ -205,12 +243,16 @@ class ConsoleApp(App[None]):
     # -- operator actions ------------------------------------------------------------------------
 
     def on_video_pane_marked(self, message: VideoPane.Marked) -> None:
+        if self._refused("mark"):
+            return
         self.session.act(AddTarget(message.box))
         self.notify(f"target marked at ({message.box.x:.0f}, {message.box.y:.0f})", timeout=2)
 
     def action_mark(self) -> None:
         if self.view is None:
             self.notify("no picture yet", severity="warning")
+            return
+        if self._refused("mark"):
             return
         self.query_one(VideoPane).begin_selection()
 

@@ -32,9 +32,13 @@ VIDEO_KEYS = (
 )
 
 LEGEND = (
-    "Video and map: coloured box = tracked target (dashed orange: lost), + = planned "
-    "intercept point with its place in the order, yellow line = planned path, ◆ = drone, "
-    "H = home; map ellipses are 2-sigma position uncertainty."
+    "Video and map: a coloured box is a tracked target, labelled with its id (the same id and "
+    "colour in the tables, the events, the recordings and the plots); 3? = target 3 lost (dashed "
+    "orange box); 3✓ = target 3 visited (grey); + = where the plan meets the target, #2 = its "
+    "place in the tour (2nd to visit), never an id; yellow line = planned path; ◆ = drone; "
+    "H = home. Map ellipses are 2-sigma position uncertainty. Targets table: # = tour place, "
+    "eta = seconds to the intercept. Plan: order in target ids, next first; changes = re-plans "
+    "that adopted a new order."
 )
 
 

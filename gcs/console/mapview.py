@@ -81,7 +81,7 @@ def draw_map(view: SessionView, cols: int, rows: int) -> tuple[Canvas, int]:
         if t.intercept_point is not None and t.order_index is not None:
             ix, iy = px(t.intercept_point)
             canvas.cross(ix, iy, colour)
-            canvas.text(ix - 2, iy, str(t.order_index + 1), render.PATH)
+            canvas.text(ix - 2, iy, f"#{t.order_index + 1}", render.PATH)
     hx, hy = px((0.0, 0.0))
     canvas.text(hx, hy, "H", render.PATH)
     dx, dy = px(snap.telemetry.position)

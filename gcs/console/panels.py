@@ -9,7 +9,9 @@ from rich.text import Text
 from textual.widgets import DataTable, RichLog, Static
 
 from gcs.console.session import LogLine, SessionView
+from gcs.console.status import mission_status
 from pipeline.engine import MissionState, TargetState
+from pipeline.snapshot import Replan
 
 STATE_STYLE = {
     TargetState.TRACKING: "green",
@@ -18,15 +20,6 @@ STATE_STYLE = {
     TargetState.STALE: "red",
     TargetState.UNREACHABLE: "bold red",
     TargetState.VISITED: "dim",
-}
-MISSION_STYLE = {
-    MissionState.IDLE: "cyan",
-    MissionState.ACTIVE: "bold green",
-    MissionState.HELD: "bold yellow",
-    MissionState.PAUSED: "bold white on red",
-    MissionState.RETURNING: "bold magenta",
-    MissionState.LANDING: "magenta",
-    MissionState.COMPLETE: "bold cyan",
 }
 LOG_STYLE = {"information": "", "warning": "yellow", "error": "bold red"}
 
@@ -100,39 +93,79 @@ class VehiclePane(Static):
 
 
 class PlanPane(Static):
+    """The tour in target ids, time home, and what re-planning did, in words.
+
+    While the mission is idle or held the engine keeps re-planning on predictions that wobble,
+    and its order can flip every second; the pane shows a new order only once it has held for
+    `STEADY_S` (or the targets changed), so what the operator reads stays put. In flight it
+    shows the engine's order as it is.
+    """
+
     DEFAULT_CSS = "PlanPane { border: round $primary; height: auto; }"
+    STEADY_S = 2.0
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(**kwargs)
+        self._shown: tuple[int, ...] = ()
+        self._next: tuple[tuple[int, ...], float] = ((), 0.0)
 
     def show(self, view: SessionView) -> None:
         snap = view.snapshot
         plan = snap.plan
+        order = self._steady(plan.order if plan else (), snap.mission, snap.time)
         grid = Table.grid(padding=(0, 1))
         grid.add_column(style="dim")
         grid.add_column()
-        order = " → ".join(str(i) for i in plan.order) if plan and plan.order else "-"
-        grid.add_row("order", order)
+        grid.add_row("order", " → ".join(str(i) for i in order) if order else "-")
         if plan is not None:
             left = plan.mission_time - snap.time
             grid.add_row("home in", f"{_num(left, '.1f', ' s')}   tour {plan.tour_length_m:.0f} m")
             if plan.unreachable:
                 grid.add_row("out", ", ".join(map(str, plan.unreachable)))
-        replan = snap.last_replan
-        last = "-"
-        if replan is not None:
-            gain = "" if replan.gain_s is None else f", {replan.gain_s:+.2f} s"
-            last = f"{replan.reason}{gain}" + ("" if replan.switched else " (kept)")
-        grid.add_row("replans", f"{snap.replans}  last: {last}")
+        grid.add_row("changes", f"{view.order_changes} new orders in {snap.replans} re-plans")
+        grid.add_row("last", replan_words(snap.last_replan))
         self.update(grid, layout=False)  # fixed size: no relayout of the screen
+
+    def _steady(self, order: tuple[int, ...], mission: MissionState, now: float):
+        if mission not in (MissionState.IDLE, MissionState.HELD) or set(order) != set(self._shown):
+            self._shown, self._next = order, (order, now)
+        elif order != self._shown:
+            if order != self._next[0]:
+                self._next = (order, now)
+            elif now - self._next[1] >= self.STEADY_S:
+                self._shown = order
+        return self._shown
+
+
+def replan_words(replan: Replan | None) -> str:
+    """The last re-plan as a sentence: its gain as "N s quicker", a kept order said why."""
+    if replan is None:
+        return "-"
+    gain = replan.gain_s
+    if replan.switched:
+        if replan.new_order == replan.old_order:
+            return f"same order ({replan.reason})"
+        quicker = f": {gain:.1f} s quicker" if gain is not None else ""
+        return f"new order ({replan.reason}){quicker}"
+    first = replan.old_order[0] if replan.old_order else None
+    if first is not None and replan.new_order[:1] != (first,) and gain is not None and gain > 0:
+        # the policy's commitment: the drone stays on the target it is about to catch
+        return f"stays on target {first} ({replan.decision}); the other order: {gain:.1f} s quicker"
+    return f"order kept ({replan.decision})"
 
 
 class StatusLine(Static):
-    """Mission state, replay position and speed in one line."""
+    """Mission state (`status.mission_status`), replay position and speed in one line."""
 
     DEFAULT_CSS = "StatusLine { height: 1; background: $panel; padding: 0 1; }"
 
     def show(self, view: SessionView) -> None:
         snap = view.snapshot
-        text = Text()
-        text.append(f" {snap.mission.value.upper()} ", MISSION_STYLE.get(snap.mission, ""))
+        status = mission_status(view)
+        text = Text(no_wrap=True, overflow="ellipsis")
+        text.append(f" {status.label} ", status.style)
+        if status.detail:
+            text.append(f" {status.detail}", "bold")
         play = "▶" if view.playing else "⏸"
         text.append(f"  {play} x{view.speed:g}  ")
         total = f"/{view.duration_s:.1f}" if view.duration_s else ""

@@ -46,7 +46,7 @@ def paint(
         if m.intercept is not None:
             ix, iy = px((m.intercept.x, m.intercept.y))
             render.cross(out, ix, iy, m.colour, r=4 * t, thickness=t)
-            _label(out, ix + 5 * t, iy + 4 * t, f"{m.intercept.order}", render.PATH, font)
+            _label(out, ix + 5 * t, iy + 4 * t, f"#{m.intercept.order}", render.PATH, font)
     hx, hy = px(marks.home)
     _label(out, hx - 4 * t, hy + 4 * t, "H", render.PATH, font)
     dx, dy = px(marks.drone)

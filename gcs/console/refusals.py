@@ -29,6 +29,7 @@ class Unavailable(enum.Enum):
     NO_CONNECTION_NEEDED = "no-connection-needed"  # the in-process drone
     ALREADY_CONNECTED = "already-connected"
     FIXED_SPEED = "fixed-speed"  # a live vehicle's clock sets the replay speed
+    VIDEO_ENDED = "video-ended"  # nothing moves on the last picture: no target to track
 
 
 @dataclass(frozen=True)
@@ -49,6 +50,7 @@ class ConsoleState:
     busy: str | None  # the vehicle operation in flight ("take-off", "connect", ...)
     live: bool  # a live vehicle (not the in-process drone)
     fixed_speed: float | None  # the replay speed a live vehicle imposes
+    ended: bool = False  # the video has ended: its last picture is held
 
 
 def active_targets(snap: Snapshot) -> int:
@@ -99,6 +101,9 @@ def refusal(what: str, state: ConsoleState) -> NotNow | None:
     if what == "speed" and state.fixed_speed is not None:
         message = f"the replay runs at x{state.fixed_speed:g} with a live vehicle"
         return NotNow(Unavailable.FIXED_SPEED, message)
+    if what == "mark" and state.ended:
+        message = "the video has ended: seek back ([) to mark a target on a moving picture"
+        return NotNow(Unavailable.VIDEO_ENDED, message)
     if what == "delete" and not (snap and snap.targets):
         return NotNow(Unavailable.NO_TARGETS, "no target to delete")
     return None

@@ -45,6 +45,10 @@ SPEEDS = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0)
 TRAIL_POINTS = 400
 TRAIL_SPACING_S = 0.2
 CATCH_UP_S = 0.5  # a live vehicle's loop this far behind the wall clock skips video to catch up
+# Skipping is normal for a moment (the first frames, a cold plan); the operator is warned only when
+# it is sustained: this much video skipped within the last SKIP_WINDOW_S of mission time.
+SKIP_WARN_S = 2.0
+SKIP_WINDOW_S = 10.0
 FLYING_STATES = (MissionState.ACTIVE, MissionState.HELD, MissionState.RETURNING)
 WARNING_EVENTS = ("link-lost", "action-refused")  # engine events the operator is warned of
 
@@ -76,6 +80,9 @@ class SessionView:
     link_name: str
     busy: str | None  # a vehicle operation in flight ("take-off", "connect", ...)
     ended: bool  # the source has no more frames
+    landing: bool = False  # the operator's land is in force (the engine's commands wait)
+    end_reason: str | None = None  # why the drone was sent home, once it was
+    order_changes: int = 0  # re-plans that adopted a different visiting order
 
 
 class MissionSession:
@@ -114,6 +121,11 @@ class MissionSession:
         self._step_once = not playing  # a paused session still shows its first frame
         self.ops = VehicleOps(link, self._say)
         self._skipped_s = 0.0  # video skipped to keep pace with a live vehicle
+        self._skips: deque[tuple[float, float]] = deque()  # (mission time, seconds skipped)
+        self._warned_skip_at = -math.inf
+        self._end_reason: str | None = None
+        self._order_changes = 0
+        self._last_replan: object | None = None
 
     # -- requests from the UI (any thread) -------------------------------------------------------
 
@@ -186,6 +198,7 @@ class MissionSession:
         view = self._latest
         state = refusals.ConsoleState(
             snapshot=view.snapshot if view else None,
+            ended=view is not None and view.ended,
             linked=view is not None and view.link in ("connected", "in-process"),
             connected=view is not None and view.link == "connected",
             busy=view.busy if view else None,
@@ -258,9 +271,21 @@ class MissionSession:
         if behind < CATCH_UP_S or self._frame is None:
             return
         self.feed.seek(self._frame.timestamp + behind)  # not a seek: the clock jumps with it
-        if not self._skipped_s:
-            self._say("source", "the loop is slower than real time: skipping video", "warning")
         self._skipped_s += behind
+        now = self._last_t
+        self._skips.append((now, behind))
+        while self._skips and self._skips[0][0] < now - SKIP_WINDOW_S:
+            self._skips.popleft()
+        recent = sum(s for _, s in self._skips)
+        if recent >= SKIP_WARN_S and now - self._warned_skip_at >= 60.0:
+            self._warned_skip_at = now
+            self._say(
+                "source",
+                f"tracking is slower than real time: {recent:.1f} s of video skipped in the "
+                f"last {SKIP_WINDOW_S:g} s to keep up with the drone (targets can be lost on "
+                "skipped frames; fewer targets or a faster machine help)",
+                "warning",
+            )
 
     def _frame_interval(self) -> float:
         fps = getattr(self.feed, "fps", None)
@@ -279,6 +304,7 @@ class MissionSession:
             snap = self._latest.snapshot if self._latest else None
             if snap is None or snap.mission not in (*FLYING_STATES, MissionState.LANDING):
                 self.playing = False
+                self._republish()  # the screen (and the refusals) learn that the video ended
                 return None
             frame = self._frame
         assert frame is not None
@@ -320,6 +346,13 @@ class MissionSession:
         for event in snap.events:
             severity = "warning" if event.kind in WARNING_EVENTS else "information"
             self._say(event.kind, event.message, severity, event.time)
+            if event.kind in ("returning", "mission-ended-early") and self._end_reason is None:
+                self._end_reason = str(event.data.get("reason", event.message))
+        replan = snap.last_replan
+        if replan is not None and replan is not self._last_replan:
+            self._last_replan = replan
+            if replan.switched and replan.old_order and replan.new_order != replan.old_order:
+                self._order_changes += 1
         for text in self.link.messages():
             self._say("vehicle", text)
         if frame.timestamp - self._trail_t >= TRAIL_SPACING_S:
@@ -348,6 +381,9 @@ class MissionSession:
             link_name=self.link.name,
             busy=busy,
             ended=self._ended,
+            landing=self.ops.landing,
+            end_reason=self._end_reason,
+            order_changes=self._order_changes,
         )
 
     def _republish(self) -> None:

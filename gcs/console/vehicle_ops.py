@@ -59,6 +59,11 @@ class VehicleOps:
         self._landing = True
         self._start("land", self.link.land)
 
+    @property
+    def landing(self) -> bool:
+        """The operator's land is in force: the engine's commands wait until it is lifted."""
+        return self._landing
+
     def lift_landing(self) -> None:
         """The operator gave the mission back (removed a target, sent it home)."""
         self._landing = False

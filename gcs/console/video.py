@@ -67,7 +67,7 @@ def paint_cells(
         if m.intercept is not None:
             ix, iy = px((m.intercept.x, m.intercept.y))
             canvas.cross(ix, iy, m.colour)
-            canvas.text(ix + 2, iy, f"{m.intercept.order}", render.PATH)
+            canvas.text(ix + 2, iy, f"#{m.intercept.order}", render.PATH)
     hx, hy = px(marks.home)
     canvas.text(hx, hy, "H", render.PATH)
     dx, dy = px(marks.drone)
@@ -87,15 +87,17 @@ class VideoPane(Widget, can_focus=True):
     VideoPane:focus { border: round $accent; }
     """
     BINDINGS: ClassVar[list[BindingType]] = [
+        # while a selection is open the footer shows one hint per key group (check_action hides
+        # them otherwise): arrows move, shift+arrows resize, +/- scale, enter, escape
         Binding("left", "nudge(-1, 0)", "move", show=False),
         Binding("right", "nudge(1, 0)", "move", show=False),
-        Binding("up", "nudge(0, -1)", "move", show=False),
+        Binding("up", "nudge(0, -1)", "move", key_display="arrows"),
         Binding("down", "nudge(0, 1)", "move", show=False),
         Binding("shift+left", "grow(-1, 0)", "narrower", show=False),
-        Binding("shift+right", "grow(1, 0)", "wider", show=False),
+        Binding("shift+right", "grow(1, 0)", "resize", key_display="shift+arrows"),
         Binding("shift+up", "grow(0, -1)", "shorter", show=False),
         Binding("shift+down", "grow(0, 1)", "taller", show=False),
-        Binding("plus,equals_sign", "scale(1.2)", "bigger", show=False),
+        Binding("plus,equals_sign", "scale(1.2)", "scale", key_display="+/-"),
         Binding("minus", "scale(0.8)", "smaller", show=False),
         Binding("enter", "confirm", "confirm box"),
         Binding("escape", "cancel", "cancel box"),
@@ -113,7 +115,7 @@ class VideoPane(Widget, can_focus=True):
         super().__init__(**kwargs)
         self.graphics = graphics
         self.view: SessionView | None = None
-        self.selection: Box | None = None
+        self._selection: Box | None = None
         self.placement = Placement(0, 0, 0, 0, 1, 1)
         self._strips: list[Strip] = []
         self._drawn: tuple | None = None
@@ -130,6 +132,18 @@ class VideoPane(Widget, can_focus=True):
             self._picture.display = False  # until the first frame
             self._cell_px = graphics.cell_pixels()
             yield self._picture
+
+    @property
+    def selection(self) -> Box | None:
+        """The keyboard or mouse selection box (image pixels), while one is open."""
+        return self._selection
+
+    @selection.setter
+    def selection(self, box: Box | None) -> None:
+        opened = (box is None) != (self._selection is None)
+        self._selection = box
+        if opened:
+            self.refresh_bindings()  # the footer's selection hints come and go with it
 
     # -- drawing ---------------------------------------------------------------------------------
 
