@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import functools
 import importlib
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 from replay.output_files import check_outputs
 
@@ -39,6 +40,26 @@ def _json_checked_first(run: Callable[[argparse.Namespace], int]) -> Callable:
     @functools.wraps(run)
     def checked(args: argparse.Namespace) -> int:
         check_outputs({"--json": getattr(args, "json", None)})
-        return run(args)
+        with _working(f"bench {args.bench}: measuring"):
+            return run(args)
 
     return checked
+
+
+@contextlib.contextmanager
+def _working(what: str) -> Iterator[None]:
+    """A spinner with the time taken on a terminal's stderr while a benchmark runs (minutes,
+    with nothing printed until its table); lines the benchmark prints show above it. Off a
+    terminal, nothing."""
+    from rich.console import Console
+
+    console = Console(stderr=True)
+    if not console.is_terminal:
+        yield
+        return
+    from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    columns = (SpinnerColumn(), TextColumn(what), TimeElapsedColumn())
+    with Progress(*columns, console=console, transient=True) as bar:
+        bar.add_task(what, total=None)
+        yield

@@ -204,6 +204,18 @@ PAPER_COLUMNS = {
 }
 
 
+MONTE_CARLO_COLUMNS = {
+    "method": "predictive: the paper's drone (predicted intercepts); current_position: its "
+    "comparison drone; greedy: nearest intercept next; oracle: plans on the true future "
+    "(an upper bound, not a drone that could fly)",
+    "mean s / median s / p95 s": "mission time (take-off to home) over the completed scenes",
+    "visited share": "targets visited of all marked, over every scene",
+    "completed": "scenes where every target was visited and the drone got home",
+    "flip-flops": "per mission: the order changed and then changed back",
+    "changes/min": "adopted changes of the visiting order per minute of flight",
+}
+
+
 def _orders_png(png: Path | None, args: argparse.Namespace) -> Path | None:
     """paper-multi's second figure (Fig. 5, the order panels) beside --png: NAME-orders.png."""
     if png is None or args.experiment != "paper-multi":
@@ -359,7 +371,7 @@ def _print_stats(title: str, stats: dict[str, MethodStats], win_rate: float) -> 
         for m, s in stats.items()
     ]
     cols = ["method", "mean s", "median s", "p95 s", "visited share", "completed"]
-    print_table(title, [*cols, "flip-flops", "changes/min"], rows)
+    print_table(title, [*cols, "flip-flops", "changes/min"], rows, explain=MONTE_CARLO_COLUMNS)
     if "predictive" in stats and "current_position" in stats:
         print(f"predictive beats current-position planning on {100 * win_rate:.1f} % of scenes")
     if "predictive" in stats and "oracle" in stats:
