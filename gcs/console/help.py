@@ -37,8 +37,8 @@ LEGEND = (
     "orange box); 3✓ = target 3 visited (grey); + = where the plan meets the target, #2 = its "
     "place in the tour (2nd to visit), never an id; yellow line = planned path; ◆ = drone; "
     "H = home. Map ellipses are 2-sigma position uncertainty. Targets table: # = tour place, "
-    "eta = seconds to the intercept. Plan: order in target ids, next first; changes = re-plans "
-    "that adopted a new order."
+    "eta = seconds to the intercept. Plan: order in target ids, next first; changes = how often "
+    "the order changed, and how often it changed back within 5 s (back and forth)."
 )
 
 

@@ -122,7 +122,12 @@ class PlanPane(Static):
             grid.add_row("home in", f"{_num(left, '.1f', ' s')}   tour {plan.tour_length_m:.0f} m")
             if plan.unreachable:
                 grid.add_row("out", ", ".join(map(str, plan.unreachable)))
-        grid.add_row("changes", f"{view.order_changes} new orders in {snap.replans} re-plans")
+        moves = snap.stability  # the engine's count of order changes and flip-flops (back)
+        grid.add_row(
+            "changes",
+            f"{moves.changes} new orders, {moves.flip_flops} back and forth, "
+            f"in {snap.replans} re-plans",
+        )
         grid.add_row("last", replan_words(snap.last_replan))
         self.update(grid, layout=False)  # fixed size: no relayout of the screen
 

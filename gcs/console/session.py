@@ -82,7 +82,6 @@ class SessionView:
     ended: bool  # the source has no more frames
     landing: bool = False  # the operator's land is in force (the engine's commands wait)
     end_reason: str | None = None  # why the drone was sent home, once it was
-    order_changes: int = 0  # re-plans that adopted a different visiting order
 
 
 class MissionSession:
@@ -124,8 +123,6 @@ class MissionSession:
         self._skips: deque[tuple[float, float]] = deque()  # (mission time, seconds skipped)
         self._warned_skip_at = -math.inf
         self._end_reason: str | None = None
-        self._order_changes = 0
-        self._last_replan: object | None = None
 
     # -- requests from the UI (any thread) -------------------------------------------------------
 
@@ -348,11 +345,6 @@ class MissionSession:
             self._say(event.kind, event.message, severity, event.time)
             if event.kind in ("returning", "mission-ended-early") and self._end_reason is None:
                 self._end_reason = str(event.data.get("reason", event.message))
-        replan = snap.last_replan
-        if replan is not None and replan is not self._last_replan:
-            self._last_replan = replan
-            if replan.switched and replan.old_order and replan.new_order != replan.old_order:
-                self._order_changes += 1
         for text in self.link.messages():
             self._say("vehicle", text)
         if frame.timestamp - self._trail_t >= TRAIL_SPACING_S:
@@ -383,7 +375,6 @@ class MissionSession:
             ended=self._ended,
             landing=self.ops.landing,
             end_reason=self._end_reason,
-            order_changes=self._order_changes,
         )
 
     def _republish(self) -> None:
