@@ -135,7 +135,7 @@ def test_palette_is_the_console_palette():
 @pytest.mark.timeout(600)
 def test_paper_single_png_is_drawn_with_the_target_id_1(tmp_path: Path, capsys):
     png = tmp_path / "single.png"
-    assert main(["experiment", "paper-single", "--truth", "--png", str(png)]) == 0
+    assert main(["experiment", "paper-single", "--observer", "truth", "--png", str(png)]) == 0
     assert png.exists()
     out = capsys.readouterr().out
     assert f"figure: {png}" in out
