@@ -36,12 +36,12 @@ FrameHook = Callable[[int], None]
 
 # Who flies: how each drone plans, and what it observes.
 METHODS: dict[str, dict] = {
-    "predictive": {"use_prediction": True, "planner": "aco"},  # the paper's experimental drone
-    "current_position": {"use_prediction": False, "planner": "aco"},  # its comparison drone
-    "greedy": {"use_prediction": True, "planner": "greedy"},  # nearest intercept next
+    "predictive": {"use_velocity": True, "planner": "aco"},  # the paper's experimental drone
+    "current_position": {"use_velocity": False, "planner": "aco"},  # its comparison drone
+    "greedy": {"use_velocity": True, "planner": "greedy"},  # nearest intercept next
     # An upper bound, not a drone that could fly: it knows every target's true future trajectory
     # and plans on it exactly (Held-Karp).
-    "oracle": {"use_prediction": True, "planner": "exact", "truth": True, "clairvoyant": True},
+    "oracle": {"use_velocity": True, "planner": "exact", "truth": True, "clairvoyant": True},
 }
 
 

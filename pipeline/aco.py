@@ -22,7 +22,7 @@ import math
 import threading
 import time
 from dataclasses import dataclass, replace
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -117,7 +117,7 @@ class ACOParams:
 
     def without(self, feature: str) -> ACOParams:
         """The same colony with one named improvement switched off (for the ablation benchmark)."""
-        off = {
+        off: dict[str, dict[str, Any]] = {
             "tau0": {"paper_tau0": False},
             "best_worst": {"best_worst": False},
             "minmax": {"minmax": False, "restart_after": 0},

@@ -91,8 +91,15 @@ class CameraConfig:
 class Georeferencer(Protocol):
     """Gives each frame of an image source its pixel -> ground map."""
 
-    description: str  # how the scale is known, for reports
-    live: bool  # True: the map follows the vehicle's telemetry frame by frame
+    @property
+    def description(self) -> str:
+        """How the scale is known, for reports."""
+        ...
+
+    @property
+    def live(self) -> bool:
+        """True: the map follows the vehicle's telemetry frame by frame."""
+        ...
 
     def georef(self, width: int, height: int, telemetry: Telemetry | None) -> Georeference: ...
 

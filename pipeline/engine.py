@@ -103,7 +103,7 @@ class MissionEngine:
             forecast_in_view=cfg.forecast_in_view,
         )
         self.book = TargetBook(book, observer or TrackerObserver(), self.edge)
-        self.forecast = forecast or KalmanForecast(cfg.use_prediction, edge=self.edge)
+        self.forecast = forecast or KalmanForecast(cfg.use_velocity, edge=self.edge)
         compile_forecast_kernels()  # as the planner and the tracker do, before a live clock runs
         exact_max = MAX_NODES if cfg.planner == "exact" else 9
         self.planner = planner or MovingTargetPlanner(seed=cfg.seed, exact_max=exact_max)
@@ -123,7 +123,7 @@ class MissionEngine:
                 altitude=cfg.altitude,
                 final_approach=cfg.final_approach,
                 approach_time=cfg.approach_time,
-                match_velocity=cfg.use_prediction,
+                match_velocity=cfg.use_velocity,
             )
         )
         self.state = MissionState.IDLE
@@ -368,7 +368,7 @@ class MissionEngine:
                 self._plan.order,
                 decision.gain_s,
                 decision.adopt,
-                self._plan.mission_time,
+                self._plan.home_time,
                 decision.reason,
             )
         )
@@ -407,14 +407,14 @@ class MissionEngine:
         if self.state is MissionState.RETURNING:
             if self._home_at is None and float(np.hypot(*drone)) <= cfg.home_radius:
                 self._home_at = self._t  # the mission time ends here, on arrival
-                self._event("home-reached", "back at home", mission_time_s=self.mission_time)
-            arrived = self._home_at is not None
-            if arrived and not cfg.land_at_home:
+                self._event("home-reached", "back at home", mission_time_s=self.mission_time_s)
+            home_at = self._home_at
+            if home_at is not None and not cfg.land_at_home:
                 self.state = MissionState.COMPLETE
             # An autopilot's LAND brakes and descends where it is: it is ordered once hovering
             # over home, so a drone that arrives fast (or a late command) does not land metres off.
-            elif arrived and (
-                telemetry.ground_speed <= cfg.land_speed or self._t - self._home_at > HOME_SETTLE_S
+            elif home_at is not None and (
+                telemetry.ground_speed <= cfg.land_speed or self._t - home_at > HOME_SETTLE_S
             ):
                 self.state = MissionState.LANDING
             else:
@@ -446,7 +446,7 @@ class MissionEngine:
                 self._reasons.append(change.replan)
 
     @property
-    def mission_time(self) -> float | None:
+    def mission_time_s(self) -> float | None:
         if self._started_at is None or self._home_at is None:
             return None
         return self._home_at - self._started_at
@@ -525,7 +525,7 @@ class MissionEngine:
             targets_visited=len(self._visited),
             visits=visits,
             not_visited=not_visited,
-            mission_time_s=self.mission_time,
+            mission_time_s=self.mission_time_s,
             returned_home=self._home_at is not None,
             replans=len(self.replans),
             stability=self.order_log.stats,

@@ -24,10 +24,12 @@ class EngineConfig:
     capture_radius: float = 4.0  # a target is visited when the drone is this close, m
     home_radius: float = 3.0  # the mission ends when the drone is back this close to home, m
     final_approach: float = 30.0  # below this distance to the intercept, fly a velocity setpoint
-    # ... and, where the drone knows the target's velocity (use_prediction), match it and close
+    # ... and, where the drone knows the target's velocity (use_velocity), match it and close
     # the gap in about this long once that is within its speed (0: always flat out at the aim).
     approach_time: float = 1.0
-    use_prediction: bool = True  # False: plan and fly on current positions (the paper's comparison)
+    # The targets' velocities are known (the Kalman filter's, forecast ahead): False plans and
+    # flies on current positions only (the paper's comparison drone).
+    use_velocity: bool = True
     # Targets stay on the ground the camera sees (a fixed camera over a bounded area, the paper's
     # setup): forecasts keep to the footprint instead of leaving it. False when the camera rides
     # on the pursuing drone and targets may walk out of its view.
@@ -76,7 +78,7 @@ class EngineConfig:
         seed) and, for numbers, finite and in its range: a setting taken with the wrong meaning
         flies the wrong mission."""
         for f in dataclasses.fields(self):
-            _check_setting(f.name, f.type, getattr(self, f.name))
+            _check_setting(f.name, str(f.type), getattr(self, f.name))
         if self.planner not in ("aco", "exact", "greedy"):
             raise ConfigError(f"planner must be aco, exact or greedy, got {self.planner!r}")
         if self.safe_stop not in ("return", "land"):

@@ -243,7 +243,7 @@ class InterceptChain:
 
     times: tuple[float, ...]  # absolute intercept times, in visiting order
     points: tuple[np.ndarray, ...]  # ground points (east, north) where each target is met
-    mission_time: float  # absolute time back at the start
+    home_time: float  # absolute time back at the start
     length_m: float  # flown distance including the return leg
     unreachable_at: int | None = None  # position in the order of the first target that escapes
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Generator, Iterable, Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 from pipeline.camera import Georeferencer, georeferenced
 from pipeline.clock import MissionClock
@@ -52,7 +53,7 @@ class MissionResult:
         """What every summary calls complete: all targets visited, home and on the ground."""
         return self.summary.completed and self.landed
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         """The summary keys `uavgcs fly` and `replay` write with --json."""
         s = self.summary
         return {

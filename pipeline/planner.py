@@ -46,7 +46,7 @@ class Plan:
     intercept_times: tuple[float, ...]
     intercept_points: tuple[np.ndarray, ...]
     unreachable: tuple[int, ...]  # ids left out of the tour; `reasons` says why
-    mission_time: float  # absolute time back home
+    home_time: float  # absolute time back home
     tour_length_m: float
     start_time: float
     reasons: Mapping[int, str] = field(default_factory=dict)
@@ -57,16 +57,17 @@ class Plan:
     @property
     def duration(self) -> float:
         """Seconds from the start time until back home."""
-        return self.mission_time - self.start_time
+        return self.home_time - self.start_time
 
 
 @dataclass(frozen=True)
 class Flight:
-    """The drone as the tour costs it, beyond where it is: its velocity now, where the tour ends
-    (default: where it starts) and its acceleration limit, which makes every turn cost time
-    (`pipeline.intercept.turn_s`; inf: turns are free)."""
+    """The drone as the tour costs it, beyond where it is: its velocity now (east, north, m/s:
+    the way it is heading and how fast), where the tour ends (default: where it starts) and its
+    acceleration limit, which makes every turn cost time (`pipeline.intercept.turn_s`; inf: turns
+    are free)."""
 
-    heading: tuple[float, float] = (0.0, 0.0)
+    velocity: tuple[float, float] = (0.0, 0.0)
     home: tuple[float, float] | None = None
     accel: float = math.inf
 
@@ -210,7 +211,7 @@ class MovingTargetPlanner:
     ) -> tuple[float, tuple[int, ...], MovingTargets, dict[int, str]]:
         """Validate inputs; split catchable targets from those that outrun the drone."""
         f = flight or Flight()
-        drone = drone_state(start_pos, f.heading, f.home, f.accel)
+        drone = drone_state(start_pos, f.velocity, f.home, f.accel)
         s = check_speed(speed)
         if not math.isfinite(start_time):
             raise ConfigError(f"start time must be finite, got {start_time}")
@@ -288,7 +289,7 @@ class MovingTargetPlanner:
             intercept_times=chain.times,
             intercept_points=chain.points,
             unreachable=tuple(reasons),
-            mission_time=chain.mission_time,
+            home_time=chain.home_time,
             tour_length_m=chain.length_m,
             start_time=float(start_time),
             reasons=dict(reasons),
@@ -308,5 +309,5 @@ def compile_kernels() -> None:
 def _motion(entry: Target, start_time: float) -> Motion:
     """A target's motion: given, or its position and velocity at `start_time` held for ever."""
     if len(entry) == 2:
-        return entry[1]  # type: ignore[return-value]
-    return Motion.constant_velocity(start_time, entry[1], entry[2])  # type: ignore[misc]
+        return entry[1]
+    return Motion.constant_velocity(start_time, entry[1], entry[2])

@@ -82,14 +82,14 @@ class ReplanPolicy:
         comparable = (
             current is not None
             and set(current.order) | set(current.unreachable) == target_ids
-            and math.isfinite(current.mission_time)
+            and math.isfinite(current.home_time)
         )
         if current is None or not comparable:
             return Decision(True, "no current plan to compare with", None)
         cfg = self.config
-        gain = current.mission_time - candidate.mission_time
+        gain = current.home_time - candidate.home_time
         # Hysteresis: the gain must beat max(h_s, h_ratio * time left on the current plan).
-        threshold = max(cfg.hysteresis_s, cfg.hysteresis_ratio * (current.mission_time - now))
+        threshold = max(cfg.hysteresis_s, cfg.hysteresis_ratio * (current.home_time - now))
         if not gain > threshold:
             return Decision(False, f"{gain:.2f} s quicker, not more than {threshold:.2f} s", gain)
         if self._committed(now, current, candidate):

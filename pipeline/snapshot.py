@@ -54,7 +54,7 @@ class Replan:
     new_order: tuple[int, ...]
     gain_s: float | None  # mission time saved against keeping the old order; None if not comparable
     switched: bool
-    mission_time: float
+    home_time: float  # absolute time back home on the plan flown from now
     decision: str  # why the new order was taken or the old one kept (`ReplanPolicy.decide`)
 
 

@@ -32,7 +32,7 @@ MIN_VISIBLE_SHARE = 0.25
 class TrackState(enum.Enum):
     TRACKING = "tracking"  # the filter found the target in this frame
     LOST = "lost"  # no confident response: last good box kept, re-detection running
-    LEFT_FRAME = "left_frame"  # the last good box lies (mostly) outside the frame
+    LEFT_FRAME = "left-frame"  # the last good box lies (mostly) outside the frame
 
 
 @dataclass(frozen=True, slots=True)

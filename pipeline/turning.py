@@ -67,7 +67,8 @@ class TurnRate:
             u = float(t) - self._t0
             self._samples.append((u, h))
             self._add(u, h, 1.0)
-        while self._samples and self._samples[0][0] < t - self._t0 - self.window_s:
+        t0 = self._t0
+        while t0 is not None and self._samples and self._samples[0][0] < t - t0 - self.window_s:
             self._add(*self._samples.popleft(), -1.0)
 
     @property

@@ -139,7 +139,6 @@ class CommandKind(enum.Enum):
     GOTO = "goto"  # fly to `position` at up to `speed`
     VELOCITY = "velocity"  # hold `velocity` (final approach on a moving target)
     HOLD = "hold"  # stop and hover where it is
-    RETURN = "return"  # fly home (and land if the mission says so)
     LAND = "land"
 
 

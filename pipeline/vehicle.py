@@ -13,6 +13,7 @@ from typing import Protocol
 
 import numpy as np
 
+from pipeline.geodesy import bearing_deg
 from pipeline.types import Command, CommandKind, Telemetry
 
 
@@ -57,7 +58,6 @@ class KinematicVehicle:
     ) -> None:
         self.limits = limits or KinematicLimits()
         self._pos = np.array(position, dtype=np.float64)
-        self._home = self._pos.copy()
         self._vel = np.zeros(2)
         self._alt = 0.0
         self._target_alt = 0.0
@@ -93,16 +93,16 @@ class KinematicVehicle:
             v = np.asarray(cmd.velocity, dtype=np.float64)
             n = float(np.hypot(*v))
             return v * (lim.max_speed / n) if n > lim.max_speed else v
-        if cmd.kind in (CommandKind.GOTO, CommandKind.RETURN):  # LAND and HOLD stop in place
-            goal = np.asarray(cmd.position) if cmd.kind is CommandKind.GOTO else self._home
+        if cmd.kind is CommandKind.GOTO:  # LAND and HOLD stop in place
+            goal = np.asarray(cmd.position)
             delta = goal - self._pos
             d = float(np.hypot(*delta))
             if d < 1e-9:
                 return np.zeros(2)
             vmax = min(lim.max_speed, cmd.speed or lim.max_speed)
             # Brake in time to stop at the goal: v = sqrt(2 a d).
-            v = min(vmax, math.sqrt(2.0 * lim.max_accel * d))
-            return delta * (v / d)
+            speed = min(vmax, math.sqrt(2.0 * lim.max_accel * d))
+            return delta * (speed / d)
         return np.zeros(2)
 
     def _step(self, h: float) -> None:
@@ -132,7 +132,7 @@ class KinematicVehicle:
             position=(float(self._pos[0]), float(self._pos[1])),
             velocity=(float(vx), float(vy)),
             altitude=self._alt,
-            heading_deg=math.degrees(math.atan2(vx, vy)) % 360.0 if (vx or vy) else 0.0,
+            heading_deg=bearing_deg(vx, vy) if (vx or vy) else 0.0,
             flight_mode=self._cmd.kind.value.upper(),
             armed=self._armed,
             in_air=in_air,

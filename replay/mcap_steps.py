@@ -15,9 +15,10 @@ import time
 import numpy as np
 
 from pipeline.engine import Snapshot, TargetState
+from pipeline.geodesy import LocalFrame
 from pipeline.types import Frame
 from replay.mcap_channels import ChannelSink
-from replay.mcap_writer import MissionRecorder, geodetic
+from replay.mcap_writer import MissionRecorder
 
 _DRAWN = (TargetState.TRACKING, TargetState.LOST)  # boxes worth drawing: the tracker holds them
 
@@ -54,10 +55,13 @@ class StepRecorder:
             path=[tuple(p) for p in tour],
         )
         rec.write_telemetry(snap.telemetry)
+        around = LocalFrame(geo.home)
         if not math.isfinite(snap.telemetry.lat_deg):  # a simulated drone: place it from home
-            rec.write_location(t, "drone", *geodetic(geo.home, *snap.telemetry.position))
+            lat, lon, _ = around.to_geodetic(*snap.telemetry.position)
+            rec.write_location(t, "drone", lat, lon)
         for target_id, position in live.items():
-            rec.write_location(t, f"target-{target_id}", *geodetic(geo.home, *position))
+            lat, lon, _ = around.to_geodetic(*position)
+            rec.write_location(t, f"target-{target_id}", lat, lon)
         self._write_plan(t, snap)
         for event in snap.events:
             rec.write_json(

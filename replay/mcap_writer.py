@@ -31,7 +31,6 @@ from typing import Any
 
 import cv2
 import numpy as np
-import pymap3d
 from foxglove_schemas_protobuf.CircleAnnotation_pb2 import CircleAnnotation
 from foxglove_schemas_protobuf.Color_pb2 import Color
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
@@ -60,7 +59,7 @@ from mcap.records import Footer
 from mcap.writer import MCAP0_MAGIC, CompressionType, Writer
 
 from pipeline.errors import ConfigError, GcsError
-from pipeline.types import Box, Frame, Georeference, HomePoint, Telemetry
+from pipeline.types import Box, Frame, Georeference, Telemetry
 from replay.mcap_channels import (
     ANNOTATIONS_TOPIC,
     CAMERA_FRAME_ID,
@@ -101,12 +100,6 @@ def track_color(track_id: int, alpha: float = 1.0) -> Color:
     """The target's colour in the console and the plots (`replay.palette`), for Foxglove."""
     r, g, b = target_colour_unit(track_id)
     return Color(r=r, g=g, b=b, a=alpha)
-
-
-def geodetic(home: HomePoint, east: float, north: float, up: float = 0.0) -> tuple[float, float]:
-    """Local east/north metres around `home` -> (latitude, longitude) degrees on WGS84."""
-    lat, lon, _ = pymap3d.enu2geodetic(east, north, up, home.lat_deg, home.lon_deg, home.alt_m)
-    return float(lat), float(lon)
 
 
 def _seal() -> bytes:

@@ -22,8 +22,9 @@ from mcap.writer import CompressionType, IndexType, Writer
 from mcap_protobuf.schema import register_schema
 from mcap_ros2.writer import Writer as Ros2Writer
 
+from pipeline.geodesy import LocalFrame
 from pipeline.types import Telemetry
-from replay.mcap_writer import MissionRecorder, geodetic
+from replay.mcap_writer import MissionRecorder
 from replay.scenario import load_scenario
 from replay.synthetic import SyntheticScene
 
@@ -188,7 +189,7 @@ def full_mission(path: Path, frames: int = 4) -> None:
                 targets={tt.target_id: tt.position_m for tt in frame.truth},
                 path=[(0.0, 0.0), (10.0, 5.0), (0.0, 0.0)],
             )
-            lat, lon = geodetic(frame.georef.home, 100.0, 50.0)
+            lat, lon, _ = LocalFrame(frame.georef.home).to_geodetic(100.0, 50.0)
             r.write_location(t, "target-1", lat, lon)
             r.write_telemetry(
                 Telemetry(time=t, position=(1.0, 2.0), altitude=30.0, lat_deg=47.4, lon_deg=8.5)

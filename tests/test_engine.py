@@ -277,7 +277,7 @@ def test_invalid_box_and_config_are_clear_errors(tmp_path: Path):
 def test_prediction_visits_sooner_than_current_position():
     spec = load_scenario("paper-single")
     predictive = fly(SyntheticScene(spec, seed=0), CONFIG, truth=True)
-    current = fly(SyntheticScene(spec, seed=0), CONFIG.replace(use_prediction=False), truth=True)
+    current = fly(SyntheticScene(spec, seed=0), CONFIG.replace(use_velocity=False), truth=True)
     t_pred, t_cur = predictive.summary.visits[0][1], current.summary.visits[0][1]
     assert t_pred < t_cur
     assert np.isfinite(t_pred)
@@ -347,6 +347,6 @@ def test_final_approach_matches_the_targets_velocity_once_the_drone_can():
     for (v, vt, gap), m in zip(commands, matched, strict=True):
         if m:
             assert v == pytest.approx(vt + gap / cfg.approach_time, abs=0.05)
-    current = _approach_commands(cfg.replace(use_prediction=False))
+    current = _approach_commands(cfg.replace(use_velocity=False))
     assert current
     assert all(np.hypot(*v) == pytest.approx(cfg.drone_speed) for v, _, _ in current)

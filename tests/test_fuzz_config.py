@@ -121,7 +121,7 @@ def test_configs_are_taken_as_meant_or_refused_in_one_line(tmp_path_factory) -> 
 @pytest.mark.parametrize(
     ("line", "key"),
     [
-        ('use_prediction = "no"', "use_prediction"),
+        ('use_velocity = "no"', "use_velocity"),
         ('land_at_home = "false"', "land_at_home"),
         ("auto_start = 1", "auto_start"),
         ("altitude = nan", "altitude"),
@@ -158,6 +158,6 @@ def test_a_binary_config_is_one_line(tmp_path: Path) -> None:
 
 def test_integers_are_numbers_and_good_values_are_kept(tmp_path: Path) -> None:
     path = tmp_path / "m.toml"
-    path.write_text("[mission]\ndrone_speed = 12\nuse_prediction = false\nseed = 7\n")
+    path.write_text("[mission]\ndrone_speed = 12\nuse_velocity = false\nseed = 7\n")
     config = EngineConfig.from_toml(path)
-    assert (config.drone_speed, config.use_prediction, config.seed) == (12, False, 7)
+    assert (config.drone_speed, config.use_velocity, config.seed) == (12, False, 7)

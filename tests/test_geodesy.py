@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from gcs.geodesy import LocalFrame, bearing_deg
+from pipeline.geodesy import LocalFrame, bearing_deg
 from pipeline.types import HomePoint
 
 
@@ -43,3 +43,9 @@ def test_no_fix_is_a_clear_error() -> None:
 )
 def test_bearing_is_clockwise_from_north(east: float, north: float, expected: float) -> None:
     assert bearing_deg(east, north) == pytest.approx(expected)
+
+
+def test_a_map_position_is_enu_around_home() -> None:
+    lat, lon, _ = LocalFrame(HomePoint(47.0, 8.0, 400.0)).to_geodetic(0.0, 111.2)
+    assert lat == pytest.approx(47.001, abs=1e-5)
+    assert lon == pytest.approx(8.0, abs=1e-9)

@@ -52,7 +52,7 @@ def test_moving_matches_brute_force(n: int) -> None:
     for seed in range(3):
         prob = _scene(n, seed)
         best = min(
-            chain_knots(prob.drone, 0.0, prob.speed, prob.knots, prob.first, list(p)).mission_time
+            chain_knots(prob.drone, 0.0, prob.speed, prob.knots, prob.first, list(p)).home_time
             for p in itertools.permutations(range(n))
         )
         tour = held_karp_moving(prob)
@@ -74,7 +74,7 @@ def test_moving_on_polylines_matches_brute_force(n: int) -> None:
     knots, first = pack(motions, 0.0)
     prob = MovingTargets(drone_state(np.zeros(2)), 10.0, knots, first)
     best = min(
-        chain_knots(prob.drone, 0.0, prob.speed, knots, first, list(p)).mission_time
+        chain_knots(prob.drone, 0.0, prob.speed, knots, first, list(p)).home_time
         for p in itertools.permutations(range(n))
     )
     tour = held_karp_moving(prob)
@@ -89,10 +89,10 @@ def test_moving_with_turns_paid_is_costed_like_the_chain_and_near_brute_force(se
     knots, first = cv_knots(rng.uniform(-200, 200, (6, 2)), rng.uniform(-4, 4, (6, 2)))
     prob = MovingTargets(drone, 10.0, knots, first)
     tour = held_karp_moving(prob)
-    cost = chain_knots(drone, 0.0, 10.0, knots, first, list(tour.order)).mission_time
+    cost = chain_knots(drone, 0.0, 10.0, knots, first, list(tour.order)).home_time
     assert tour.length == pytest.approx(cost)
     best = min(
-        chain_knots(drone, 0.0, 10.0, knots, first, list(p)).mission_time
+        chain_knots(drone, 0.0, 10.0, knots, first, list(p)).home_time
         for p in itertools.permutations(range(6))
     )
     assert best <= tour.length <= 1.02 * best  # earliest arrival per state: not always optimal

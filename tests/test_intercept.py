@@ -83,7 +83,7 @@ def test_chain_meets_each_target_where_it_is_and_returns_home() -> None:
     hops = np.linalg.norm(np.diff(np.vstack([[0, 0], *chain.points]), axis=0), axis=1)
     np.testing.assert_allclose(hops, 10.0 * legs)
     back = np.linalg.norm(chain.points[-1]) / 10.0
-    assert chain.mission_time == pytest.approx(chain.times[-1] + back)
+    assert chain.home_time == pytest.approx(chain.times[-1] + back)
     assert chain.length_m == pytest.approx(hops.sum() + 10.0 * back)
 
 
@@ -93,7 +93,7 @@ def test_chain_reports_the_first_target_that_escapes() -> None:
     chain = chain_intercepts((0, 0), 0.0, 10.0, pos, vel, [0, 1])
     assert not chain.feasible
     assert chain.unreachable_at == 1
-    assert math.isinf(chain.mission_time)
+    assert math.isinf(chain.home_time)
     assert len(chain.times) == 1
 
 
@@ -127,6 +127,6 @@ def test_chain_pays_for_turns_and_ends_at_home() -> None:
     knots, first = cv_knots(np.array([[-30.0, 0.0]]), np.zeros((1, 2)))
     chain = chain_knots(drone, 5.0, s, knots, first, [0])
     assert chain.times[0] == pytest.approx(5.0 + 2 * s / a + 30.0 / s)  # about turn, then 30 m
-    assert chain.mission_time == pytest.approx(chain.times[0] + s / a + 60.0 / s)  # quarter turn
+    assert chain.home_time == pytest.approx(chain.times[0] + s / a + 60.0 / s)  # quarter turn
     point = chain_knots(drone_state((0.0, 0.0)), 5.0, s, knots, first, [0])
-    assert point.mission_time == pytest.approx(5.0 + 60.0 / s)  # turns free, back to the start
+    assert point.home_time == pytest.approx(5.0 + 60.0 / s)  # turns free, back to the start

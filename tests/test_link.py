@@ -9,10 +9,10 @@ from pathlib import Path
 import pytest
 from vehicle_fixtures import free_udp_port, link_to, running_sim, wait_until
 
-from gcs.geodesy import LocalFrame
 from gcs.link.control import ControlMode
 from gcs.link.mavsdk_vehicle import LinkConfig, MavsdkVehicle
 from pipeline.errors import VehicleError
+from pipeline.geodesy import LocalFrame
 from pipeline.types import Command, CommandKind, HomePoint, Telemetry
 
 pytestmark = pytest.mark.timeout(90)

@@ -49,10 +49,10 @@ def test_speed_is_capped_and_altitude_error_becomes_a_bounded_climb() -> None:
     assert s.velocity[2] == pytest.approx(-0.5)
 
 
-def test_hold_keeps_the_hold_point_and_return_goes_home() -> None:
+def test_hold_keeps_the_hold_point_and_a_goto_home_flies_there() -> None:
     s = sp(Command(CommandKind.HOLD), pos=(9.0, 9.0), hold_at=(7.0, 8.0))
     assert s.position == (7.0, 8.0, 10.0)
-    s = sp(Command(CommandKind.RETURN, speed=5.0), pos=(0.0, 100.0))
+    s = sp(Command(CommandKind.GOTO, position=(0.0, 0.0), speed=5.0), pos=(0.0, 100.0))
     assert s.velocity is not None
     assert s.velocity[0] == pytest.approx(0.0)
     assert s.velocity[1] == pytest.approx(-5.0)

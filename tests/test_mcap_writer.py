@@ -12,9 +12,9 @@ from mcap_protobuf.decoder import DecoderFactory
 from mcap_recordings import full_mission, small_scene
 
 from pipeline.errors import ConfigError, GcsError
-from pipeline.types import HomePoint, Telemetry
+from pipeline.types import Telemetry
 from replay.mcap_channels import JSON_SCHEMAS
-from replay.mcap_writer import MissionRecorder, geodetic, record_frames, software_version
+from replay.mcap_writer import MissionRecorder, record_frames, software_version
 
 
 @pytest.fixture(scope="module")
@@ -190,8 +190,3 @@ def test_record_frames_counts_and_keeps_truth(tmp_path: Path) -> None:
     assert truth[0][2]["targets"][0]["box"] == pytest.approx(list(first.box.as_tuple()))
 
 
-def test_geodetic_is_enu_around_home() -> None:
-    home = HomePoint(47.0, 8.0, 400.0)
-    lat, lon = geodetic(home, 0.0, 111.2)
-    assert lat == pytest.approx(47.001, abs=1e-5)
-    assert lon == pytest.approx(8.0, abs=1e-9)

@@ -48,9 +48,9 @@ def test_plan_is_consistent_in_absolute_time() -> None:
         _, pos, vel = by_id[tid]
         np.testing.assert_allclose(p, pos + vel * (t - 50.0))
     back = np.linalg.norm(plan.intercept_points[-1]) / 10.0
-    assert plan.mission_time == pytest.approx(plan.intercept_times[-1] + back)
+    assert plan.home_time == pytest.approx(plan.intercept_times[-1] + back)
     again = MovingTargetPlanner().evaluate((0, 0), 50.0, 10.0, targets, plan.order)
-    assert again.mission_time == pytest.approx(plan.mission_time)
+    assert again.home_time == pytest.approx(plan.home_time)
 
 
 def test_evaluate_costs_a_worse_order_higher() -> None:
@@ -59,7 +59,7 @@ def test_evaluate_costs_a_worse_order_higher() -> None:
     best = planner.plan((0, 0), 0.0, 10.0, targets)
     worse = planner.evaluate((0, 0), 0.0, 10.0, targets, tuple(reversed(best.order[1:])))
     assert sorted(worse.order) == sorted(best.order)
-    assert worse.mission_time >= best.mission_time
+    assert worse.home_time >= best.home_time
 
 
 def test_warm_replan_follows_added_removed_and_moved_targets() -> None:
@@ -74,7 +74,7 @@ def test_warm_replan_follows_added_removed_and_moved_targets() -> None:
     assert sorted(second.order) == sorted(t[0] for t in changed)
     assert second.iterations <= first.iterations
     cold = MovingTargetPlanner(exact_max=0).plan((0, 0), 5.0, 10.0, changed, warm=False)
-    assert second.mission_time <= cold.mission_time * 1.05
+    assert second.home_time <= cold.home_time * 1.05
 
 
 def test_targets_with_no_intercept_are_left_out_with_a_reason() -> None:
@@ -94,10 +94,10 @@ def test_few_targets(n: int) -> None:
     plan = MovingTargetPlanner().plan((1, 2), 3.0, 10.0, targets)
     assert len(plan.order) == n
     if n == 0:
-        assert plan.mission_time == 3.0
+        assert plan.home_time == 3.0
         assert plan.tour_length_m == 0.0
     else:
-        assert math.isfinite(plan.mission_time)
+        assert math.isfinite(plan.home_time)
 
 
 def test_duplicate_positions_are_fine() -> None:
@@ -142,7 +142,7 @@ def test_many_targets_degrade_to_the_greedy_tour_instead_of_running_over() -> No
     plan = planner.plan(np.zeros(2), 0.0, 15.0, targets, time_limit=0.01, warm=False)
     assert sorted(plan.order) == list(range(300))  # every target, once: a valid tour
     greedy = planner.greedy(np.zeros(2), 0.0, 15.0, targets)
-    assert plan.mission_time <= greedy.mission_time + 1e-6  # the colony starts from greedy
+    assert plan.home_time <= greedy.home_time + 1e-6  # the colony starts from greedy
     assert plan.iterations <= 1
     # and the next (warm) re-plan is bounded the same way
     again = planner.plan(np.zeros(2), 1.0, 15.0, targets, time_limit=0.01, warm=True)

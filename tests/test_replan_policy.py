@@ -12,11 +12,11 @@ from pipeline.replan_policy import ReplanConfig, ReplanPolicy, drift
 POLICY = ReplanPolicy(ReplanConfig(period=1.0, drift=5.0, min_interval=0.25, commit_s=3.0))
 
 
-def plan(order: tuple[int, ...], mission_time: float, first_eta: float = 20.0, shift=0.0) -> Plan:
-    """A tour visiting `order` with its first intercept at `first_eta`, home at `mission_time`."""
+def plan(order: tuple[int, ...], home_time: float, first_eta: float = 20.0, shift=0.0) -> Plan:
+    """A tour visiting `order` with its first intercept at `first_eta`, home at `home_time`."""
     times = tuple(first_eta + 5.0 * k for k in range(len(order)))
     points = tuple(np.array([10.0 * k + shift, 0.0]) for k in range(len(order)))
-    return Plan(order, times, points, (), mission_time, 100.0, 0.0)
+    return Plan(order, times, points, (), home_time, 100.0, 0.0)
 
 
 def test_a_re_plan_is_due_on_news_first_then_on_the_period_then_on_drift() -> None:

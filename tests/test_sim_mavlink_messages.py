@@ -6,7 +6,6 @@ import json
 
 import pytest
 
-from gcs.geodesy import LocalFrame
 from gcs.sim.mavlink_messages import (
     SENSORS_OK,
     BadMessageError,
@@ -15,6 +14,7 @@ from gcs.sim.mavlink_messages import (
     decode_setpoint,
     sys_status,
 )
+from pipeline.geodesy import LocalFrame
 from pipeline.types import HomePoint
 
 HOME = HomePoint()

@@ -88,7 +88,7 @@ def test_an_unindexed_damaged_recording_says_damaged(tmp_path: Path, capsys) -> 
         (b"\x00\xff\xfe binary", "is not text"),
         (b'[mission]\ndrone_speed = "fast"\n', "drone_speed must be"),
         (b"[mission]\ndrone_speed = 1e308\n", "drone_speed must be"),
-        (b'[mission]\nuse_prediction = "no"\n', "use_prediction must be true or false"),
+        (b'[mission]\nuse_velocity = "no"\n', "use_velocity must be true or false"),
         (b"mission = 3\n", "must be a table"),
     ],
 )

@@ -202,7 +202,7 @@ def random_scene(n: int, seed: int) -> list[tuple[int, np.ndarray, np.ndarray]]:
 def _fly_order(targets: list, order: list[int]) -> float:
     pos = np.array([t[1] for t in targets])
     vel = np.array([t[2] for t in targets])
-    return chain_intercepts(np.zeros(2), 0.0, SPEED, pos, vel, order).mission_time
+    return chain_intercepts(np.zeros(2), 0.0, SPEED, pos, vel, order).home_time
 
 
 def bench_moving(
@@ -227,7 +227,7 @@ def bench_moving(
             plan_ms.append(1000 * (time.perf_counter() - t0))
             plan_cpu_ms.append(1000 * (time.process_time() - c0))
             aco = colony.plan(np.zeros(2), 0.0, SPEED, targets, time_limit=time_limit, warm=False)
-            row = {"planner": plan.mission_time, "aco": aco.mission_time}
+            row = {"planner": plan.home_time, "aco": aco.home_time}
             pts = np.vstack([np.zeros((1, 2)), pos])
             static = np.hypot(*(pts[:, None] - pts[None]).transpose(2, 0, 1))
             naive = held_karp(static) if n <= HK_MAX else solve_tsp(static, seed=seed)

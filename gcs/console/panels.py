@@ -118,7 +118,7 @@ class PlanPane(Static):
         grid.add_column()
         grid.add_row("order", " → ".join(str(i) for i in order) if order else "-")
         if plan is not None:
-            left = plan.mission_time - snap.time
+            left = plan.home_time - snap.time
             grid.add_row("home in", f"{_num(left, '.1f', ' s')}   tour {plan.tour_length_m:.0f} m")
             if plan.unreachable:
                 grid.add_row("out", ", ".join(map(str, plan.unreachable)))

@@ -596,7 +596,7 @@ class MavsdkVehicle:
             e, n, up = sp.position
         else:
             ve, vn, _ = sp.velocity or (0.0, 0.0, 0.0)
-            if cmd.kind in (CommandKind.GOTO, CommandKind.RETURN) and override is None:
+            if cmd.kind is CommandKind.GOTO and override is None:
                 e, n = cmd.position if cmd.position else (0.0, 0.0)
             else:  # a velocity: aim where it leads in 3 s
                 e, n = here[0] + 3.0 * ve, here[1] + 3.0 * vn

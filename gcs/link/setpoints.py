@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from gcs.geodesy import bearing_deg
+from pipeline.geodesy import bearing_deg
 from pipeline.types import Command, CommandKind
 
 
@@ -47,7 +47,7 @@ def setpoint_for(
 ) -> Setpoint:
     """The setpoint that carries out `cmd` from the vehicle's current position and altitude.
 
-    `hold_at` is where a HOLD stops (the position when the hold began); RETURN is a GOTO home.
+    `hold_at` is where a HOLD stops (the position when the hold began).
     LAND is the autopilot's job and never streamed, so it gets a hold too.
     """
     alt_sp = cmd.altitude if cmd.altitude is not None else mission_alt
@@ -58,8 +58,8 @@ def setpoint_for(
         ve, vn = _capped(cmd.velocity, limits.max_speed)
         yaw = bearing_deg(ve, vn) if math.hypot(ve, vn) > 0.3 else heading_deg
         return Setpoint(velocity=(ve, vn, climb), yaw_deg=yaw)
-    if cmd.kind in (CommandKind.GOTO, CommandKind.RETURN):
-        goal = (0.0, 0.0) if cmd.kind is CommandKind.RETURN else cmd.position
+    if cmd.kind is CommandKind.GOTO:
+        goal = cmd.position
         if goal is None:
             raise ValueError("a GOTO command needs a position")
         de, dn = goal[0] - position[0], goal[1] - position[1]

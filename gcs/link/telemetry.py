@@ -17,8 +17,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from gcs.geodesy import LocalFrame
 from gcs.link.setpoints import stopping_point
+from pipeline.geodesy import LocalFrame
 from pipeline.types import HomePoint, Telemetry
 
 Vector = tuple[float, float, float]

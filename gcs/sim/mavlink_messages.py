@@ -10,9 +10,9 @@ import json
 import math
 from typing import Any
 
-from gcs.geodesy import LocalFrame
 from gcs.link.setpoints import Setpoint
 from gcs.sim.autopilot import Mode
+from pipeline.geodesy import LocalFrame
 
 MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
 MAV_CMD_NAV_LAND = 21

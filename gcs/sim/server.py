@@ -43,7 +43,6 @@ from mavsdk.plugins.telemetry_server import (
     VtolState,
 )
 
-from gcs.geodesy import LocalFrame
 from gcs.sim.autopilot import Autopilot, AutopilotConfig, Mode, State
 from gcs.sim.faults import FaultPlan
 from gcs.sim.heartbeat import (
@@ -78,6 +77,7 @@ from gcs.sim.mavlink_messages import (
 )
 from gcs.sim.relay import FaultyRelay, UdpEndpoint
 from pipeline.errors import ConfigError
+from pipeline.geodesy import LocalFrame
 from pipeline.types import HomePoint
 
 _G = 9.80665
