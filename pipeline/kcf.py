@@ -288,7 +288,9 @@ def _cos_window(t: int) -> np.ndarray:
 
 
 def _translation_spectra(
-    image: Pyramid, params: KCFParams, windows: Sequence[tuple[tuple[float, float], tuple]]
+    image: Pyramid,
+    params: KCFParams,
+    windows: Sequence[tuple[tuple[float, float], tuple[float, float]]],
 ) -> tuple[np.ndarray, np.ndarray]:
     """rfft2 spectra and energies of the windowed feature patches at (center, size) windows."""
     px = params.template_px
@@ -321,12 +323,12 @@ def _scale_samples(
 def start_filter(image: np.ndarray, params: KCFParams, box: Box) -> TargetFilter:
     """A filter trained on the first frame around `box` (image and box already checked)."""
     f = TargetFilter(params, box)
-    image = Pyramid(image)
-    xf, _ = _translation_spectra(image, params, [(f.center, f.window)])
+    pyramid = Pyramid(image)
+    xf, _ = _translation_spectra(pyramid, params, [(f.center, f.window)])
     xf, energy = _masked(xf, f.mask[None])
     kf = gaussian_correlation(xf, xf, energy, energy, params.kernel_sigma)
     f.learn(xf[0], kf[0], 1.0)
-    f.scale_filter.learn(f.scale_filter.spectrum(_scale_samples(image, params, [f])[0]), 1.0)
+    f.scale_filter.learn(f.scale_filter.spectrum(_scale_samples(pyramid, params, [f])[0]), 1.0)
     return f
 
 

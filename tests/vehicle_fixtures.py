@@ -9,6 +9,7 @@ import contextlib
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 from gcs.link.mavsdk_vehicle import LinkConfig, MavsdkVehicle
 from gcs.sim.process import SimProcess, free_udp_port, sim_process
@@ -23,9 +24,9 @@ def running_sim(tmp: Path, *args: str, time_scale: float = 4.0) -> Iterator[SimP
         yield sim
 
 
-def link_to(sim: SimProcess, **config: object) -> MavsdkVehicle:
+def link_to(sim: SimProcess, **config: Any) -> MavsdkVehicle:
     cfg = {"url": sim.gcs_url, "connect_timeout_s": 10.0, **config}
-    return MavsdkVehicle(LinkConfig(**cfg))  # type: ignore[arg-type]
+    return MavsdkVehicle(LinkConfig(**cfg))
 
 
 def wait_until(predicate: Callable[[], bool], timeout: float, step: float = 0.05) -> bool:

@@ -126,7 +126,9 @@ def run_app(args: argparse.Namespace, started: Launch, **kwargs) -> int:
         if live is not None:
             from replay.mcap_steps import live_steps
 
-            started.session.on_step = live_steps(live).record  # type: ignore[union-attr]
+            steps = live_steps(live)
+            if steps is not None:
+                started.session.on_step = steps.record
             started.notices.append(live.describe())
         app = console_app(args, started, **kwargs)
         app.run()

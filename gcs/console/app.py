@@ -12,7 +12,7 @@ import math
 import threading
 import time
 from collections.abc import Sequence
-from typing import ClassVar
+from typing import ClassVar, Protocol
 
 from textual.app import App, ComposeResult
 from textual.binding import Binding, BindingType
@@ -47,6 +47,12 @@ LARGE = (160, 50)  # from this many columns and rows the panes grow
 PANES = ("", "pane-map", "pane-log")  # what w cycles through on a small terminal
 FOOTER_FIRST = ("help", "quit")  # a narrow footer is cut from the right: these stay in view
 
+
+
+class _Shows(Protocol):
+    """A pane that draws the session's view."""
+
+    def show(self, view: SessionView) -> None: ...
 
 class ConsoleApp(App[None]):
     """Video, map, targets, vehicle, plan and log around one mission session.
@@ -136,8 +142,9 @@ class ConsoleApp(App[None]):
             self.query_one(f"#{wid}").border_title = title
         self._fold(self.size.width, self.size.height)
         self._log = self.query_one(EventLog)
-        self._panes = [self.query_one(pane) for pane in (VideoPane, MapPane, StatusLine)]
-        self._text_panes = [self.query_one(pane) for pane in (TargetsTable, VehiclePane, PlanPane)]
+        q = self.query_one
+        self._panes: list[_Shows] = [q(VideoPane), q(MapPane), q(StatusLine)]
+        self._text_panes: list[_Shows] = [q(TargetsTable), q(VehiclePane), q(PlanPane)]
         for text in self._notices:
             self.notify(text, severity="warning", timeout=8)
         if self._autostart_s is not None:
@@ -217,12 +224,12 @@ class ConsoleApp(App[None]):
         )
         self._shown, self.view = view.seq, view
         for pane in self._panes:
-            pane.show(view)  # type: ignore[attr-defined]
+            pane.show(view)
         now = time.monotonic()
         if changed or now - self._text_shown >= 1.0 / TEXT_HZ:
             self._text_shown = now
             for pane in self._text_panes:
-                pane.show(view)  # type: ignore[attr-defined]
+                pane.show(view)
 
     def _autostart(self) -> None:
         """Start once the targets are on the screen and the vehicle is connected."""
