@@ -11,7 +11,7 @@ from __future__ import annotations
 import queue
 import threading
 from collections.abc import Generator, Iterable
-from typing import TypeVar
+from typing import TypeVar, cast
 
 T = TypeVar("T")
 
@@ -62,7 +62,7 @@ def _prefetch(items: Iterable[T], depth: int) -> Generator[T, None, None]:
             if kind == _ERROR:
                 assert isinstance(value, BaseException)
                 raise value
-            yield value  # type: ignore[misc]
+            yield cast(T, value)
     finally:
         stop.set()
         worker.join()

@@ -167,18 +167,18 @@ def test_impossible_actions_are_answered_with_a_notice() -> None:
         async with app.run_test(size=SIZE) as pilot:
             await wait_for(pilot, lambda: app.view is not None, 20, "the first frame")
             await pilot.press("s", "h", "r", "l", "c", "p")
-            await pilot.pause(0.2)
-            assert mission(app) is MissionState.IDLE
-            text = "\n".join(notes)
-            for expected in (
+            expected = (
                 "mark a target first",
                 "the mission is not flying",
                 "the mission is not held",
                 "the drone is on the ground",
                 "the in-process drone needs no connection",
                 "no targets to plan for",
-            ):
-                assert expected in text
+            )
+            await wait_for(
+                pilot, lambda: all(e in "\n".join(notes) for e in expected), 5, "six notices"
+            )
+            assert mission(app) is MissionState.IDLE  # each was answered, none reached the engine
 
     asyncio.run(run())
 
@@ -544,7 +544,6 @@ def test_delete_removes_the_target_under_the_table_cursor() -> None:
                     pilot, lambda n=left: len(app.view.snapshot.targets) == n, 5, "a delete"
                 )
             await pilot.press("d")
-            await pilot.pause(0.1)
-            assert "no target to delete" in notes
+            await wait_for(pilot, lambda: "no target to delete" in notes, 5, "the notice")
 
     asyncio.run(run())

@@ -67,8 +67,9 @@ def test_a_whole_flight_offboard(tmp_path: Path) -> None:
         v.command(Command(CommandKind.GOTO, position=(0.0, 0.0)))
         stopped = v.wait_for(lambda t: t.ground_speed < 0.2, 10)
         assert stopped is not None
-        time.sleep(0.5)
-        assert math.dist(v.telemetry().position, stopped.position) < 0.5
+        # Held: watched on every telemetry update for half a second, it never drifts off.
+        drifted = v.wait_for(lambda t: math.dist(t.position, stopped.position) >= 0.5, 0.5)
+        assert drifted is None, drifted
         v.resume()
         fly_to(v, (10.0, 5.0), speed=12.0, timeout=20)
 
@@ -79,8 +80,8 @@ def test_a_whole_flight_offboard(tmp_path: Path) -> None:
         assert landed is not None
         assert landed.altitude < 0.2
         assert math.hypot(*landed.position) < 1.0
-        time.sleep(1.0)  # landed on purpose: not mistaken for a restart
-        assert not v.telemetry().armed
+        # Landed on purpose, not mistaken for a restart: it is never re-armed meanwhile.
+        assert v.wait_for(lambda t: t.armed, 1.0) is None
 
         v.resume()  # after an RTL, resume takes off again and hands back to the engine
         assert v.telemetry().in_air
@@ -147,8 +148,13 @@ def test_a_resent_take_off_is_obeyed_once_and_a_late_one_refused(tmp_path: Path)
     with running_sim(tmp_path) as sim, link_to(sim) as v:
         v.start(3.0)  # a short climb: the copy below comes well within the resend window
         resend(v, "take-off", lambda a: a.takeoff())
-        time.sleep(0.5)
-        assert refusals(v) == []
+        late: list[str] = []
+
+        def refused() -> bool:  # events are drained as read: keep what was seen
+            late.extend(refusals(v))
+            return bool(late)
+
+        assert not wait_until(refused, 0.5), late  # the copy was acked, not refused
         assert v.telemetry().flight_mode == "OFFBOARD"  # not thrown back into a take-off
         time.sleep(3.0)  # past the window: a take-off while flying is a real, refused one
         with pytest.raises(VehicleError, match="COMMAND_DENIED"):

@@ -4,7 +4,6 @@ bounded lead, and a worker that stops (and lets its source clean up) when the re
 from __future__ import annotations
 
 import threading
-import time
 
 import pytest
 
@@ -28,17 +27,30 @@ def test_a_source_error_is_raised_after_the_good_items() -> None:
 
 
 def test_the_worker_stays_at_most_depth_ahead() -> None:
-    produced = []
+    depth, n = 4, 30
+    taken, produced = 0, 0
+    ahead: list[int] = []  # how far ahead of the consumer each item was produced
+    changed = threading.Condition()
 
     def source():
-        for i in range(100):
-            produced.append(i)
+        nonlocal produced
+        for i in range(n):
+            with changed:
+                ahead.append(i - taken)
+                produced = i + 1
+                changed.notify_all()
             yield i
 
-    stream = prefetched(source(), depth=4)
-    assert next(stream) == 0
-    time.sleep(0.3)  # time enough to run far ahead if it could
-    assert len(produced) <= 1 + 4 + 1  # the one taken, a full queue, one waiting to be put
+    stream = prefetched(source(), depth=depth)
+    for k in range(n):
+        assert next(stream) == k
+        with changed:
+            taken = k + 1
+            # Before the next take the worker runs as far as it can: the ones taken, a full
+            # queue and one waiting to be put (or the end of the source).
+            full = min(n, taken + depth + 1)
+            assert changed.wait_for(lambda f=full: produced >= f, timeout=10)
+    assert max(ahead) <= depth + 1
     stream.close()
 
 
