@@ -247,10 +247,6 @@ class InterceptChain:
     length_m: float  # flown distance including the return leg
     unreachable_at: int | None = None  # position in the order of the first target that escapes
 
-    @property
-    def feasible(self) -> bool:
-        return self.unreachable_at is None
-
 
 def cv_knots(
     positions: np.ndarray, velocities: np.ndarray, t_ref: float = 0.0

@@ -100,10 +100,6 @@ class MovingTargetPlanner:
         self._calls = 0
         compile_kernels()
 
-    def reset(self) -> None:
-        """Forget the previous tour and pheromone (the next plan starts cold)."""
-        self._order, self._tau, self._tau_ids = (), None, ()
-
     def plan(
         self,
         start_pos: np.ndarray | Sequence[float],

@@ -73,7 +73,7 @@ def test_chain_meets_each_target_where_it_is_and_returns_home() -> None:
     pos = np.array([[100.0, 0.0], [100.0, 100.0]])
     vel = np.array([[0.0, 2.0], [-3.0, 0.0]])
     chain = chain_intercepts((0, 0), 10.0, 10.0, pos, vel, [0, 1])
-    assert chain.feasible
+    assert chain.unreachable_at is None
     for k, j in enumerate([0, 1]):
         # the meeting point is where the target is at the meeting time
         expected = pos[j] + vel[j] * (chain.times[k] - 10.0)
@@ -91,7 +91,6 @@ def test_chain_reports_the_first_target_that_escapes() -> None:
     pos = np.array([[10.0, 0.0], [50.0, 0.0]])
     vel = np.array([[0.0, 0.0], [20.0, 0.0]])
     chain = chain_intercepts((0, 0), 0.0, 10.0, pos, vel, [0, 1])
-    assert not chain.feasible
     assert chain.unreachable_at == 1
     assert math.isinf(chain.home_time)
     assert len(chain.times) == 1
