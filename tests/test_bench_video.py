@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 from gcs.cli import main
-from tests.video_fixtures import free_udp_port
+from gcs.sim.process import free_udp_port
 
 
 def test_bench_replay_video_writes_figures(tmp_path: Path, capsys):

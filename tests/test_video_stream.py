@@ -13,6 +13,7 @@ import time
 
 import pytest
 
+from gcs.sim.process import free_udp_port
 from pipeline.camera import FixedScale
 from pipeline.engine import MissionEngine
 from pipeline.engine_config import EngineConfig
@@ -23,7 +24,6 @@ from pipeline.types import Box
 from pipeline.vehicle import KinematicVehicle
 from replay.video_send import Sender, read_stamp
 from replay.video_stream import LiveVideoSource
-from tests.video_fixtures import free_udp_port
 
 GEO = FixedScale(0.25)
 

@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import socket
 from pathlib import Path
 
 from replay.scenario import load_scenario
@@ -20,11 +19,5 @@ def scene_video(path: Path, seconds: float = 2.0, **kwargs) -> SyntheticScene:
     s = scene(seconds)
     write_video_file(path, s, s.spec.fps, **kwargs)
     return s
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
 
 
