@@ -25,6 +25,7 @@ from replay.mcap_channels import ChannelSpec
 if TYPE_CHECKING:
     from foxglove.websocket import ChannelView
 
+
 class _Subscriptions:
     """The server's listener: how many client subscriptions each topic has (server thread)."""
 

@@ -19,4 +19,3 @@ def check_vehicle_spec(spec: str) -> None:
     """A VehicleError unless `spec` is kinematic, sim or a URL."""
     if spec not in (KINEMATIC, SIM) and "://" not in spec:
         raise VehicleError(f"--vehicle {spec!r}: expected kinematic, sim or a MAVSDK URL")
-

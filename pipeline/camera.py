@@ -199,9 +199,7 @@ class GeorefOptions:
         )
 
 
-def georeferenced(
-    frame: Frame, georeference: Georeferencer | None, telemetry: Telemetry
-) -> Frame:
+def georeferenced(frame: Frame, georeference: Georeferencer | None, telemetry: Telemetry) -> Frame:
     """`frame` with the map its camera had at `telemetry`, for a live georeference; else as is.
 
     The mission loops call it between advancing the vehicle and stepping the engine, so the map

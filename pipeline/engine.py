@@ -304,7 +304,7 @@ class MissionEngine:
             self._go_home("every reachable target done: returning home")
 
     def _landed_event(self) -> None:
-        """"mission complete" only when every marked target was visited; otherwise the mission
+        """ "mission complete" only when every marked target was visited; otherwise the mission
         ended early, and the event says how far it got and why (the operator's return, targets
         lost or unreachable), so no face reports an early return as a complete mission."""
         total, visited = len(self.book.targets), len(self._visited)

@@ -31,7 +31,6 @@ class MissionState(enum.Enum):
     COMPLETE = "complete"
 
 
-
 @dataclass(frozen=True)
 class Event:
     """Something an operator should know, with when it happened."""

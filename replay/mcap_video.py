@@ -162,4 +162,3 @@ class VideoChannelDecoder:
                 f"(supported: {', '.join(VIDEO_FORMATS)})"
             )
         return out
-

@@ -245,9 +245,7 @@ class MissionRecorder:
         for key, value in (metadata or {}).items():
             record[str(key)] = value if isinstance(value, str) else encode_json(value).decode()
         self._file = (
-            None
-            if path is None
-            else McapFile(path, record, chunk_size=chunk_size, flush_s=flush_s)
+            None if path is None else McapFile(path, record, chunk_size=chunk_size, flush_s=flush_s)
         )
         if live is not None:
             for spec in step_channels(video):

@@ -76,4 +76,3 @@ def open_source(
     if is_video_file(spec):
         return VideoFrameSource(spec, georeference=georef.choose(spec), start=start)
     raise ConfigError(f"{spec!r} is not a source: expected {SPEC_HELP}")
-

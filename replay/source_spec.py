@@ -12,8 +12,11 @@ from urllib.parse import urlsplit
 VIDEO_SUFFIXES = (".mp4", ".m4v", ".mov", ".mkv", ".webm", ".avi", ".ts", ".h264", ".h265")
 STREAM_SCHEMES = ("rtsp", "rtsps", "udp", "rtp")
 SPEC_HELP = (
-    "FILE.mcap, a video file (" + ", ".join(VIDEO_SUFFIXES) + ") or a live stream URL ("
-    + ", ".join(f"{s}://" for s in STREAM_SCHEMES) + ", e.g. udp://0.0.0.0:5600)"
+    "FILE.mcap, a video file ("
+    + ", ".join(VIDEO_SUFFIXES)
+    + ") or a live stream URL ("
+    + ", ".join(f"{s}://" for s in STREAM_SCHEMES)
+    + ", e.g. udp://0.0.0.0:5600)"
 )
 
 

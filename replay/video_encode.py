@@ -64,9 +64,7 @@ class AccessUnit:
 class AccessUnitEncoder:
     """Frames in, access units out (in frame order); `flush()` returns what the encoder held."""
 
-    def __init__(
-        self, codec: str = "h264", *, keyframe_interval: int = 30, crf: int = 23
-    ) -> None:
+    def __init__(self, codec: str = "h264", *, keyframe_interval: int = 30, crf: int = 23) -> None:
         check_codec(codec)
         if keyframe_interval < 1 or not 0 <= crf <= 51:
             raise ConfigError("keyframe interval must be >= 1 and crf 0..51")

@@ -292,11 +292,15 @@ class LiveVideoSource:
             url = f"udp://{host}:{port}?reuse=1&overrun_nonfatal=1&fifo_size=50000"
             return url, "mpegts", low_delay
         if payload == "rtp":
-            return self._sdp(host, port), "sdp", {
-                **low_delay,
-                "protocol_whitelist": "file,udp,rtp",
-                "reorder_queue_size": "0",
-            }
+            return (
+                self._sdp(host, port),
+                "sdp",
+                {
+                    **low_delay,
+                    "protocol_whitelist": "file,udp,rtp",
+                    "reorder_queue_size": "0",
+                },
+            )
         raise SourceError(f"UDP {host}:{port} carries neither MPEG-TS nor RTP")
 
     def _sdp(self, host: str, port: int) -> str:

@@ -53,8 +53,10 @@ SCALARS = (
     | st.sampled_from(["no", "yes", "true", "false", "", "1", "nan", "inf", "abc", "15.0"])
     | st.text(max_size=12)
 )
-VALUES = SCALARS | st.lists(SCALARS, max_size=3) | st.dictionaries(
-    st.sampled_from(["a", "b"]), SCALARS, max_size=2
+VALUES = (
+    SCALARS
+    | st.lists(SCALARS, max_size=3)
+    | st.dictionaries(st.sampled_from(["a", "b"]), SCALARS, max_size=2)
 )
 KEYS = st.sampled_from(sorted(FIELDS)) | st.sampled_from(["speed", "altitude_m", "Seed"])
 

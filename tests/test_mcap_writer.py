@@ -188,5 +188,3 @@ def test_record_frames_counts_and_keeps_truth(tmp_path: Path) -> None:
     assert len(truth) == 5
     first = small_scene(frames=5).frame(0).truth[0]
     assert truth[0][2]["targets"][0]["box"] == pytest.approx(list(first.box.as_tuple()))
-
-

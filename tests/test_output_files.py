@@ -120,9 +120,7 @@ def test_a_failed_write_leaves_the_old_file_and_no_temporary(tmp_path: Path) -> 
     assert list(tmp_path.iterdir()) == [path]
 
 
-def test_record_sequence_meeting_a_bad_image_keeps_the_existing_out(
-    tmp_path: Path, capsys
-) -> None:
+def test_record_sequence_meeting_a_bad_image_keeps_the_existing_out(tmp_path: Path, capsys) -> None:
     seq = tmp_path / "seq"
     (seq / "img").mkdir(parents=True)
     for i in range(6):

@@ -19,5 +19,3 @@ def scene_video(path: Path, seconds: float = 2.0, **kwargs) -> SyntheticScene:
     s = scene(seconds)
     write_video_file(path, s, s.spec.fps, **kwargs)
     return s
-
-

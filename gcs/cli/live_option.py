@@ -30,7 +30,6 @@ def parse_address(text: str) -> tuple[str, int]:
     return host, number
 
 
-
 def add_foxglove_option(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--foxglove",

@@ -68,9 +68,7 @@ def georef_from_args(args: argparse.Namespace, altitude: float) -> GeorefOptions
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser(
-        "record-sequence", help=HELP
-    )
+    parser = sub.add_parser("record-sequence", help=HELP)
     parser.add_argument(
         "folder", type=Path, help="sequence folder: img/*.jpg, groundtruth_rect.txt"
     )

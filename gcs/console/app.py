@@ -48,11 +48,11 @@ PANES = ("", "pane-map", "pane-log")  # what w cycles through on a small termina
 FOOTER_FIRST = ("help", "quit")  # a narrow footer is cut from the right: these stay in view
 
 
-
 class _Shows(Protocol):
     """A pane that draws the session's view."""
 
     def show(self, view: SessionView) -> None: ...
+
 
 class ConsoleApp(App[None]):
     """Video, map, targets, vehicle, plan and log around one mission session.

@@ -148,4 +148,3 @@ def open_link(spec: str, time_scale: float = 1.0) -> VehicleLink:
             sim.stop()
             raise
     return MavsdkLink(spec)
-

@@ -68,9 +68,7 @@ class Remedy(enum.Enum):
     ENDED = "ended"  # it landed and disarmed by itself: the mission is over, nothing to take
 
 
-def remedy(
-    control: ControlMode, armed: bool, in_air: bool, mode: str, restarted: bool
-) -> Remedy:
+def remedy(control: ControlMode, armed: bool, in_air: bool, mode: str, restarted: bool) -> Remedy:
     """What recovering means now, from fresh telemetry; `restarted`: the boot time went back."""
     if not armed and not in_air:
         return Remedy.TAKE_OFF if restarted else Remedy.ENDED
