@@ -40,7 +40,7 @@ from pipeline.guidance import Guidance, GuidanceConfig
 from pipeline.heldkarp import MAX_NODES
 from pipeline.motion import Motion
 from pipeline.observe import Observer, TrackerObserver
-from pipeline.planner import Flight, MovingTargetPlanner, Plan, Target
+from pipeline.planner import Flight, MovingTargetPlanner, Plan, TargetForecast
 from pipeline.prediction import PredictorConfig
 from pipeline.replan_policy import ReplanConfig, ReplanPolicy
 from pipeline.snapshot import (
@@ -332,7 +332,7 @@ class MissionEngine:
         catchable = any(t.state is not TargetState.UNREACHABLE for t in active)
         return catchable or (bool(active) and self._plan is None)
 
-    def _planning_inputs(self) -> list[Target]:
+    def _planning_inputs(self) -> list[TargetForecast]:
         return [(target_id, self._motion(target_id)) for target_id in self.book.active()]
 
     def _plan_if_needed(self, drone: np.ndarray, flight: Flight) -> None:
@@ -386,7 +386,7 @@ class MissionEngine:
                 gain_s=gain,
             )
 
-    def _solve(self, drone: np.ndarray, targets: Sequence[Target], flight: Flight) -> Plan:
+    def _solve(self, drone: np.ndarray, targets: Sequence[TargetForecast], flight: Flight) -> Plan:
         cfg = self.config
         if cfg.planner == "greedy":  # a baseline: always the soonest-caught target next
             return self.planner.greedy(drone, self._t, cfg.drone_speed, targets, flight)

@@ -31,8 +31,9 @@ from pipeline.intercept import (
 )
 from pipeline.motion import Motion, pack
 
-# id and its forecast motion, or id, position (east, north) and a constant velocity
-Target = tuple[int, Motion] | tuple[int, np.ndarray, np.ndarray]
+# A target as the planner sees it (not the operator's TargetRecord): its id and forecast motion,
+# or its id, position (east, north) and a constant velocity.
+TargetForecast = tuple[int, Motion] | tuple[int, np.ndarray, np.ndarray]
 # Fewer ants and shorter neighbour lists than on TSPLIB: every intercept-cost move is flown out,
 # and live re-planning needs milliseconds, not seconds.
 PLANNER_PARAMS = ACOParams(ants=10, neighbours=6)
@@ -105,7 +106,7 @@ class MovingTargetPlanner:
         start_pos: np.ndarray | Sequence[float],
         start_time: float,
         speed: float,
-        targets: Sequence[Target],
+        targets: Sequence[TargetForecast],
         time_limit: float = 0.5,
         warm: bool = True,
         flight: Flight | None = None,
@@ -169,7 +170,7 @@ class MovingTargetPlanner:
         start_pos: np.ndarray | Sequence[float],
         start_time: float,
         speed: float,
-        targets: Sequence[Target],
+        targets: Sequence[TargetForecast],
         order: Sequence[int],
         flight: Flight | None = None,
     ) -> Plan:
@@ -189,7 +190,7 @@ class MovingTargetPlanner:
         start_pos: np.ndarray | Sequence[float],
         start_time: float,
         speed: float,
-        targets: Sequence[Target],
+        targets: Sequence[TargetForecast],
         flight: Flight | None = None,
     ) -> Plan:
         """The nearest-intercept tour (a baseline): always the soonest-caught target next."""
@@ -202,7 +203,7 @@ class MovingTargetPlanner:
         start_pos: np.ndarray | Sequence[float],
         start_time: float,
         speed: float,
-        targets: Sequence[Target],
+        targets: Sequence[TargetForecast],
         flight: Flight | None,
     ) -> tuple[float, tuple[int, ...], MovingTargets, dict[int, str]]:
         """Validate inputs; split catchable targets from those that outrun the drone."""
@@ -302,7 +303,7 @@ def compile_kernels() -> None:
     solve_moving(prob, iterations=1, init_order=np.arange(5))
 
 
-def _motion(entry: Target, start_time: float) -> Motion:
+def _motion(entry: TargetForecast, start_time: float) -> Motion:
     """A target's motion: given, or its position and velocity at `start_time` held for ever."""
     if len(entry) == 2:
         return entry[1]
