@@ -403,7 +403,7 @@ class RecordedScene:
             ve, vn = self._vel[i, k]
             out.append(
                 TruthTarget(
-                    target_id=k,
+                    target_id=k + 1,  # ids start at 1, as the synthetic scene's and the console's
                     box=Box.from_center(float(cx), float(cy), float(w), float(h)),
                     velocity_px=(float(ve / mpp), float(-vn / mpp)),
                     position_m=(float(self._pos[i, k, 0]), float(self._pos[i, k, 1])),

@@ -147,7 +147,7 @@ def test_oracle_on_a_straight_recorded_track_meets_it_where_the_geometry_says(
     rec = read_recording(_sdd(tmp_path, _walker(0, 0, 240, 200, 90, 2.0, 0.0)))
     scene = RecordedScene(rec, [0], 0, 240)
     oracle = ClairvoyantForecast(scene.times, scene.trajectories())
-    motion = oracle.motion(0.0, None, 0, None)  # type: ignore[arg-type]
+    motion = oracle.motion(0.0, None, 1, None)  # type: ignore[arg-type]
     plan = MovingTargetPlanner().plan((0, 0), 0.0, 5.0, [(1, motion)])
     assert plan.unreachable == ()
     assert plan.intercept_times[0] == pytest.approx(0.75, abs=0.02)
