@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import sys
 from collections.abc import Sequence
 
@@ -45,7 +46,10 @@ def build_parser(argv: Sequence[str] | None = None) -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"uavgcs {__version__}")
     parser.add_argument(
-        "--debug", action="store_true", help="show full tracebacks for unexpected errors"
+        "--debug",
+        action="store_true",
+        help="show the log (MAVSDK's own lines among it; the console shows them in its events) "
+        "and full tracebacks for unexpected errors",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", title="commands")
     wanted = _named_module(argv)
@@ -67,9 +71,31 @@ def _named_module(argv: Sequence[str] | None) -> str | None:
     return module if module in SUBCOMMANDS else None
 
 
+class _Stderr(logging.StreamHandler):
+    """A handler on whatever `sys.stderr` is when a line comes (the console swaps it)."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.stream = sys.stderr  # under the handler's lock: handle() holds it
+        super().emit(record)
+
+
+def show_debug_log() -> None:
+    """--debug: every line of the `uavgcs` log (MAVSDK's own among them) on stderr, plain text:
+    "12:07:48 uavgcs.mavsdk INFO: MAVSDK version: v4.1.0". Without it the log is quiet."""
+    handler = _Stderr()
+    handler.setFormatter(
+        logging.Formatter("%(asctime)s %(name)s %(levelname)s: %(message)s", "%H:%M:%S")
+    )
+    log = logging.getLogger("uavgcs")
+    log.setLevel(logging.DEBUG)
+    log.addHandler(handler)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser(argv)
     args = parser.parse_args(argv)
+    if args.debug:
+        show_debug_log()
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import logging
 import os
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -12,12 +15,14 @@ from gcs.cli.live_option import add_foxglove_option, live_view
 from gcs.cli.options import add_observer_option, add_time_scale_option, add_vehicle_option
 from gcs.cli.record_sequence import add_georef_options, georef_from_args
 from gcs.console.graphics import CHOICES
+from gcs.vehicle_spec import check_vehicle_spec
 from pipeline.engine_config import EngineConfig
 from replay.source_spec import SPEC_HELP
 
 if TYPE_CHECKING:
     from gcs.console.app import ConsoleApp
     from gcs.console.launch import Launch
+    from gcs.console.session import MissionSession
 
 HELP = "the operator console: video, map, targets, plan; mark targets and fly the mission"
 
@@ -99,6 +104,7 @@ def console_app(args: argparse.Namespace, started: Launch, **kwargs) -> ConsoleA
 
 
 def run(args: argparse.Namespace) -> int:
+    check_vehicle_spec(args.vehicle)  # before the kernels load: a typo is said at once
     from gcs.kernels import prepare_kernels
 
     prepare_kernels(tracker=args.observer == "tracker")
@@ -119,10 +125,39 @@ def run(args: argparse.Namespace) -> int:
     return run_app(args, started)
 
 
+class _ToEvents(logging.Handler):
+    """The log's lines as lines of the console's event log."""
+
+    def __init__(self, session: MissionSession) -> None:
+        super().__init__(logging.DEBUG)
+        self.session = session
+        self.setFormatter(logging.Formatter("%(name)s %(levelname)s: %(message)s"))
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.session.say("log", self.format(record))
+
+
+@contextlib.contextmanager
+def _log_in_events(debug: bool, session: MissionSession) -> Iterator[None]:
+    """--debug while the screen is up: the log (MAVSDK's own lines) in the events pane, as the
+    screen owns the terminal then (Textual captures stderr)."""
+    if not debug:
+        yield
+        return
+    log = logging.getLogger("uavgcs")
+    handler = _ToEvents(session)
+    log.addHandler(handler)
+    try:
+        yield
+    finally:
+        log.removeHandler(handler)
+
+
 def run_app(args: argparse.Namespace, started: Launch, **kwargs) -> int:
     """Run the console app; with --foxglove, the session's steps stream to a live view too.
     The exit code: 128 + the signal's number when a stop signal ended it."""
-    with live_view(args) as live:
+    debug = getattr(args, "debug", False)  # the root parser's --debug
+    with live_view(args) as live, _log_in_events(debug, started.session):
         if live is not None:
             from replay.mcap_steps import live_steps
 

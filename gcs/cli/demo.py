@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 
 from gcs.cli.console import add_console_options, config_from, run_app
+from gcs.vehicle_spec import check_vehicle_spec
 
 DEMO_SCENARIO = "paper-multi"
 DEMO_DURATION_S = 90.0  # long enough for take-off, the whole tour, home and landing
@@ -40,6 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    check_vehicle_spec(args.vehicle)  # before the kernels load: a typo is said at once
     from gcs.kernels import prepare_kernels
 
     prepare_kernels(tracker=args.observer == "tracker")

@@ -100,6 +100,10 @@ def run(args: argparse.Namespace) -> int:
     )
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    from gcs.link.mavsdk_log import route_mavsdk_log
+
+    # MAVSDK's log: warnings and errors once each on stderr, the rest only under --debug
+    route_mavsdk_log(lambda line: print(f"sim-vehicle: {line}", file=sys.stderr, flush=True))
     try:
         sim = SimVehicle(config)
     except OSError as exc:

@@ -382,6 +382,10 @@ class MissionSession:
         if self._latest is not None and self._frame is not None:
             self._publish(self._frame, self._latest.snapshot)
 
+    def say(self, kind: str, text: str) -> None:
+        """A line of the event log from outside the loop (the log's lines under --debug)."""
+        self._say(kind, text)
+
     def _say(self, kind: str, text: str, severity: str = "information", t: float | None = None):
         when = t if t is not None else (self._last_t or 0.0)
         with self._log_lock:

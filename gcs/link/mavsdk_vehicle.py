@@ -44,20 +44,13 @@ from gcs.link.mavsdk_log import repeats, route_mavsdk_log
 from gcs.link.recovery import LinkChange, LinkWatch, Remedy, Verdict, check_vehicle, remedy
 from gcs.link.setpoints import Setpoint, SetpointLimits, setpoint_for
 from gcs.link.telemetry import RawTelemetry, TelemetryCache, enu_to_ned
+from gcs.vehicle_spec import URL_FORMS
 from pipeline.errors import VehicleError
 from pipeline.types import Command, CommandKind, HomePoint, Telemetry
 
 _STOPS = (CommandKind.HOLD, CommandKind.LAND)  # commands the stream flies as a hold in place
 _AUTOPILOT_OVERRIDES = (Override.RETURN, Override.LAND, Override.ABORT)
 T = TypeVar("T")
-
-
-# What MAVSDK's add_any_connection accepts, said when it refuses a URL
-URL_FORMS = (
-    "accepted forms: udpin://IP:PORT (listen, as for PX4 SITL: udpin://0.0.0.0:14540), "
-    "udpout://HOST:PORT (send to), tcpin://IP:PORT, tcpout://HOST:PORT, "
-    "serial:///dev/ttyUSB0:57600"
-)
 
 
 @dataclass(frozen=True)
