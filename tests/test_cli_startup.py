@@ -10,6 +10,7 @@ import threading
 import pytest
 
 from gcs import kernels
+from gcs.cli.bench_options import BENCHES
 
 HEAVY = ("numba", "filterpy", "matplotlib", "cv2", "mavsdk", "textual", "scipy")
 COMMANDS = (
@@ -35,11 +36,17 @@ def test_top_level_help_imports_nothing_heavy():
     assert _imported_after(["--help"]) == set()
 
 
-@pytest.mark.parametrize("command", [c for c in COMMANDS if c != "bench"])
+@pytest.mark.parametrize("command", COMMANDS)
 def test_subcommand_help_imports_nothing_heavy(command):
-    # `bench KIND --help` registers every benchmark, each with its own stack: not covered
     argv = [command, "paper-multi", "--help"] if command == "experiment" else [command, "--help"]
     assert _imported_after(argv) & {"numba", "filterpy", "matplotlib", "mavsdk", "textual"} == set()
+
+
+@pytest.mark.parametrize("kind", BENCHES)
+def test_a_benchmarks_help_and_option_errors_import_nothing_heavy(kind):
+    """Each benchmark's stack (OpenCV, filterpy, MAVSDK, the console) loads only to measure."""
+    assert _imported_after(["bench", kind, "--help"]) == set()
+    assert _imported_after(["bench", kind, "--no-such-option"]) == set()
 
 
 def test_a_missing_recording_fails_before_the_engine_loads():

@@ -11,10 +11,9 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 from gcs.bench.report import print_table, write_json
-from gcs.cli.synth import add_scene_options, scene_from_args
+from gcs.cli.synth import scene_from_args
 from gcs.experiments import fly, paper_config
 from gcs.live_view import LiveView
 from pipeline.engine import Snapshot
@@ -22,14 +21,6 @@ from pipeline.engine_config import EngineConfig
 from pipeline.types import Frame
 from replay.mcap_steps import live_steps
 from replay.synthetic import SyntheticScene
-
-
-def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("pipeline", help="frames/s of the whole headless engine loop")
-    add_scene_options(parser)
-    parser.set_defaults(frames=600)
-    parser.add_argument("--json", type=Path, help="write the figures to this file")
-    parser.set_defaults(func=run)
 
 
 def _timed(label: str, scene: SyntheticScene, run) -> list:

@@ -29,40 +29,8 @@ from pipeline.intercept import chain_intercepts, greedy_intercept_order
 from pipeline.planner import MovingTargetPlanner
 from replay.tsplib import TspInstance, read_optima, read_tsp
 
-DEFAULT_TSPLIB = Path("../shared/data/tsplib")
-
 # (distance matrix, seed, time limit, known optimum) -> (tour, length)
 Solver = Callable[[np.ndarray, int, float, float], tuple[list[int], float]]
-
-
-def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser(
-        "planning", help="TSPLIB gaps, moving-target mission times and re-planning speed"
-    )
-    parser.add_argument(
-        "--tsplib",
-        type=Path,
-        default=DEFAULT_TSPLIB,
-        help=f"folder of .tsp files and optima.csv (default {DEFAULT_TSPLIB})",
-    )
-    parser.add_argument("--seeds", type=int, default=1, help="seeds per instance (default 1)")
-    parser.add_argument(
-        "--time-limit", type=float, default=2.0, help="seconds per instance and solver (default 2)"
-    )
-    parser.add_argument(
-        "--variants",
-        default="all",
-        help="comma list of solvers to run, or 'all' (see the table's names)",
-    )
-    parser.add_argument(
-        "--scenes", type=int, default=5, help="random moving-target scenes per size (default 5)"
-    )
-    parser.add_argument(
-        "--sizes", default="5,10,12,20,30", help="moving-target scene sizes (default 5,10,12,20,30)"
-    )
-    parser.add_argument("--skip-tsplib", action="store_true", help="only the moving-target part")
-    parser.add_argument("--json", type=Path, help="write the figures to this file")
-    parser.set_defaults(func=run)  # fmt: skip
 
 
 def aco_variants() -> dict[str, ACOParams]:

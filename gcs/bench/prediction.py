@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from gcs.bench.report import print_table, write_json
+from gcs.cli.bench_options import DEFAULT_MOT, PIXEL_ACCEL_STD, PIXEL_MEAS_STD
 from pipeline.prediction import PredictorConfig, TargetPredictor
 from replay.mot import MotTrack, read_mot
 
@@ -23,30 +24,14 @@ HORIZONS = (5, 10, 20, 30)
 TWO_POINT_GAP = 5  # frames between the naive predictor's two measurements
 METHODS = ("kalman", "last_seen", "two_point")
 EXTRA = "kalman_cv"  # the single constant-velocity filter, to show what the IMM adds
-DEFAULT_MOT = Path("../shared/data/tracking/mdmt_gt")
 # Pixel-and-frame tuning for drone video of pedestrians, bikes and cars (1920x1080): boxes are
 # integer-valued, hence about a pixel of centre noise; a calm mode (0.2 px/frame^2) and a
 # manoeuvring one (1.2 px/frame^2) mixed by the IMM. The single filter's 0.4 is its best compromise.
 PIXEL_CONFIG = PredictorConfig(
-    accel_std=0.4, meas_std=1.0, init_speed_std=30.0, stale_after_s=1e9, gate=25.0,
+    accel_std=PIXEL_ACCEL_STD, meas_std=PIXEL_MEAS_STD, init_speed_std=30.0, stale_after_s=1e9,
+    gate=25.0,
     imm_accel_stds=(0.2, 1.2), imm_stay=0.9,
 )  # fmt: skip
-
-
-def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser(
-        "prediction", help="Kalman prediction error vs last-seen and two-point baselines (MOT gt)"
-    )
-    parser.add_argument(
-        "--mot", nargs="+", type=Path, metavar="FILE",
-        help=f"MOT ground truth files (default: the .txt files in {DEFAULT_MOT})",
-    )  # fmt: skip
-    parser.add_argument("--accel-std", type=float, default=PIXEL_CONFIG.accel_std,
-                        help="Kalman white-noise acceleration, px/frame^2")  # fmt: skip
-    parser.add_argument("--meas-std", type=float, default=PIXEL_CONFIG.meas_std,
-                        help="Kalman measurement noise, px")  # fmt: skip
-    parser.add_argument("--json", type=Path, help="write the figures to this file")
-    parser.set_defaults(func=run)
 
 
 def track_errors(track: MotTrack, config: PredictorConfig) -> dict[int, dict[str, list[float]]]:

@@ -21,7 +21,6 @@ from pathlib import Path
 import cv2
 
 from gcs.bench.report import print_table, write_json
-from gcs.bench.video_options import add_video_options
 from gcs.replay_run import run_replay
 from pipeline.engine_config import EngineConfig
 from replay.mcap_source import McapFrameSource
@@ -41,22 +40,6 @@ elapsed = time.perf_counter() - t0
 hwm = next(l for l in Path("/proc/self/status").read_text().splitlines() if l.startswith("VmHWM"))
 print(n, elapsed, int(hwm.split()[1]))
 """
-
-
-def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser(
-        "replay", help="replay speed (x real time) and peak memory when streamed"
-    )
-    parser.add_argument("--scenario", default="paper-multi", help="scenario of the recording")
-    parser.add_argument("--targets", type=int, default=5, help="targets (default 5)")
-    parser.add_argument("--frames", type=int, default=300, help="frames replayed (default 300)")
-    parser.add_argument("--seed", type=int, default=0, help="scene seed")
-    parser.add_argument(
-        "--big-mb", type=int, default=2048, help="size of the streamed recording, MB (0: skip)"
-    )
-    parser.add_argument("--json", type=Path, help="write the figures to this file")
-    add_video_options(parser)
-    parser.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

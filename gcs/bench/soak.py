@@ -22,22 +22,6 @@ from gcs.bench.report import print_table, write_json
 from pipeline.errors import ConfigError, VehicleError
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("soak", help="missions back to back against the simulator under faults")
-    p.add_argument("--minutes", type=float, default=5.0, help="how long to run (default 5)")
-    p.add_argument("--loss", type=float, default=10.0, metavar="PCT", help="packet loss, %%")
-    p.add_argument("--outage-every", type=float, default=60.0, metavar="S", help="outage period")
-    p.add_argument("--outage", type=float, default=4.0, metavar="S", help="outage length")
-    p.add_argument(
-        "--time-scale", type=float, default=2.0, help="simulator clock x real time (default 2)"
-    )
-    p.add_argument("--scenario", default="paper-multi", help="synthetic scene (%(default)s)")
-    p.add_argument("--targets", type=int, default=4, help="targets per mission (default 4)")
-    p.add_argument("--seed", type=int, default=0, help="first scene seed; mission k uses seed+k")
-    p.add_argument("--json", help="write the figures (and every mission) to this file")
-    p.set_defaults(func=run)
-
-
 def run(args: argparse.Namespace) -> int:
     if not 0.1 <= args.minutes <= 24 * 60:
         raise ConfigError(f"--minutes must be 0.1..1440, got {args.minutes:g}")

@@ -4,18 +4,9 @@ from __future__ import annotations
 
 import argparse
 import time
-from pathlib import Path
 
 from gcs.bench.report import print_table, write_json
-from gcs.cli.synth import add_scene_options, scene_from_args
-
-
-def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("synth", help="frames per second of the synthetic scene generator")
-    add_scene_options(parser)
-    parser.set_defaults(targets=10, frames=600)
-    parser.add_argument("--json", type=Path, help="write the figures to this file")
-    parser.set_defaults(func=run)
+from gcs.cli.synth import scene_from_args
 
 
 def run(args: argparse.Namespace) -> int:

@@ -37,16 +37,13 @@ import numpy as np
 from scipy.stats import rankdata
 
 from gcs.bench.report import print_table, write_json
+from gcs.cli.bench_options import DEFAULT_DATA
 from pipeline.errors import SourceError
 from pipeline.kcf import KCFTracker
 from pipeline.tracking import MultiTargetTracker
 from pipeline.types import Box
 from replay.sequence import ImageSequence, find_sequences
 
-DEFAULT_DATA = (
-    Path("../shared/data/tracking/uav123_10fps"),
-    Path("../shared/data/tracking/drone_dev"),
-)
 PRECISION_PX = 20.0
 IOU_THRESHOLDS = np.linspace(0.0, 1.0, 21)
 CONFIDENCE_IOU = 0.3  # the confidence AUC tells frames above this IoU from frames below it
@@ -455,47 +452,6 @@ def _multi_figures(watch: Stopwatch, frames: int, hits: int, scored: int) -> dic
         "cpu_ms_per_frame": 1e3 * watch.cpu / frames,
         "precision": hits / scored if scored else 0.0,
     }
-
-
-def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser(
-        "tracking",
-        help="tracker precision, success AUC, loss figures and speed vs OpenCV KCF and CSRT",
-    )
-    parser.add_argument(
-        "--data",
-        "--sequences",
-        type=Path,
-        action="append",
-        dest="data",
-        help="folder of OTB/UAV123 sequences, or one sequence (repeatable; default "
-        + ", ".join(str(p) for p in DEFAULT_DATA)
-        + ", those present)",
-    )
-    parser.add_argument(
-        "--half-res", action="store_true", help="frames and boxes at half size (a 640x360 downlink)"
-    )
-    parser.add_argument(
-        "--scenario",
-        action="append",
-        dest="scenarios",
-        help="synthetic scenario to score per target (repeatable; default paper-single, crossing;"
-        " 'none' for none)",
-    )
-    parser.add_argument("--frames", type=int, default=300, help="frames per synthetic scenario")
-    parser.add_argument("--targets", type=int, default=10, help="targets of the multi-target row")
-    parser.add_argument(
-        "--multi-frames", type=int, default=150, help="frames of that row (0: no such row)"
-    )
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument(
-        "--peer-cache",
-        type=Path,
-        help="keep the peers' runs in this folder and reuse them (for tuning; report runs "
-        "without it)",
-    )
-    parser.add_argument("--json", type=Path, help="write the figures to this file")
-    parser.set_defaults(func=run)
 
 
 _COLUMNS = [

@@ -30,24 +30,6 @@ from replay.scenario import load_scenario
 from replay.synthetic import SyntheticScene
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("vehicle", help="MAVLink command-to-telemetry latency and setpoint rate")
-    p.add_argument("--trials", type=int, default=40, help="latency samples (default 40)")
-    p.add_argument("--speed", type=float, default=1.5, help="velocity step size, m/s")
-    p.add_argument("--threshold", type=float, default=0.05, help="m/s of response that counts")
-    p.add_argument("--track-seconds", type=float, default=8.0, help="length of the rate test")
-    p.add_argument("--targets", type=int, default=20, help="targets tracked during the rate test")
-    p.add_argument(
-        "--vehicle",
-        default=None,
-        metavar="URL",
-        help="measure this vehicle (e.g. udpin://0.0.0.0:14540 for PX4 SITL) instead of "
-        "starting the simulator on a free loopback port",
-    )
-    p.add_argument("--json", type=Path, help="write the figures to this file")
-    p.set_defaults(func=run)
-
-
 def run(args: argparse.Namespace) -> int:
     if args.trials < 5 or args.targets < 1:
         raise ConfigError("need at least 5 trials and 1 target")

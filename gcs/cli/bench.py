@@ -6,21 +6,10 @@ import argparse
 import contextlib
 import functools
 import importlib
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 
+from gcs.cli.bench_options import BENCHES
 from replay.output_files import check_outputs
-
-BENCHES = (
-    "gcs.bench.synth",
-    "gcs.bench.prediction",
-    "gcs.bench.planning",
-    "gcs.bench.tracking",
-    "gcs.bench.replay",
-    "gcs.bench.vehicle",
-    "gcs.bench.soak",
-    "gcs.bench.pipeline",
-    "gcs.console.bench",
-)
 
 HELP = "run a benchmark and print a table (--json to save it)"
 
@@ -28,22 +17,16 @@ HELP = "run a benchmark and print a table (--json to save it)"
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser("bench", help=HELP)
     kinds = parser.add_subparsers(dest="bench", metavar="KIND", title="benchmarks", required=True)
-    for name in BENCHES:
-        importlib.import_module(name).register(kinds)
-    for parser in kinds.choices.values():
-        parser.set_defaults(func=_json_checked_first(parser.get_default("func")))
+    for module, add_options in BENCHES.values():
+        add_options(kinds).set_defaults(func=functools.partial(_measure, module))
 
 
-def _json_checked_first(run: Callable[[argparse.Namespace], int]) -> Callable:
-    """A benchmark that finds its `--json` unwritable before measuring, not after."""
-
-    @functools.wraps(run)
-    def checked(args: argparse.Namespace) -> int:
-        check_outputs({"--json": getattr(args, "json", None)})
-        with _working(f"bench {args.bench}: measuring"):
-            return run(args)
-
-    return checked
+def _measure(module: str, args: argparse.Namespace) -> int:
+    """Check `--json` is writable, then import the benchmark's module (its stack) and run it."""
+    check_outputs({"--json": getattr(args, "json", None)})
+    run = importlib.import_module(module).run
+    with _working(f"bench {args.bench}: measuring"):
+        return run(args)
 
 
 @contextlib.contextmanager

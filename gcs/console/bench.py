@@ -13,19 +13,9 @@ from __future__ import annotations
 import argparse
 import asyncio
 import time
-from pathlib import Path
 
 from gcs.bench.report import print_table, write_json
 from pipeline.errors import ConfigError
-
-
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("console", help="screen updates per second of the operator console")
-    p.add_argument("--size", default="120x40", help="terminal COLSxROWS (%(default)s)")
-    p.add_argument("--targets", type=int, default=10, help="targets marked (%(default)s)")
-    p.add_argument("--seconds", type=float, default=8.0, help="wall-clock seconds measured")
-    p.add_argument("--json", type=Path, help="write the figures to this file")
-    p.set_defaults(func=run)
 
 
 def _size(text: str) -> tuple[int, int]:

@@ -1,0 +1,199 @@
+"""Every benchmark's options, without its measuring stack.
+
+`uavgcs bench --help`, `uavgcs bench KIND --help` and a mistyped option need only these; the
+benchmark's module (OpenCV, numba, filterpy, MAVSDK ...) is imported when it runs
+(`gcs.cli.bench`). Each function adds one KIND's parser and returns it.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from gcs.bench.video_options import add_video_options
+from gcs.cli.synth import add_scene_options
+
+DEFAULT_DATA = (  # bench tracking's OTB/UAV123 folders
+    Path("../shared/data/tracking/uav123_10fps"),
+    Path("../shared/data/tracking/drone_dev"),
+)
+DEFAULT_TSPLIB = Path("../shared/data/tsplib")
+DEFAULT_MOT = Path("../shared/data/tracking/mdmt_gt")
+# bench prediction's Kalman filter in pixels and frames (gcs.bench.prediction.PIXEL_CONFIG)
+PIXEL_ACCEL_STD, PIXEL_MEAS_STD = 0.4, 1.0
+
+
+def _synth(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    parser = sub.add_parser("synth", help="frames per second of the synthetic scene generator")
+    add_scene_options(parser)
+    parser.set_defaults(targets=10, frames=600)
+    parser.add_argument("--json", type=Path, help="write the figures to this file")
+    return parser
+
+
+def _prediction(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    parser = sub.add_parser(
+        "prediction", help="Kalman prediction error vs last-seen and two-point baselines (MOT gt)"
+    )
+    parser.add_argument(
+        "--mot", nargs="+", type=Path, metavar="FILE",
+        help=f"MOT ground truth files (default: the .txt files in {DEFAULT_MOT})",
+    )  # fmt: skip
+    parser.add_argument("--accel-std", type=float, default=PIXEL_ACCEL_STD,
+                        help="Kalman white-noise acceleration, px/frame^2")  # fmt: skip
+    parser.add_argument("--meas-std", type=float, default=PIXEL_MEAS_STD,
+                        help="Kalman measurement noise, px")  # fmt: skip
+    parser.add_argument("--json", type=Path, help="write the figures to this file")
+    return parser
+
+
+def _planning(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    parser = sub.add_parser(
+        "planning", help="TSPLIB gaps, moving-target mission times and re-planning speed"
+    )
+    parser.add_argument(
+        "--tsplib",
+        type=Path,
+        default=DEFAULT_TSPLIB,
+        help=f"folder of .tsp files and optima.csv (default {DEFAULT_TSPLIB})",
+    )
+    parser.add_argument("--seeds", type=int, default=1, help="seeds per instance (default 1)")
+    parser.add_argument(
+        "--time-limit", type=float, default=2.0, help="seconds per instance and solver (default 2)"
+    )
+    parser.add_argument(
+        "--variants",
+        default="all",
+        help="comma list of solvers to run, or 'all' (see the table's names)",
+    )
+    parser.add_argument(
+        "--scenes", type=int, default=5, help="random moving-target scenes per size (default 5)"
+    )
+    parser.add_argument(
+        "--sizes", default="5,10,12,20,30", help="moving-target scene sizes (default 5,10,12,20,30)"
+    )
+    parser.add_argument("--skip-tsplib", action="store_true", help="only the moving-target part")
+    parser.add_argument("--json", type=Path, help="write the figures to this file")
+    return parser
+
+
+def _tracking(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    parser = sub.add_parser(
+        "tracking",
+        help="tracker precision, success AUC, loss figures and speed vs OpenCV KCF and CSRT",
+    )
+    parser.add_argument(
+        "--data",
+        "--sequences",
+        type=Path,
+        action="append",
+        dest="data",
+        help="folder of OTB/UAV123 sequences, or one sequence (repeatable; default "
+        + ", ".join(str(p) for p in DEFAULT_DATA)
+        + ", those present)",
+    )
+    parser.add_argument(
+        "--half-res", action="store_true", help="frames and boxes at half size (a 640x360 downlink)"
+    )
+    parser.add_argument(
+        "--scenario",
+        action="append",
+        dest="scenarios",
+        help="synthetic scenario to score per target (repeatable; default paper-single, crossing;"
+        " 'none' for none)",
+    )
+    parser.add_argument("--frames", type=int, default=300, help="frames per synthetic scenario")
+    parser.add_argument("--targets", type=int, default=10, help="targets of the multi-target row")
+    parser.add_argument(
+        "--multi-frames", type=int, default=150, help="frames of that row (0: no such row)"
+    )
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--peer-cache",
+        type=Path,
+        help="keep the peers' runs in this folder and reuse them (for tuning; report runs "
+        "without it)",
+    )
+    parser.add_argument("--json", type=Path, help="write the figures to this file")
+    return parser
+
+
+def _replay(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    parser = sub.add_parser(
+        "replay", help="replay speed (x real time) and peak memory when streamed"
+    )
+    parser.add_argument("--scenario", default="paper-multi", help="scenario of the recording")
+    parser.add_argument("--targets", type=int, default=5, help="targets (default 5)")
+    parser.add_argument("--frames", type=int, default=300, help="frames replayed (default 300)")
+    parser.add_argument("--seed", type=int, default=0, help="scene seed")
+    parser.add_argument(
+        "--big-mb", type=int, default=2048, help="size of the streamed recording, MB (0: skip)"
+    )
+    parser.add_argument("--json", type=Path, help="write the figures to this file")
+    add_video_options(parser)
+    return parser
+
+
+def _vehicle(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    p = sub.add_parser("vehicle", help="MAVLink command-to-telemetry latency and setpoint rate")
+    p.add_argument("--trials", type=int, default=40, help="latency samples (default 40)")
+    p.add_argument("--speed", type=float, default=1.5, help="velocity step size, m/s")
+    p.add_argument("--threshold", type=float, default=0.05, help="m/s of response that counts")
+    p.add_argument("--track-seconds", type=float, default=8.0, help="length of the rate test")
+    p.add_argument("--targets", type=int, default=20, help="targets tracked during the rate test")
+    p.add_argument(
+        "--vehicle",
+        default=None,
+        metavar="URL",
+        help="measure this vehicle (e.g. udpin://0.0.0.0:14540 for PX4 SITL) instead of "
+        "starting the simulator on a free loopback port",
+    )
+    p.add_argument("--json", type=Path, help="write the figures to this file")
+    return p
+
+
+def _soak(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    p = sub.add_parser("soak", help="missions back to back against the simulator under faults")
+    p.add_argument("--minutes", type=float, default=5.0, help="how long to run (default 5)")
+    p.add_argument("--loss", type=float, default=10.0, metavar="PCT", help="packet loss, %%")
+    p.add_argument("--outage-every", type=float, default=60.0, metavar="S", help="outage period")
+    p.add_argument("--outage", type=float, default=4.0, metavar="S", help="outage length")
+    p.add_argument(
+        "--time-scale", type=float, default=2.0, help="simulator clock x real time (default 2)"
+    )
+    p.add_argument("--scenario", default="paper-multi", help="synthetic scene (%(default)s)")
+    p.add_argument("--targets", type=int, default=4, help="targets per mission (default 4)")
+    p.add_argument("--seed", type=int, default=0, help="first scene seed; mission k uses seed+k")
+    p.add_argument("--json", help="write the figures (and every mission) to this file")
+    return p
+
+
+def _pipeline(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    parser = sub.add_parser("pipeline", help="frames/s of the whole headless engine loop")
+    add_scene_options(parser)
+    parser.set_defaults(frames=600)
+    parser.add_argument("--json", type=Path, help="write the figures to this file")
+    return parser
+
+
+def _console(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    p = sub.add_parser("console", help="screen updates per second of the operator console")
+    p.add_argument("--size", default="120x40", help="terminal COLSxROWS (%(default)s)")
+    p.add_argument("--targets", type=int, default=10, help="targets marked (%(default)s)")
+    p.add_argument("--seconds", type=float, default=8.0, help="wall-clock seconds measured")
+    p.add_argument("--json", type=Path, help="write the figures to this file")
+    return p
+
+
+# KIND -> (the module whose run(args) measures it, the function adding its options)
+BENCHES = {
+    "synth": ("gcs.bench.synth", _synth),
+    "prediction": ("gcs.bench.prediction", _prediction),
+    "planning": ("gcs.bench.planning", _planning),
+    "tracking": ("gcs.bench.tracking", _tracking),
+    "replay": ("gcs.bench.replay", _replay),
+    "vehicle": ("gcs.bench.vehicle", _vehicle),
+    "soak": ("gcs.bench.soak", _soak),
+    "pipeline": ("gcs.bench.pipeline", _pipeline),
+    "console": ("gcs.console.bench", _console),
+}
