@@ -507,6 +507,19 @@ def test_a_live_vehicle_loop_that_falls_behind_skips_video_to_keep_up() -> None:
     assert replay.latest().video_s == pytest.approx(1 / 30)
 
 
+def offered(app: ConsoleApp, title: str) -> bool:
+    """Whether the command palette has searched and highlights the command called `title`."""
+    from textual.command import CommandList
+    from textual.css.query import NoMatches
+
+    try:
+        hits = app.screen.query_one(CommandList)
+    except NoMatches:
+        return False
+    at = hits.highlighted
+    return at is not None and title in str(hits.get_option_at_index(at).prompt)
+
+
 def test_the_command_palette_offers_every_action_and_runs_it() -> None:
     from gcs.console.actions import ACTIONS
 
@@ -516,7 +529,7 @@ def test_the_command_palette_offers_every_action_and_runs_it() -> None:
             await wait_for(pilot, lambda: app.view is not None, 20, "the first frame")
             await pilot.press("ctrl+p")
             await pilot.press(*"start mission")
-            await pilot.pause(0.3)
+            await wait_for(pilot, lambda: offered(app, "Start mission"), 5, "the palette's hit")
             await pilot.press("enter")
             await wait_for(pilot, lambda: any("mark a target" in n for n in notes), 5, "notice")
         titles = {a.title for a in ACTIONS}

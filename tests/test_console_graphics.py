@@ -26,6 +26,7 @@ from pipeline.observe import TruthObserver
 from pipeline.types import Box
 from replay.scenario import load_scenario
 from replay.synthetic import SyntheticScene
+from tests.test_console_app import wait_for
 
 SIZE = (120, 40)
 GREY = (90, 90, 90)
@@ -262,7 +263,8 @@ def test_pixel_mode_mounts_textual_image_and_renders_the_frame(mode, monkeypatch
         async with app.run_test(size=SIZE) as pilot:
             video = app.query_one(VideoPane)
             await _picture_shown(pilot, video)
-            await pilot.pause(0.2)
+            placed = lambda: video._picture.region == video.content_region  # noqa: E731
+            await wait_for(pilot, placed, 5, "the picture laid out over the pane")
             picture = video._picture
             assert isinstance(picture, {"sixel": SixelImage, "kitty": TGPImage}[mode])
             assert video.border_title == f"video ({mode})"

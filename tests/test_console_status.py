@@ -115,8 +115,8 @@ def test_marking_after_the_video_ended_is_refused_with_a_message() -> None:
         async with app.run_test(size=LARGE) as pilot:
             await wait_for(pilot, lambda: app.view is not None and app.view.ended, 20, "the end")
             await pilot.press("m")
-            await pilot.pause(0.1)
-            assert any("the video has ended" in n for n in notes)
+            refused = lambda: any("the video has ended" in n for n in notes)  # noqa: E731
+            await wait_for(pilot, refused, 5, "the refusal")
             assert app.query_one("#video").selection is None
             assert not app.view.snapshot.targets
 

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import json
 import threading
-import time
 from pathlib import Path
 
 import pytest
-from vehicle_fixtures import free_udp_port, running_sim, wait_until
+from vehicle_fixtures import en_route, free_udp_port, running_sim, wait_until
 
 from gcs.cli import main
 
@@ -129,8 +128,7 @@ def test_a_dead_simulator_is_an_error_saying_when_and_what(tmp_path: Path, capsy
     with running_sim(tmp_path, time_scale=TIME_SCALE) as sim:
 
         def kill_mid_mission() -> None:
-            if wait_until(lambda: "OFFBOARD" in sim.output(), 90, 0.1):
-                time.sleep(1.0)
+            if wait_until(lambda: en_route(sim), 90, 0.1):  # mid-mission, flying to a target
                 sim.proc.kill()
 
         killer = threading.Thread(target=kill_mid_mission, daemon=True)

@@ -7,10 +7,11 @@ import time
 from pathlib import Path
 
 import pytest
-from vehicle_fixtures import free_udp_port, link_to, running_sim, wait_until
+from vehicle_fixtures import free_udp_port, link_to, running_sim, status_lines, wait_until
 
 from gcs.link.control import ControlMode
 from gcs.link.mavsdk_vehicle import LinkConfig, MavsdkVehicle
+from gcs.sim.server import RESEND_S
 from pipeline.errors import VehicleError
 from pipeline.geodesy import LocalFrame
 from pipeline.types import Command, CommandKind, HomePoint, Telemetry
@@ -139,6 +140,24 @@ def resend(v: MavsdkVehicle, what: str, call) -> None:
     v._run(v._action(what, call), 10.0)
 
 
+def resend_until_refused(v: MavsdkVehicle, what: str, call, obeyed_after: float) -> str:
+    """Resend the raw action until the vehicle refuses it, and return the refusal. The first copy
+    was obeyed no earlier than `obeyed_after` (monotonic, the same clock as the simulator's), so a
+    refusal before that plus the simulator's resend window is a copy the window failed to accept."""
+    deadline = obeyed_after + RESEND_S + 15.0
+    refusal = ""
+    while not refusal and time.monotonic() < deadline:
+        try:
+            resend(v, what, call)  # within the window: acked, whatever the vehicle is doing
+        except VehicleError as exc:
+            refusal = str(exc)
+        else:
+            time.sleep(0.2)  # paces the copies; the loop ends on the refusal, not on a sleep
+    assert refusal, f"{what} was still accepted {RESEND_S + 15.0:g} s after it was obeyed"
+    assert time.monotonic() >= obeyed_after + RESEND_S, f"refused within the window: {refusal}"
+    return refusal
+
+
 def test_a_resent_take_off_is_obeyed_once_and_a_late_one_refused(tmp_path: Path) -> None:
     """MAVSDK resends a command whose ack was lost; the copy may land after the climb is done."""
 
@@ -146,6 +165,7 @@ def test_a_resent_take_off_is_obeyed_once_and_a_late_one_refused(tmp_path: Path)
         return [e for e in v.events() if "takeoff refused" in e]
 
     with running_sim(tmp_path) as sim, link_to(sim) as v:
+        before_take_off = time.monotonic()
         v.start(3.0)  # a short climb: the copy below comes well within the resend window
         resend(v, "take-off", lambda a: a.takeoff())
         late: list[str] = []
@@ -156,9 +176,9 @@ def test_a_resent_take_off_is_obeyed_once_and_a_late_one_refused(tmp_path: Path)
 
         assert not wait_until(refused, 0.5), late  # the copy was acked, not refused
         assert v.telemetry().flight_mode == "OFFBOARD"  # not thrown back into a take-off
-        time.sleep(3.0)  # past the window: a take-off while flying is a real, refused one
-        with pytest.raises(VehicleError, match="COMMAND_DENIED"):
-            resend(v, "take-off", lambda a: a.takeoff())
+        # past the window: a take-off while flying is a real, refused one
+        refusal = resend_until_refused(v, "take-off", lambda a: a.takeoff(), before_take_off)
+        assert "COMMAND_DENIED" in refusal
         assert wait_until(lambda: refusals(v) == ["vehicle: takeoff refused: already flying"], 5)
 
 
@@ -168,13 +188,14 @@ def test_a_resent_landing_after_touchdown_is_acked_and_a_late_one_refused(tmp_pa
 
     with running_sim(tmp_path, time_scale=8.0) as sim, link_to(sim) as v:
         v.start(3.0)
+        before_landing = time.monotonic()
         v.command(Command(CommandKind.LAND))
         assert v.wait_for(lambda t: not t.armed and not t.in_air, 10) is not None
         resend(v, "land", lambda a: a.land())  # within the resend window of the LAND obeyed
         assert not [e for e in v.events() if "refused" in e]
-        time.sleep(3.0)  # past the window: landing a vehicle on the ground is refused
-        with pytest.raises(VehicleError, match="land refused by the vehicle"):
-            resend(v, "land", lambda a: a.land())
+        # past the window: landing a vehicle on the ground is refused
+        refusal = resend_until_refused(v, "land", lambda a: a.land(), before_landing)
+        assert "land refused by the vehicle" in refusal
 
 
 def test_until_a_landing_is_acked_the_stream_brakes_where_the_vehicle_is(tmp_path: Path) -> None:
@@ -238,10 +259,14 @@ def test_a_failsafe_landing_ends_the_mission_with_no_take_off_and_no_setpoints(
         assert v.ended_by_vehicle is not None
         assert "battery critical" in v.ended_by_vehicle
         assert wait_until(lambda: not v.telemetry().armed, 20)
-        time.sleep(2.5)  # the simulator's setpoint rate counts the last second
+        disarmed_at = len(status_lines(sim))
+        # Each line's setpoint rate counts the second before it: from the second line after the
+        # disarm on, every line covers only time on the ground, and none may see a setpoint.
+        three_more = wait_until(lambda: len(status_lines(sim)) >= disarmed_at + 3, 10)
+        assert three_more, status_lines(sim)[-6:]
         tel = v.telemetry()
         assert not tel.armed
         assert not tel.in_air
-        status = [line for line in sim.output().splitlines() if line.startswith("t=")]
-        assert "sp= 0.0Hz" in status[-1], status[-6:]
-        assert "disarmed" in status[-1]
+        on_ground = status_lines(sim)[disarmed_at + 1 :]
+        assert all("sp= 0.0Hz" in line for line in on_ground), on_ground
+        assert all("disarmed" in line for line in on_ground), on_ground

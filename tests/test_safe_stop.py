@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 from pymavlink import mavutil
-from vehicle_fixtures import running_sim, wait_until
+from vehicle_fixtures import en_route, running_sim, status_lines, wait_until
 
 from gcs.sim.process import SimProcess
 
@@ -66,7 +66,8 @@ def test_a_stop_signal_mid_mission_sends_the_vehicle_home(
             log = tmp_path / "fly.out"
             flying = wait_until(lambda: "flying offboard setpoints" in log.read_text(), 90, 0.2)
             assert flying, log.read_text()
-            time.sleep(1.0)  # mid-mission, on its way to the first target
+            on_its_way = wait_until(lambda: en_route(sim), 30, 0.1)  # to the first target
+            assert on_its_way, status_lines(sim)[-6:]
             t0 = time.monotonic()
             fly.send_signal(signum)
             code = fly.wait(timeout=10)

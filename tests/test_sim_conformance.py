@@ -36,6 +36,7 @@ class Gcs:
         self.texts: list[str] = []
         self.setpoint: tuple[float, float, float] | None = None  # local NED to stream at 20 Hz
         self._sent = 0.0
+        self.streamed = 0  # setpoints sent so far
 
     def close(self) -> None:
         self.conn.close()
@@ -44,6 +45,7 @@ class Gcs:
         now = time.monotonic()
         if self.setpoint is not None and now - self._sent >= 0.05:
             self._sent = now
+            self.streamed += 1
             x, y, z = self.setpoint
             self.conn.mav.set_position_target_local_ned_send(
                 0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, 0b110111111000, x, y, z, 0, 0, 0, 0, 0, 0,
@@ -140,8 +142,7 @@ def test_a_flight_reads_as_px4_modes(gcs: Gcs) -> None:
     gcs.wait("climbing", lambda: gcs.position[2] < -4.5)
     gcs.wait_mode("LOITER")  # PX4's Hold, once at the take-off altitude
     gcs.setpoint = (60.0, 0.0, -5.0)  # 60 m north
-    gcs.wait("setpoints streaming", lambda: gcs._sent > 0)
-    time.sleep(0.3)
+    gcs.wait("setpoints streaming", lambda: gcs.streamed >= 6)  # 0.3 s of the stream
     mode_flag = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, mode_flag, PX4_OFFBOARD) == (
         mavlink.MAV_RESULT_ACCEPTED

@@ -7,6 +7,7 @@ import socket
 import time
 
 import pytest
+from waits import wait_until
 
 from gcs.cli import main
 from gcs.link.setpoints import Setpoint
@@ -163,7 +164,8 @@ def test_relay_drops_the_planned_share_of_datagrams_reproducibly() -> None:
                 sim.sendto(b"%d" % i, _inner(relay))
                 if i % 50 == 0:
                     time.sleep(0.01)
-            time.sleep(0.3)
+            stats = relay.stats
+            assert wait_until(lambda s=stats: s.forwarded + s.dropped == 500, 5)
             counts.append((relay.stats.forwarded, relay.stats.dropped))
         finally:
             relay.close()

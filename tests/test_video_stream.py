@@ -9,9 +9,9 @@ from __future__ import annotations
 import itertools
 import queue
 import threading
-import time
 
 import pytest
+from waits import wait_until
 
 from gcs.sim.process import free_udp_port
 from pipeline.camera import FixedScale
@@ -102,12 +102,13 @@ def test_the_queue_drops_the_oldest_frames_for_a_slow_consumer():
     frames = iter(source)
     try:
         first = next(frames)
-        time.sleep(1.0)  # a consumer busy for 30 frames' time
+        # a consumer busy while 25 frames more than the queue holds arrive
+        busy = wait_until(lambda: source.report.dropped >= 25, 10)
         late = next(frames)
     finally:
         source.close()
         sender.stop()
-    assert source.report.dropped >= 20
+    assert busy, source.report
     assert read_stamp(late.image) - read_stamp(first.image) >= 25  # the newest, not the next
 
 

@@ -6,15 +6,24 @@ Never port 14540, so the tests can run beside a live demo or PX4 SITL.
 from __future__ import annotations
 
 import contextlib
-import time
-from collections.abc import Callable, Iterator
+import re
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
+
+from waits import wait_until
 
 from gcs.link.mavsdk_vehicle import LinkConfig, MavsdkVehicle
 from gcs.sim.process import SimProcess, free_udp_port, sim_process
 
-__all__ = ["free_udp_port", "link_to", "running_sim", "wait_until"]
+__all__ = [
+    "en_route",
+    "free_udp_port",
+    "link_to",
+    "running_sim",
+    "status_lines",
+    "wait_until",
+]
 
 
 @contextlib.contextmanager
@@ -29,10 +38,16 @@ def link_to(sim: SimProcess, **config: Any) -> MavsdkVehicle:
     return MavsdkVehicle(LinkConfig(**cfg))
 
 
-def wait_until(predicate: Callable[[], bool], timeout: float, step: float = 0.05) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(step)
-    return predicate()
+def status_lines(sim: SimProcess) -> list[str]:
+    """The simulator's once-a-second status lines so far (mode, arming, speed, setpoint rate)."""
+    return [line for line in sim.output().splitlines() if line.startswith("t=")]
+
+
+def en_route(sim: SimProcess, speed: float = 2.0) -> bool:
+    """The simulator's last status line has it armed in OFFBOARD, flying at `speed` m/s or more:
+    a mission on its way to a target, not taking off or hovering."""
+    lines = status_lines(sim)
+    if not lines or " OFFBOARD " not in lines[-1] or " armed " not in lines[-1]:
+        return False
+    moving = re.search(r" v=\s*([0-9.]+)m/s", lines[-1])
+    return moving is not None and float(moving.group(1)) >= speed
