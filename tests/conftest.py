@@ -5,13 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-
-SHARED_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+from shared_data import shared_path
 
 
 @pytest.fixture
 def shared_data() -> Path:
     """`../shared/data` beside the checkout; skipped on a user's clone, which has none."""
-    if not SHARED_DATA.is_dir():
-        pytest.skip(f"reference data not found at {SHARED_DATA} (only the project's CI has it)")
-    return SHARED_DATA
+    return shared_path()

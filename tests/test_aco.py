@@ -1,17 +1,14 @@
 """The improved ant colony: optimal on small instances, deterministic, robust to bad input."""
 
-from pathlib import Path
-
 import numpy as np
 import pytest
+from shared_data import shared_path
 
 from pipeline.aco import FEATURES, ACOParams, solve_tsp
 from pipeline.aco_problem import tour_length
 from pipeline.errors import ConfigError
 from pipeline.heldkarp import held_karp
 from pipeline.localsearch import local_search, neighbour_lists
-
-TSPLIB = Path(__file__).resolve().parents[2] / "shared" / "data" / "tsplib"
 
 
 def _matrix(n: int, seed: int) -> np.ndarray:
@@ -119,10 +116,8 @@ def test_stops_at_a_target_length() -> None:
 
 
 def test_tsplib_eil51_reaches_its_optimum() -> None:
-    if not (TSPLIB / "eil51.tsp").is_file():
-        pytest.skip(f"TSPLIB data not found at {TSPLIB} (only in the development checkout)")
     from replay.tsplib import read_tsp
 
-    d = read_tsp(TSPLIB / "eil51.tsp").distance_matrix()
+    d = read_tsp(shared_path("tsplib", "eil51.tsp")).distance_matrix()
     tour = solve_tsp(d, seed=0, time_limit=10, target_length=426)
     assert tour.length == 426

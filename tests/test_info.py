@@ -7,13 +7,11 @@ from pathlib import Path
 
 import pytest
 from mcap_recordings import foxglove_recording, small_scene
+from shared_data import shared_files, shared_path
 
 from gcs.cli import main
 from replay.mcap_info import inspect_mcap
 from replay.mcap_writer import record_frames, software_version
-
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "mcap"
-SHARED_FILES = sorted(SHARED.rglob("*.mcap")) if SHARED.is_dir() else []
 
 
 @pytest.fixture(scope="module")
@@ -68,8 +66,7 @@ def test_cli_prints_the_table_and_writes_json(recording: Path, tmp_path: Path, c
     assert body["channels"][2]["video"] is True
 
 
-@pytest.mark.skipif(not SHARED_FILES, reason="../shared/data/mcap is not beside this checkout")
-@pytest.mark.parametrize("path", SHARED_FILES, ids=lambda p: p.name)
+@pytest.mark.parametrize("path", shared_files("mcap", "**/*.mcap"), ids=lambda p: p.name)
 def test_files_from_other_tools_are_read_without_error(path: Path, capsys) -> None:
     assert main(["info", str(path)]) == 0, capsys.readouterr().err
     assert main(["info", "--validate", str(path)]) == 0, capsys.readouterr().err
@@ -78,9 +75,8 @@ def test_files_from_other_tools_are_read_without_error(path: Path, capsys) -> No
     assert sum(c.message_count for c in info.channels) == info.message_count
 
 
-@pytest.mark.skipif(not SHARED_FILES, reason="../shared/data/mcap is not beside this checkout")
 def test_shared_files_profiles() -> None:
-    by_name = {p.name: inspect_mcap(p) for p in SHARED_FILES}
+    by_name = {p.name: inspect_mcap(p) for p in shared_path("mcap").rglob("*.mcap")}
     tutorial = by_name["rosconesp24_tutorial.mcap"]
     assert {c.topic: c.message_count for c in tutorial.channels} == {
         "battery": 51,

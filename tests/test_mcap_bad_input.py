@@ -8,14 +8,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mcap_recordings import EPOCH_NS, foxglove_recording, mcap_writer, small_scene
+from shared_data import shared_path
 
 from gcs.cli import main
 from pipeline.errors import SourceError
 from replay.mcap_info import inspect_mcap
 from replay.mcap_source import REORDER_MESSAGES, McapFrameSource
 from replay.mcap_writer import MissionRecorder
-
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "mcap"
 
 
 @pytest.fixture(scope="module")
@@ -199,9 +198,10 @@ def test_cli_info_on_a_truncated_file_shows_what_it_has_and_fails(tmp_path, chun
     assert "damaged: the file ends mid-record (truncated)" in out
 
 
-@pytest.mark.skipif(not SHARED.is_dir(), reason="../shared/data/mcap is not beside this checkout")
 def test_shared_stream_only_ros2_file_skips_its_undecodable_png() -> None:
-    source = McapFrameSource(SHARED / "other" / "ros2_compressed_image_1x1_no_index.mcap")
+    source = McapFrameSource(
+        shared_path("mcap", "other", "ros2_compressed_image_1x1_no_index.mcap")
+    )
     frames = list(source)
     assert source.topic == "/camera/image"
     assert source.info.indexed is False

@@ -8,12 +8,11 @@ import cv2
 import numpy as np
 import pytest
 from mcap_recordings import pattern_image
+from shared_data import shared_path
 
 from gcs.cli import main
 from pipeline.types import Box
 from replay.mcap_source import McapFrameSource
-
-UAV123 = Path(__file__).resolve().parents[2] / "shared" / "data" / "tracking" / "uav123_10fps"
 
 
 def _sequence(root: Path, n: int = 5, suffix: str = ".jpg") -> list[Box]:
@@ -81,12 +80,10 @@ def test_a_folder_without_images_is_a_clear_error(tmp_path: Path, capsys) -> Non
     assert "no img/ directory" in capsys.readouterr().err
 
 
-@pytest.mark.skipif(
-    not UAV123.is_dir(), reason="../shared UAV123 sequences are not beside this checkout"
-)
 def test_uav123_sequence_records(tmp_path: Path) -> None:
     out = tmp_path / "boat1.mcap"
-    args = ["record-sequence", str(UAV123 / "boat1"), "--out", str(out), "--fps", "10"]
+    boat1 = shared_path("tracking", "uav123_10fps", "boat1")
+    args = ["record-sequence", str(boat1), "--out", str(out), "--fps", "10"]
     assert main([*args, "--max-frames", "12"]) == 0
     frames = list(McapFrameSource(out))
     assert len(frames) == 12

@@ -5,12 +5,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from shared_data import shared_path
 
 from gcs.cli import main
 from pipeline.errors import SourceError
 from replay.mot import read_mot
-
-MDMT = Path(__file__).resolve().parents[2] / "shared" / "data" / "tracking" / "mdmt_gt"
 
 
 def _write_mot(path: Path) -> None:
@@ -67,7 +66,14 @@ def test_bench_prediction_missing_file_is_one_clear_error(tmp_path: Path, capsys
 
 
 def test_real_mdmt_file_reads() -> None:
-    if not MDMT.is_dir():
-        pytest.skip(f"MDMT ground truth not found at {MDMT} (only in the development checkout)")
-    tracks = read_mot(MDMT / "34-1.txt")
+    tracks = read_mot(shared_path("tracking", "mdmt_gt", "34-1.txt"))
     assert len(tracks) == 48
+
+
+def test_without_the_reference_data_the_benchmark_says_what_it_skipped(
+    tmp_path: Path, monkeypatch, capsys
+) -> None:
+    monkeypatch.chdir(tmp_path)  # a user's clone: no ../shared beside it
+    assert main(["bench", "prediction"]) == 0
+    out = capsys.readouterr().out
+    assert "note: bench prediction skipped: no ../shared/data/tracking/mdmt_gt (pass --mot" in out

@@ -7,6 +7,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from shared_data import shared_path
 
 from pipeline.errors import SourceError
 from pipeline.types import Box, Georeference
@@ -89,8 +90,8 @@ def test_a_folder_without_ground_truth_still_reads(tmp_path: Path) -> None:
     assert [s.name for s in find_sequences(tmp_path)] == ["seq"]
 
 
-def test_the_uav123_clips_read_as_documented(shared_data: Path) -> None:
-    seqs = {s.name: s for s in find_sequences(shared_data / "tracking" / "uav123_10fps")}
+def test_the_uav123_clips_read_as_documented() -> None:
+    seqs = {s.name: s for s in find_sequences(shared_path("tracking", "uav123_10fps"))}
     assert {name: len(s) for name, s in seqs.items()} == {
         "boat1": 301,
         "person11": 241,

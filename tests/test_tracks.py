@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
+from shared_data import shared_path
 
 from pipeline.errors import SourceError
 from pipeline.forecast import ClairvoyantForecast
@@ -22,7 +23,6 @@ from replay.tracks import (
     read_recording,
 )
 
-SDD = Path(__file__).resolve().parents[2] / "shared" / "data" / "trajectories" / "sdd"
 MPP = 0.05  # metres per pixel of the small files below
 SIZE = (400, 300)
 
@@ -190,9 +190,8 @@ def test_a_fast_segment_is_met_only_while_it_is_within_reach() -> None:
     assert motion.meet(0.0, drone, 8.0) == pytest.approx(30 / 8)
 
 
-@pytest.mark.skipif(not SDD.is_dir(), reason="the shared SDD files are not beside the checkout")
 def test_shared_sdd_file_reads_with_its_scale_and_frame_size() -> None:
-    rec = read_recording(SDD / "quad_video0.txt")
+    rec = read_recording(shared_path("trajectories", "sdd", "quad_video0.txt"))
     assert rec.frame_size == (1983, 1088)
     assert rec.metres_per_pixel == pytest.approx(0.043606807)
     assert len(rec.tracks) == 10

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gcs.bench.reference import present
 from gcs.bench.report import print_table, write_json
 from pipeline.aco import FEATURES, ACOParams, solve_tsp
 from pipeline.aco_problem import MovingTargets, tour_length
@@ -288,9 +289,12 @@ def run(args: argparse.Namespace) -> int:
     for note in notes:
         print(f"note: {note}")
     figures: dict[str, object] = {"time_limit_s": args.time_limit, "seeds": args.seeds}
-    instances, optima = load_tsplib(args.tsplib) if not args.skip_tsplib else ([], {})
-    if not instances and not args.skip_tsplib:
-        print(f"note: no TSPLIB instances with optima in {args.tsplib}; TSPLIB part skipped")
+    instances: list[TspInstance] = []
+    optima: dict[str, float] = {}
+    if not args.skip_tsplib and present([args.tsplib], "the TSPLIB part", "--tsplib DIR"):
+        instances, optima = load_tsplib(args.tsplib)
+        if not instances:
+            print(f"note: the TSPLIB part skipped: no .tsp files with optima in {args.tsplib}")
     if instances:
         tsp = bench_tsplib(instances, optima, solvers, args.seeds, args.time_limit)
         names = [i.name for i in instances]

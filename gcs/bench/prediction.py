@@ -15,8 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
+from gcs.bench.reference import MOT, present
 from gcs.bench.report import print_table, write_json
-from gcs.cli.bench_options import DEFAULT_MOT, PIXEL_ACCEL_STD, PIXEL_MEAS_STD
+from gcs.cli.bench_options import PIXEL_ACCEL_STD, PIXEL_MEAS_STD
 from pipeline.prediction import PredictorConfig, TargetPredictor
 from replay.mot import MotTrack, read_mot
 
@@ -96,10 +97,9 @@ def evaluate(paths: list[Path], config: PredictorConfig) -> dict[str, dict[str, 
 def run(args: argparse.Namespace) -> int:
     paths = args.mot
     if not paths:
-        if not DEFAULT_MOT.is_dir():
-            print(f"note: no --mot files given and {DEFAULT_MOT} is absent; nothing to measure")
+        if not present([MOT], "bench prediction", "--mot FILE..."):
             return 0
-        paths = sorted(DEFAULT_MOT.glob("*.txt"))
+        paths = sorted(MOT.glob("*.txt"))
     config = replace(PIXEL_CONFIG, accel_std=args.accel_std, meas_std=args.meas_std)
     figures = evaluate(list(paths), config)
     rows = []

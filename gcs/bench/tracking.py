@@ -36,8 +36,8 @@ import cv2
 import numpy as np
 from scipy.stats import rankdata
 
+from gcs.bench.reference import SEQUENCES, present
 from gcs.bench.report import print_table, write_json
-from gcs.cli.bench_options import DEFAULT_DATA
 from pipeline.errors import SourceError
 from pipeline.kcf import KCFTracker
 from pipeline.tracking import MultiTargetTracker
@@ -510,14 +510,7 @@ def _folders(args: argparse.Namespace) -> list[Path]:
             if not folder.is_dir():
                 raise SourceError(f"sequence folder {folder} does not exist")
         return list(args.data)
-    present = [p for p in DEFAULT_DATA if p.is_dir()]
-    if not present:
-        print(
-            "note: no sequences at "
-            + ", ".join(str(p) for p in DEFAULT_DATA)
-            + " (pass --data DIR): real-video rows skipped"
-        )
-    return present
+    return present(SEQUENCES, "the real-video rows", "--data DIR")
 
 
 def run(args: argparse.Namespace) -> int:

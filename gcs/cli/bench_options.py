@@ -10,15 +10,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from gcs.bench import reference
 from gcs.bench.video_options import add_video_options
 from gcs.cli.synth import add_scene_options
 
-DEFAULT_DATA = (  # bench tracking's OTB/UAV123 folders
-    Path("../shared/data/tracking/uav123_10fps"),
-    Path("../shared/data/tracking/drone_dev"),
-)
-DEFAULT_TSPLIB = Path("../shared/data/tsplib")
-DEFAULT_MOT = Path("../shared/data/tracking/mdmt_gt")
 # bench prediction's Kalman filter in pixels and frames (gcs.bench.prediction.PIXEL_CONFIG)
 PIXEL_ACCEL_STD, PIXEL_MEAS_STD = 0.4, 1.0
 
@@ -37,7 +32,7 @@ def _prediction(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--mot", nargs="+", type=Path, metavar="FILE",
-        help=f"MOT ground truth files (default: the .txt files in {DEFAULT_MOT})",
+        help=f"MOT ground truth files (default: the .txt files in {reference.MOT})",
     )  # fmt: skip
     parser.add_argument("--accel-std", type=float, default=PIXEL_ACCEL_STD,
                         help="Kalman white-noise acceleration, px/frame^2")  # fmt: skip
@@ -54,8 +49,8 @@ def _planning(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     parser.add_argument(
         "--tsplib",
         type=Path,
-        default=DEFAULT_TSPLIB,
-        help=f"folder of .tsp files and optima.csv (default {DEFAULT_TSPLIB})",
+        default=reference.TSPLIB,
+        help=f"folder of .tsp files and optima.csv (default {reference.TSPLIB})",
     )
     parser.add_argument("--seeds", type=int, default=1, help="seeds per instance (default 1)")
     parser.add_argument(
@@ -89,7 +84,7 @@ def _tracking(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         action="append",
         dest="data",
         help="folder of OTB/UAV123 sequences, or one sequence (repeatable; default "
-        + ", ".join(str(p) for p in DEFAULT_DATA)
+        + ", ".join(str(p) for p in reference.SEQUENCES)
         + ", those present)",
     )
     parser.add_argument(
