@@ -54,6 +54,7 @@ from pipeline.snapshot import (
 from pipeline.stability import OrderLog
 from pipeline.target_book import BookConfig, Change, TargetBook, TargetState
 from pipeline.types import Command, CommandKind, Frame, Telemetry
+from pipeline.vehicle import stopping_point
 
 __all__ = [  # the engine's vocabulary, importable from here as from its parts
     "Action",
@@ -413,8 +414,13 @@ class MissionEngine:
                 self.state = MissionState.COMPLETE
             # An autopilot's LAND brakes and descends where it is: it is ordered once hovering
             # over home, so a drone that arrives fast (or a late command) does not land metres off.
-            elif home_at is not None and (
-                telemetry.ground_speed <= cfg.land_speed or self._t - home_at > HOME_SETTLE_S
+            # "Over home" is checked at every step, not only on arrival: a drone that overshot
+            # (a late setpoint, telemetry behind the vehicle) and turns round out there is slow
+            # at the turn, metres from home.
+            elif (
+                home_at is not None
+                and self._stops_over_home(drone, telemetry)
+                and (telemetry.ground_speed <= cfg.land_speed or self._t - home_at > HOME_SETTLE_S)
             ):
                 self.state = MissionState.LANDING
             else:
@@ -428,6 +434,13 @@ class MissionEngine:
             return Command(CommandKind.HOLD)
         motion = self._motion(self._plan.order[0])
         return self.guidance.pursue(self._t, drone, motion, self._footprint)
+
+    def _stops_over_home(self, drone: np.ndarray, telemetry: Telemetry) -> bool:
+        """Whether a LAND ordered now comes down inside the home radius, braking at the drone's
+        acceleration from its velocity."""
+        here = (float(drone[0]), float(drone[1]))
+        stop = stopping_point(here, telemetry.velocity, self.config.drone_accel)
+        return math.hypot(*stop) <= self.config.home_radius
 
     # -- reporting ------------------------------------------------------------------------------
 

@@ -17,6 +17,14 @@ from pipeline.geodesy import bearing_deg
 from pipeline.types import Command, CommandKind, Telemetry
 
 
+def stopping_point(
+    position: tuple[float, float], velocity: tuple[float, float], accel: float
+) -> tuple[float, float]:
+    """Where braking at `accel` stops: p + v |v| / (2 a), the hold point of a moving vehicle."""
+    k = math.hypot(*velocity) / (2.0 * accel)
+    return (position[0] + velocity[0] * k, position[1] + velocity[1] * k)
+
+
 class Vehicle(Protocol):
     """What a mission needs of a vehicle. Times are seconds on the mission's clock."""
 

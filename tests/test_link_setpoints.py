@@ -27,10 +27,21 @@ def test_far_goto_flies_at_the_commanded_speed_towards_the_point() -> None:
     assert s.yaw_deg == pytest.approx(math.degrees(math.atan2(300, 400)))
 
 
-def test_goto_brakes_to_stop_on_the_point() -> None:
-    s = sp(Command(CommandKind.GOTO, position=(6.0, 0.0), speed=15.0))
+def test_within_its_braking_distance_a_goto_is_the_point_itself() -> None:
+    """From v_max^2 / (2 a) out (37.5 m at 15 m/s and 3 m/s^2) the autopilot brakes onto the
+    point from its own state: a braking velocity from late telemetry would overshoot."""
+    for d in (6.0, 37.4):
+        s = sp(Command(CommandKind.GOTO, position=(d, 0.0), speed=15.0, altitude=20.0))
+        assert s.velocity is None
+        assert s.position == (d, 0.0, 20.0)
+        assert s.yaw_deg == pytest.approx(90.0)  # facing the point (east)
+    s = sp(Command(CommandKind.GOTO, position=(37.6, 0.0), speed=15.0))
+    assert s.position is None
     assert s.velocity is not None
-    assert math.hypot(*s.velocity[:2]) == pytest.approx(math.sqrt(2 * 3.0 * 6.0))  # v = sqrt(2ad)
+    assert math.hypot(*s.velocity[:2]) == pytest.approx(15.0)
+    s = sp(Command(CommandKind.GOTO, position=(11.0, 0.0), speed=8.0))  # 10.7 m at 8 m/s
+    assert s.velocity is not None
+    assert math.hypot(*s.velocity[:2]) == pytest.approx(8.0)
 
 
 def test_inside_the_arrival_radius_the_point_is_held() -> None:

@@ -556,20 +556,12 @@ class MavsdkVehicle:
 
     async def _send_setpoint(self) -> None:
         sp = self._current_setpoint()
-        with self._lock:
-            r = self._telemetry.raw
-            here = self._telemetry.local_position()
-            n0, e0, d0 = r.ned
-            alt = r.rel_alt
         if sp.velocity is not None:
             vn, ve, vd = enu_to_ned(sp.velocity)
             await self._offboard.set_velocity_ned(VelocityNedYaw(vn, ve, vd, sp.yaw_deg))
         elif sp.position is not None:
-            # Into the vehicle's own NED frame (its origin need not be home): offset from here.
-            pe, pn, pu = sp.position
-            dn, de, dd = enu_to_ned((pe - here[0], pn - here[1], pu - alt))
-            position = PositionNedYaw(n0 + dn, e0 + de, d0 + dd, sp.yaw_deg)
-            await self._offboard.set_position_ned(position)
+            n, e, d = self._telemetry.to_vehicle_ned(sp.position)
+            await self._offboard.set_position_ned(PositionNedYaw(n, e, d, sp.yaw_deg))
         now = time.monotonic()
         with self._lock:
             self._sent.append(now)

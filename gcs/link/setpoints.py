@@ -1,8 +1,9 @@
 """Offboard setpoints from engine commands: what the link streams to the vehicle every tick.
 
 PX4 flies an offboard position setpoint at its own maximum speed, so a GOTO with a speed limit is
-flown as a velocity setpoint towards the point that brakes to stop on it (v = min(v_max,
-sqrt(2 a d))), and only the last few decimetres as a position setpoint. Altitude is a vertical
+flown as a velocity setpoint towards the point at that speed, and from its braking distance
+(v_max^2 / (2 a)) on as a position setpoint, so the autopilot stops on the point from its own
+state rather than from the link's telemetry, which is late. Altitude is a vertical
 velocity from a proportional controller, limited to the climb rate. Everything is in the local
 frame around home: east, north, up metres and m/s.
 """
@@ -30,8 +31,8 @@ class SetpointLimits:
     """How hard the link asks the vehicle to fly."""
 
     max_speed: float = 15.0  # m/s horizontal (the paper's drone; PX4 MPC_XY_VEL_MAX is 12)
-    brake_accel: float = 3.0  # m/s^2 assumed for stopping on a GOTO point
-    arrive_radius: float = 0.3  # m: inside it, hold the point with a position setpoint
+    brake_accel: float = 3.0  # m/s^2 assumed for stopping (a GOTO's braking distance, a hold)
+    arrive_radius: float = 0.3  # m: inside it, hold the point facing where the vehicle faces
     max_climb: float = 2.0  # m/s
     altitude_gain: float = 1.0  # 1/s: climb rate per metre of altitude error
 
@@ -64,21 +65,16 @@ def setpoint_for(
             raise ValueError("a GOTO command needs a position")
         de, dn = goal[0] - position[0], goal[1] - position[1]
         d = math.hypot(de, dn)
-        if d <= limits.arrive_radius:
-            return Setpoint(position=(goal[0], goal[1], alt_sp), yaw_deg=heading_deg)
         vmax = min(limits.max_speed, cmd.speed or limits.max_speed)
-        # Brake to stop on the point: v = sqrt(2 a d).
-        v = min(vmax, math.sqrt(2.0 * limits.brake_accel * d))
-        return Setpoint(velocity=(de / d * v, dn / d * v, climb), yaw_deg=bearing_deg(de, dn))
+        # Within the braking distance v_max^2 / (2 a) the point is a position setpoint: the
+        # autopilot brakes onto it from where it truly is. A braking velocity v = sqrt(2 a d)
+        # from telemetry that is late (a loaded ground station, a sped-up clock) overshoots by
+        # v x latency, turns round out there and swings about the point.
+        if d <= max(limits.arrive_radius, vmax**2 / (2.0 * limits.brake_accel)):
+            yaw = heading_deg if d <= limits.arrive_radius else bearing_deg(de, dn)
+            return Setpoint(position=(goal[0], goal[1], alt_sp), yaw_deg=yaw)
+        return Setpoint(velocity=(de / d * vmax, dn / d * vmax, climb), yaw_deg=bearing_deg(de, dn))
     return Setpoint(position=(hold_at[0], hold_at[1], alt_sp), yaw_deg=heading_deg)
-
-
-def stopping_point(
-    position: tuple[float, float], velocity: tuple[float, float], accel: float
-) -> tuple[float, float]:
-    """Where braking at `accel` stops: p + v |v| / (2 a), the hold point of a moving vehicle."""
-    k = math.hypot(*velocity) / (2.0 * accel)
-    return (position[0] + velocity[0] * k, position[1] + velocity[1] * k)
 
 
 def _capped(v: tuple[float, float], vmax: float) -> tuple[float, float]:

@@ -17,9 +17,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from gcs.link.setpoints import stopping_point
 from pipeline.geodesy import LocalFrame
 from pipeline.types import HomePoint, Telemetry
+from pipeline.vehicle import stopping_point
 
 Vector = tuple[float, float, float]
 
@@ -78,6 +78,8 @@ class TelemetryCache:
         self.frame: LocalFrame | None = LocalFrame(home) if home else None
         self.distance_flown = 0.0
         self.last_pos: tuple[float, float] | None = None
+        # Home in the vehicle's own NED frame (its origin need not be home), learnt while still
+        self.home_ned: Vector | None = None
         self._on_event = on_event
 
     # -- reads (any thread) ---------------------------------------------------------------------
@@ -117,6 +119,30 @@ class TelemetryCache:
             ve, vn, _ = self.raw.vel_enu
             return stopping_point(self.local_position(), (ve, vn), brake_accel)
 
+    def to_vehicle_ned(self, point: Vector) -> Vector:
+        """A point (east, north, up metres around home) in the vehicle's NED frame, for a
+        position setpoint."""
+        with self.lock:
+            origin = self.home_ned or self._home_ned_now()
+            dn, de, dd = enu_to_ned(point)
+            return (origin[0] + dn, origin[1] + de, origin[2] + dd)
+
+    def _home_ned_now(self) -> Vector:
+        """Home in the vehicle's NED frame from the latest position and local position."""
+        r = self.raw
+        e, n = self.local_position()
+        n0, e0, d0 = r.ned
+        return (n0 - n, e0 - e, d0 + r.rel_alt)
+
+    def _learn_home_ned(self) -> None:
+        """Take home's NED coordinates from a vehicle nearly at rest: position and local
+        position come in separate messages, so while it moves their difference is off by the
+        distance flown between the two (metres at speed, on a late link)."""
+        r = self.raw
+        fixed = self.frame is not None and math.isfinite(r.lat) and math.isfinite(r.lon)
+        if fixed and math.hypot(r.vel_enu[0], r.vel_enu[1]) < 0.2:
+            self.home_ned = self._home_ned_now()
+
     # -- MAVSDK's streams (the loop thread) ---------------------------------------------------
 
     def heard(self) -> None:
@@ -137,6 +163,7 @@ class TelemetryCache:
             if self.last_pos is not None and r.in_air:
                 self.distance_flown += math.dist(here, self.last_pos)
             self.last_pos = here
+            self._learn_home_ned()
             self.updated.notify_all()
 
     def on_local(self, pv: Any) -> None:
@@ -144,6 +171,7 @@ class TelemetryCache:
             p, v = pv.position, pv.velocity
             self.raw.ned = (p.north_m, p.east_m, p.down_m)
             self.raw.vel_enu = ned_to_enu((v.north_m_s, v.east_m_s, v.down_m_s))
+            self._learn_home_ned()
             self.updated.notify_all()
 
     def on_heading(self, h: Any) -> None:

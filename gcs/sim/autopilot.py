@@ -14,9 +14,9 @@ import enum
 import math
 from dataclasses import dataclass, field
 
-from gcs.link.setpoints import Setpoint, stopping_point
+from gcs.link.setpoints import Setpoint
 from pipeline.types import Command, CommandKind
-from pipeline.vehicle import KinematicLimits, KinematicVehicle
+from pipeline.vehicle import KinematicLimits, KinematicVehicle, stopping_point
 
 
 class Mode(enum.Enum):
