@@ -21,6 +21,18 @@ SUMMARY_COLUMNS = (
     "recording", "frames", "visited", "mission s", "distance m", "replans", "precision@20",
     "AUC", "ended by", "notes",
 )  # fmt: skip
+SUMMARY_MEANINGS = {
+    "recording": "the file replayed; its report is in the folder of that name",
+    "frames": "frames the engine went through",
+    "visited": "targets visited of those marked on the first frame",
+    "mission s": "from the start of the mission to the drone home again (- : it did not get home)",
+    "distance m": "the drone's path, in ground metres",
+    "replans": "times the tour was planned again",
+    "precision@20 / AUC": "with ground truth: share of frames whose box centre is within 20 px "
+    "of the truth's, and the area under the success curve (21 IoU thresholds)",
+    "ended by": "what ended the replay (complete, the recording's end, ...)",
+    "notes": "damage found in the recording, or why a row has no figures",
+}
 
 
 @dataclass(frozen=True)
@@ -110,9 +122,10 @@ def summary_rows(report: BatchReport, names: Mapping[str, str]) -> list[list[Any
 
 def summary_markdown(title: str, rows: Sequence[Sequence[Any]]) -> str:
     """The summary table as Markdown (`summary.md` in the output folder)."""
-    from gcs.bench.report import cell
+    from gcs.bench.report import table_cells
 
     lines = [f"# {title}", "", "| " + " | ".join(SUMMARY_COLUMNS) + " |"]
     lines.append("|" + "---|" * len(SUMMARY_COLUMNS))
-    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in rows]
+    lines += ["| " + " | ".join(row) + " |" for row in table_cells(len(SUMMARY_COLUMNS), rows)]
+    lines += ["", *(f"- **{col}**: {meaning}" for col, meaning in SUMMARY_MEANINGS.items())]
     return "\n".join(lines) + "\n"

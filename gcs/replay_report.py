@@ -48,6 +48,22 @@ def write_report(folder: Path, outcome: ReplayOutcome) -> Path:
     return path
 
 
+METRIC_MEANINGS = {
+    "frames skipped (undecodable)": "frames the recording holds that could not be decoded",
+    "mission time": "from the start of the mission to the drone home again (- : it did not "
+    "get home)",
+    "path length": "the drone's flown path, in ground metres",
+    "re-plans": "times the tour was planned again as the predictions changed",
+    "ended by": "what ended the replay: complete, the recording's end, or an error",
+    "tracking precision @ 20 px": "share of frames whose box centre is within 20 px of the "
+    "ground truth's",
+    "tracking success AUC": "area under the success curve: the share of frames whose box "
+    "overlaps the truth's over each of 21 IoU thresholds, averaged",
+}
+TARGET_MEANING = "the target's id, the same in the console, the events, the JSON and the plots"
+CAUGHT_MEANING = "the recording's time when the drone reached it, s"
+
+
 def _markdown(s: dict, figures: list[tuple[str, str]]) -> str:
     def num(value: float | None, unit: str = "", digits: int = 1) -> str:
         return "-" if value is None else f"{value:.{digits}f}{unit}"
@@ -76,11 +92,13 @@ def _markdown(s: dict, figures: list[tuple[str, str]]) -> str:
         "|---|---|",
         *(f"| {k} | {v} |" for k, v in rows),
         "",
+        *(f"- **{k}**: {meaning}" for k, meaning in METRIC_MEANINGS.items() if k in dict(rows)),
+        "",
     ]
     if s["visits"]:
-        lines += ["## Visits", "", "| target | mission time |", "|---|---|"]
+        lines += ["## Visits", "", "| target | caught at |", "|---|---|"]
         lines += [f"| {v['target_id']} | {v['time_s']:.1f} s |" for v in s["visits"]]
-        lines.append("")
+        lines += ["", f"- **target**: {TARGET_MEANING}", f"- **caught at**: {CAUGHT_MEANING}", ""]
     if s["not_visited"]:
         lines += ["## Not visited", ""]
         lines += [f"- target {k}: {why}" for k, why in s["not_visited"].items()]

@@ -78,6 +78,8 @@ def test_report_has_metrics_and_plots(replayed) -> None:
     text = (report / "report.md").read_text()
     assert "| targets visited |" in text
     assert "| tracking precision @ 20 px |" in text
+    assert "- **tracking precision @ 20 px**: share of frames whose box centre" in text
+    assert "- **mission time**: from the start of the mission" in text
     for png in ("trajectories.png", "tracking_error.png"):
         assert (report / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert f"]({png})" in text

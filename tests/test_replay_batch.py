@@ -36,6 +36,9 @@ def test_a_report_per_recording_and_one_summary(
         {"unit": str(bad), "error": f"{bad} is not an MCAP file (it starts with b'not an m')"}
     ]
     table = (out / "summary.md").read_text().splitlines()
-    assert [line.split(" | ")[0] for line in table[4:]] == ["| sample", "| bad", "| sample-2"]
-    assert "failed:" in table[5]
+    rows = [line for line in table if line.startswith("| ")][1:]  # under the header
+    assert [line.split(" | ")[0] for line in rows] == ["| sample", "| bad", "| sample-2"]
+    assert "failed:" in rows[1]
+    for column in ("recording", "visited", "mission s", "precision@20 / AUC", "ended by"):
+        assert any(line.startswith(f"- **{column}**: ") for line in table)  # every one explained
     assert "Traceback" not in capsys.readouterr().err

@@ -76,6 +76,14 @@ def run(args: argparse.Namespace) -> int:
         f"{spec.target_count} targets, up to {len(fresh())} frames",
         ["loop", "frames", "frames/s", "x real time", "CPU ms/frame"],
         rows,
+        explain={
+            "loop": "the whole engine with the KCF tracker (and with a live view no client "
+            "watches), on ground truth (no tracker), or only rendering the scene",
+            "frames": "frames the loop ran until the mission ended",
+            "frames/s / x real time": "wall-clock speed; x real time is frames/s over the "
+            "scene's fps (above 1: faster than the camera)",
+            "CPU ms/frame": "process CPU time a frame, less sensitive to other load",
+        },
     )
     print(f"live view without a client: {live_us:.1f} us CPU per frame spent recording the step")
     keys = ("full", "full_live_view", "truth", "render")

@@ -308,6 +308,12 @@ def run(args: argparse.Namespace) -> int:
             " ACO time = time to optimum or the limit)",
             ["solver", *names, "mean gap", "mean time s"],
             rows,
+            explain={
+                "solver": "ours (improved ACO, its ablations), textbook colonies and peers",
+                " / ".join(names): "gap to the instance's known optimum, % (0: optimal)",
+                "mean gap": "over the instances",
+                "mean time s": "wall clock a solve (ACO: until the optimum or the limit)",
+            },
         )
         figures["tsplib"] = tsp
     sizes = _sizes(args.sizes)
@@ -323,6 +329,15 @@ def run(args: argparse.Namespace) -> int:
                m["planner_max_ms"], m["planner_cpu_ms"]]
             for n, m in moving.items()
         ],
+        explain={
+            "targets": "moving targets in each random scene",
+            " / ".join(cols): "mean mission time of the tour each plans, s: Held-Karp (exact, "
+            f"up to {HK_MAX}), the mission planner, the colony alone, a tour on the targets' "
+            "current positions, nearest intercept next",
+            "planner = HK / aco = HK": "share of scenes where it found Held-Karp's tour",
+            "planner ms / max ms / CPU ms": "the planner's wall-clock time a plan (median, worst) "
+            "and its CPU time",
+        },
     )  # fmt: skip
     replan = bench_replan(20, max(args.scenes, 5), args.time_limit)
     print_table(
@@ -331,6 +346,13 @@ def run(args: argparse.Namespace) -> int:
          "warm mission s", "cold mission s"],
         [[replan["targets"], replan["warm_ms"], replan["warm_cpu_ms"], replan["warm_max_ms"],
           replan["cold_ms"], replan["warm_mission_s"], replan["cold_mission_s"]]],
+        explain={
+            "targets": "in the scene re-planned",
+            "warm ms (median) / warm CPU ms / warm ms (max)": "a re-plan that starts from the "
+            "previous tour and pheromones: wall clock (median, worst), CPU time",
+            "cold ms (median)": "planning the same scene from nothing",
+            "warm mission s / cold mission s": "mission time of the tour each found",
+        },
     )  # fmt: skip
     figures["moving"] = moving
     figures["replan"] = replan

@@ -116,6 +116,16 @@ def run(args: argparse.Namespace) -> int:
         ["horizon (frames)", "samples", "kalman mean", "kalman p90", "last-seen mean",
          "last-seen p90", "two-point mean", "two-point p90", "single CV mean", "kalman best"],
         rows,
+        explain={
+            "horizon (frames)": "how far ahead each position is predicted",
+            "samples": "predictions scored at that horizon, over every track",
+            "kalman mean / kalman p90": "the IMM Kalman filter's error (mean, 90th percentile), px",
+            "last-seen mean / last-seen p90": "error of saying the target stays where last seen",
+            "two-point mean / two-point p90": f"error of a straight line through two "
+            f"measurements {TWO_POINT_GAP} frames apart",
+            "single CV mean": "one constant-velocity Kalman filter, to show what the IMM adds",
+            "kalman best": "True when the Kalman mean is below both baselines'",
+        },
     )  # fmt: skip
     write_json(
         args.json,

@@ -71,7 +71,12 @@ def run(args: argparse.Namespace) -> int:
             ["streamed frames/s (decode)", figures["stream_fps"]],
             ["peak resident memory, MB (goal < 500)", figures["stream_peak_rss_mb"]],
         ]
-    print_table("Replay of an MCAP recording (one process, 2-core machine)", ["", "value"], rows)
+    print_table(
+        "Replay of an MCAP recording (one process, 2-core machine)",
+        ["", "value"],
+        rows,
+        explain={"value": "the figure the row names, in its unit (wall clock unless it says CPU)"},
+    )
     write_json(args.json, figures)
     return 0
 

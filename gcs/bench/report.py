@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import platform
+import textwrap
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -26,20 +27,36 @@ def print_table(
 
     A column of floats gets the decimals that give its largest value 4 significant digits
     (at most 3), so 5.3 and 7.733 print as 5.300 and 7.733, never side by side; None prints
-    as a dash. `explain` (column -> meaning) is printed under the table, one line a column.
+    as a dash. `explain` (column -> meaning; "a / b" explains columns a and b at once) is
+    printed under the table, one line a key; every named column must have one.
     """
+    unexplained = [c for c in columns if c and not _explained(c, explain or {})]
+    if unexplained:
+        raise ValueError(f"table {title!r}: no meaning given for {', '.join(unexplained)}")
     table = Table(title=title, title_justify="left")
     for col in columns:
         table.add_column(col, justify="left" if col == columns[0] else "right")
-    decimals = [_decimals([row[k] for row in rows]) for k in range(len(columns))]
-    cells = [[cell(v, d) for v, d in zip(row, decimals, strict=True)] for row in rows]
+    cells = table_cells(len(columns), rows)
     for row in cells:
         table.add_row(*row)
     widths = [max(len(c), *(len(r[k]) for r in cells)) for k, c in enumerate(columns)]
     console = Console(width=max(100, sum(widths) + 3 * len(columns) + 1))  # rows never wrap
     console.print(table)
-    for col, meaning in (explain or {}).items():
-        console.print(f"  {col}: {meaning}", highlight=False)
+    for col, meaning in (explain or {}).items():  # a line a key, wrapped under itself
+        text = textwrap.fill(
+            f"{col}: {meaning}", 100, initial_indent="  ", subsequent_indent="    "
+        )
+        console.print(text, highlight=False, soft_wrap=True)
+
+
+def table_cells(width: int, rows: Sequence[Sequence[Any]]) -> list[list[str]]:
+    """Every row's cells as text, each column with its one precision (`_decimals`)."""
+    decimals = [_decimals([row[k] for row in rows]) for k in range(width)]
+    return [[cell(v, d) for v, d in zip(row, decimals, strict=True)] for row in rows]
+
+
+def _explained(column: str, explain: Mapping[str, str]) -> bool:
+    return any(column in key.split(" / ") for key in explain)
 
 
 def _decimals(values: Sequence[Any]) -> int:

@@ -194,5 +194,11 @@ def _report(args: argparse.Namespace, f: dict) -> None:
             ["longest setpoint gap flying offboard, ms", f["setpoint_gap_max_ms"]],
             ["re-plans per minute", f["replans_per_minute"]],
         ],
+        explain={
+            "measure": "missions flown back to back; completed: every target visited, home and "
+            "landed; aborted: ended with an error (why, and how often); memory: resident set "
+            "of this process; setpoint gap: the longest time without a setpoint while offboard",
+            "value": "the figure the row names, in its unit",
+        },
     )
     write_json(args.json, f)

@@ -25,6 +25,11 @@ def run(args: argparse.Namespace) -> int:
         "Synthetic scene generation (one core)",
         ["scenario", "size", "targets", "frames", "setup s", "frames/s"],
         [row],
+        explain={
+            "scenario / size / targets / frames": "the scene generated (data/scenarios.toml)",
+            "setup s": "rendering the terrain and noise bank, once, before the first frame",
+            "frames/s": "frames rendered a second after that, one core",
+        },
     )
     write_json(
         args.json,

@@ -467,6 +467,19 @@ _COLUMNS = [
 ]
 
 
+TRACKING_COLUMNS = {
+    "sequence / tracker": "the video, and who tracked its target (peers: OpenCV's KCF and CSRT)",
+    "frames": "frames scored (those with ground truth)",
+    "P@20": "share of frames whose box centre is within 20 px of the truth's",
+    "AUC": "area under the success curve: share of frames over each of 21 IoU thresholds",
+    "false loss": "share of frames with the target in view that the tracker called lost",
+    "hidden+lost": "share of frames with the target hidden that it called lost (higher: better)",
+    "re-acq (wrong)": "times it found the target again after a loss (of those, on the wrong thing)",
+    "conf AUC": "ROC AUC of its confidence telling frames with IoU > 0.3 from frames below",
+    "updates/s / CPU ms/update": "wall-clock updates a second, process CPU time an update",
+}
+
+
 def _row(sc: Score) -> list[object]:
     return [
         sc.frames,
@@ -560,6 +573,7 @@ def run(args: argparse.Namespace) -> int:
         "confidence ROC AUC (IoU > 0.3 vs < 0.3), update() calls per second",
         ["sequence", "tracker", *_COLUMNS],
         rows,
+        explain=TRACKING_COLUMNS,
     )
     figures: dict[str, object] = {
         "half_res": args.half_res,
@@ -585,6 +599,12 @@ def run(args: argparse.Namespace) -> int:
                 [n, v["ms_per_frame"], v["cpu_ms_per_frame"], v["precision"]]
                 for n, v in multi.items()
             ],
+            explain={
+                "tracker": "one tracker per target, all updated on every frame",
+                "ms/frame / CPU ms/frame": "wall-clock and process CPU time to update every "
+                "target once",
+                "P@20": TRACKING_COLUMNS["P@20"],
+            },
         )
         figures["multi_target"] = multi
     load = os.getloadavg()[0]

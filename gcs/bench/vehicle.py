@@ -81,6 +81,12 @@ def _measure(args: argparse.Namespace, url: str, sim_log: Path | None) -> int:
              figures["setpoint_rate_received_hz"], None, None, "Hz"],
             ["tracker frames per second", figures["tracker_frames_per_s"], None, None, "fps"],
         ],
+        explain={
+            "measure": "latency: a velocity step sent until the first telemetry sample that "
+            "moves; gap: time between setpoints the link streamed; rates: setpoints a second",
+            "median / p99 / max": "over every sample (- : one figure only)",
+            "unit": "of the three figures on the row",
+        },
     )  # fmt: skip
     write_json(args.json, figures)
     return 0

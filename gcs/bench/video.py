@@ -148,6 +148,14 @@ def run(args: argparse.Namespace) -> int:
             ["live send -> engine, p95 ms", figures["live_latency_p95_ms"]],
             ["live frames dropped (newest kept)", figures["live_dropped"]],
         ]
-    print_table("Video: decode, replay and live latency (2-core machine)", ["", "value"], rows)
+    print_table(
+        "Video: decode, replay and live latency (2-core machine)",
+        ["", "value"],
+        rows,
+        explain={
+            "value": "the figure the row names, in its unit: frames/s on the wall clock, CPU "
+            "ms/frame of the whole process (both cores), ms of latency from send to the engine"
+        },
+    )
     write_json(args.json, figures)
     return 0

@@ -195,6 +195,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 PAPER_COLUMNS = {
+    "drone": "experimental: flies to each target's predicted intercept; comparison: to where "
+    "the target is now (the paper's two drones, same scene, same planner)",
     "reach s": "mission time when the drone caught its first target (the paper's Fig. 4 figure)",
     "reach path m": "distance flown until then",
     "mission s": "take-off to home again, every target visited (- : it did not get home)",
@@ -446,7 +448,19 @@ def _tracks(args: argparse.Namespace) -> int:
         for r in results
     ]
     title = f"tracks: windows of {args.targets} targets in view for {args.window:g} s"
-    print_table(title, ["file", "start s", "targets", "drone m/s", *methods], rows)
+    print_table(
+        title,
+        ["file", "start s", "targets", "drone m/s", *methods],
+        rows,
+        explain={
+            "file / start s": "the recording, and where in it the window starts",
+            "targets": "the agents chosen, id:label (the recording's ids and classes)",
+            "drone m/s": f"the drones' speed: {args.drone_speed_ratio:g} x the fastest chosen "
+            "target's mean speed",
+            " / ".join(methods): "mission time of each drone, s, or - (visited/marked) when it "
+            "did not complete (see monte-carlo's table for the drones)",
+        },
+    )
     empty = [name for name, n in windows_per_file.items() if n == 0]
     if empty:
         print(f"no such window in: {', '.join(empty)}")
@@ -494,6 +508,16 @@ def _edge(sources: list, settings: EngineConfig, json_path: Path | None) -> int:
         "error of those still in view",
         ["file", "moments", *cols],
         rows,
+        explain={
+            "file": "the recording",
+            "moments": "times (once a second along each track) a target moving 0.5 m/s or more "
+            "was bound for the edge zone within 2 s",
+            " / ".join(c for c in cols if c.startswith("left")): "of those, the share that had "
+            "left the view by then",
+            " / ".join(c for c in cols if not c.startswith("left")): "median error, m, of each "
+            "edge assumption's forecast for those still in view (held: the velocity held; "
+            "slide: along the edge; turn back: steering back in)",
+        },
     )
     write_json(json_path, {"edge": [dataclasses.asdict(st) for st in studies]})
     return 0

@@ -46,6 +46,7 @@ def run(args: argparse.Namespace) -> int:
     from gcs.bench.report import print_table, write_json
     from gcs.replay_batch import (
         SUMMARY_COLUMNS,
+        SUMMARY_MEANINGS,
         ReplaySettings,
         replay_units,
         report_folders,
@@ -75,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
     rows = summary_rows(report, {u.key: f.name for u, f in zip(units, folders, strict=True)})
     observer = "ground truth" if args.observer == "truth" else "tracker"
     title = f"replay-batch: {len(units)} recordings ({observer})"
-    print_table(title, SUMMARY_COLUMNS, rows)
+    print_table(title, SUMMARY_COLUMNS, rows, explain=SUMMARY_MEANINGS)
     write_text(args.out / "summary.md", summary_markdown(title, rows))
     write_json(
         args.json,

@@ -37,6 +37,12 @@ def run(args: argparse.Namespace) -> int:
         f"Operator console at {cols}x{rows}, {args.targets} targets (headless, in-process drone)",
         list(figures),
         [list(figures.values())],
+        explain={
+            "screen refreshes/s": "times a second the terminal was redrawn (the goal: 10 or more)",
+            "views drawn/s": "mission views the panes showed a second",
+            "mission frames/s": "video frames the mission loop went through a second",
+            "video draw ms / map draw ms": "wall-clock time to draw the video or the map pane once",
+        },
     )
     write_json(args.json, {"size": args.size, "targets": args.targets, **figures})
     return 0
