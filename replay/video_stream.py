@@ -2,10 +2,12 @@
 
 A drone or a gimbal camera sends H.264 over RTSP or as RTP on UDP (QGroundControl listens on UDP
 5600); encoders and test tools often send MPEG-TS over UDP. A reader thread opens the stream with
-FFmpeg (PyAV), decodes it and hands pictures over through a bounded queue that drops the *oldest*
-when full: a ground station must show the newest frame, not fall behind a stream it cannot keep
-up with. When nothing arrives for `stall_s` the source says so (the `notice` callback and the
-report) and keeps waiting; when the stream fails or ends, the reader reconnects by itself.
+FFmpeg (PyAV), decodes it and hands over only the newest picture: one slot, which a new picture
+overwrites (the older one is dropped and counted). A ground station must show the newest frame,
+not fall behind a stream it cannot keep up with, and a consumer that fell behind gets the newest
+at once, not the frames in between one at a time. When nothing arrives for `stall_s` the source
+says so (the `notice` callback and the report) and keeps waiting; when the stream fails or ends,
+the reader reconnects by itself.
 
 URLs: `rtsp://HOST[:PORT]/PATH` (TCP transport), `udp://HOST:PORT` (listen on that address;
 the payload is detected from the first datagram: MPEG-TS or RTP carrying H.264), and
@@ -22,7 +24,6 @@ import socket
 import tempfile
 import threading
 import time
-from collections import deque
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -70,9 +71,9 @@ def _udp_payload(host: str, port: int, timeout_s: float) -> str | None:
 class LiveVideoSource:
     """Iterate it for the newest `Frame`s of a live stream until `close()`.
 
-    `queue_frames` bounds what is held between the decoder and the consumer (the oldest is
-    dropped and counted in `report.dropped`); `stall_s` is how long without a frame before the
-    "no frames" notice; `reconnect_s` the wait between attempts to reopen a failed stream.
+    A picture the consumer did not take before the next one was decoded is dropped and counted
+    in `report.dropped`; `stall_s` is how long without a frame before the "no frames" notice;
+    `reconnect_s` the wait between attempts to reopen a failed stream.
     """
 
     has_truth = False
@@ -88,7 +89,6 @@ class LiveVideoSource:
         url: str,
         *,
         georeference: Georeferencer,
-        queue_frames: int = 2,
         stall_s: float = 2.0,
         open_timeout_s: float = 5.0,
         reconnect_s: float = 0.5,
@@ -99,20 +99,20 @@ class LiveVideoSource:
             raise ConfigError(f"{url!r} is not a stream URL ({', '.join(STREAM_SCHEMES)})")
         if parts.scheme.lower() in ("udp", "rtp") and (not parts.hostname or not parts.port):
             raise ConfigError(f"{url!r}: a UDP stream needs udp://HOST:PORT (e.g. 0.0.0.0:5600)")
-        if queue_frames < 1 or not (stall_s > 0 and math.isfinite(stall_s)):
-            raise ConfigError("a live stream needs queue_frames >= 1 and a positive stall_s")
+        if not (stall_s > 0 and math.isfinite(stall_s)):
+            raise ConfigError(f"a live stream needs a positive stall_s, got {stall_s}")
         self.url = url
         self.path = Path(url)  # for reports that name the source
         self.topic = url
         self.georeference = georeference
-        self.queue_frames, self.stall_s = queue_frames, stall_s
+        self.stall_s = stall_s
         self.open_timeout_s, self.reconnect_s = open_timeout_s, reconnect_s
         self._notice = notice
         self.report = SourceReport()
         self.codec: str | None = None
         self.connections = 0  # times the stream was opened and gave a picture
         self.last_error: str | None = None
-        self._queue: deque[tuple[float, np.ndarray]] = deque(maxlen=queue_frames)
+        self._newest: tuple[float, np.ndarray] | None = None  # (decode time, picture)
         self._ready = threading.Condition()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -174,10 +174,12 @@ class LiveVideoSource:
         )
 
     def _take(self, timeout: float) -> tuple[float, np.ndarray] | None:
+        """The newest picture, waiting up to `timeout` for one (None: none came)."""
         with self._ready:
-            if not self._queue:
+            if self._newest is None:
                 self._ready.wait(timeout)
-            return self._queue.popleft() if self._queue else None
+            newest, self._newest = self._newest, None
+            return newest
 
     def _say(self, text: str) -> None:
         self.report.notes.append(text)
@@ -266,16 +268,17 @@ class LiveVideoSource:
 
     def _put(self, image: np.ndarray) -> None:
         with self._ready:
-            if len(self._queue) == self.queue_frames:
-                self.report.dropped += 1  # the deque drops the oldest
-            self._queue.append((self.now(), image))
+            if self._newest is not None:
+                self.report.dropped += 1  # not taken before this one came: too old now
+            self._newest = (self.now(), image)
             self._ready.notify()
 
     def _open_args(self) -> tuple[str | None, str | None, dict[str, str]]:
         """What to hand FFmpeg for this URL: (target, format, options)."""
+        # no codec low_delay flag: with a zero-latency sender (no B-frames) the decoder holds
+        # nothing back anyway, and on a stream with B-frames the flag shows frames out of order
         low_delay = {
             "fflags": "nobuffer",
-            "flags": "low_delay",
             "probesize": "32768",
             "analyzeduration": "200000",  # us: the first keyframe with its SPS is enough
         }
@@ -290,7 +293,10 @@ class LiveVideoSource:
             return None, None, {}
         if payload == "mpegts":
             url = f"udp://{host}:{port}?reuse=1&overrun_nonfatal=1&fifo_size=50000"
-            return url, "mpegts", low_delay
+            # each PES packet is one access unit (as FFmpeg, GStreamer and cameras put H.264 in
+            # MPEG-TS) and goes to the decoder as it is: FFmpeg's parser would hold every frame
+            # back until the next one starts, one frame interval (33 ms at 30 fps)
+            return url, "mpegts", {**low_delay, "fflags": "nobuffer+noparse+nofillin"}
         if payload == "rtp":
             return (
                 self._sdp(host, port),

@@ -12,6 +12,7 @@ import asyncio
 import json
 import struct
 import threading
+from collections.abc import Callable
 
 import cv2
 import numpy as np
@@ -32,8 +33,15 @@ websockets = pytest.importorskip("websockets")
 SUBPROTOCOL = "foxglove.sdk.v1"
 
 
-async def _subscribe_and_read(url: str, topics: list[str], ready: threading.Event, want: int):
-    """Advertised channels -> subscribe to `topics` -> the first `want` messages of each."""
+async def _subscribe_and_read(
+    url: str,
+    topics: list[str],
+    ready: threading.Event,
+    want: int,
+    keep: Callable[[str, bytes], bool] = lambda topic, data: True,
+):
+    """Advertised channels -> subscribe to `topics` -> the first `want` messages of each (that
+    `keep` takes)."""
     got: dict[str, list[bytes]] = {t: [] for t in topics}
     async with websockets.connect(url, subprotocols=[SUBPROTOCOL]) as ws:
         assert ws.subprotocol == SUBPROTOCOL
@@ -49,7 +57,8 @@ async def _subscribe_and_read(url: str, topics: list[str], ready: threading.Even
             msg = await asyncio.wait_for(ws.recv(), 20)
             if isinstance(msg, bytes) and msg[0] == 0x01:  # MessageData
                 sub_id, _log_time = struct.unpack_from("<IQ", msg, 1)
-                got[topics[sub_id]].append(msg[13:])
+                if keep(topics[sub_id], msg[13:]):
+                    got[topics[sub_id]].append(msg[13:])
     return channels, got
 
 

@@ -76,6 +76,23 @@ def test_not_a_video_and_no_video_stream_are_clear_errors(tmp_path):
         VideoFrameSource(tmp_path / "missing.mp4", georeference=MPP)
 
 
+def test_a_video_file_in_an_unknown_codec_is_a_clear_error(tmp_path, capsys):
+    """An MP4 whose sample entry names a codec no FFmpeg knows ('zzzz' in place of 'avc1')."""
+    path = tmp_path / "odd.mp4"
+    scene_video(path, seconds=0.5)
+    data = bytearray(path.read_bytes())
+    entry = data.index(b"avc1", data.index(b"stsd"))  # the track's one sample description
+    data[entry : entry + 4] = b"zzzz"
+    path.write_bytes(bytes(data))
+    with pytest.raises(SourceError, match="its video codec is unknown to this FFmpeg build"):
+        VideoFrameSource(path, georeference=MPP)
+    assert main(["replay", str(path), "--metres-per-pixel", "0.25", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.strip().splitlines() == [
+        f"uavgcs replay: error: {path}: its video codec is unknown to this FFmpeg build"
+    ]
+
+
 def test_a_video_without_a_scale_refuses_to_plan(tmp_path):
     path = tmp_path / "scene.mp4"
     scene_video(path, seconds=0.5)

@@ -10,6 +10,7 @@ import itertools
 import queue
 import threading
 
+import numpy as np
 import pytest
 from waits import wait_until
 
@@ -22,8 +23,9 @@ from pipeline.mission import run_mission
 from pipeline.observe import TrackerObserver
 from pipeline.types import Box
 from pipeline.vehicle import KinematicVehicle
-from replay.video_send import Sender, read_stamp
+from replay.video_send import Sender, back_and_forth, read_stamp
 from replay.video_stream import LiveVideoSource
+from tests.video_fixtures import scene
 
 GEO = FixedScale(0.25)
 
@@ -65,6 +67,40 @@ def test_a_live_stream_reaches_the_engine(kind):
     assert source.connections == 1
 
 
+def test_an_h265_stream_reaches_the_engine_with_the_pictures_sent():
+    """H.265 in MPEG-TS (as newer cameras send): the scene's own pictures, tracked."""
+    port = free_udp_port()
+    pictures = [f.image for f in itertools.islice(iter(scene(1.0)), 30)]
+    sender = Sender(port, codec="h265", images=pictures).start()
+    source = LiveVideoSource(f"udp://127.0.0.1:{port}", georeference=GEO, stall_s=3.0)
+    seen: list[np.ndarray] = []
+    try:
+        engine = MissionEngine(EngineConfig(), observer=TrackerObserver())
+        frames = itertools.islice(source, 15)
+        run_mission(
+            frames,
+            engine,
+            KinematicVehicle(),
+            targets=[Box(100, 100, 40, 40)],
+            on_step=lambda frame, snap: seen.append(frame.image),
+            read_ahead=False,
+        )
+    finally:
+        source.close()
+        sender.stop()
+    assert source.codec == "hevc"
+    assert len(seen) == 15
+    for image in seen:  # each is the picture its stamp names: nearer than any other picture
+        named = back_and_forth(len(pictures), read_stamp(image))
+        far = [pictures[k] for k in range(len(pictures)) if abs(k - named) > 2]
+        assert _difference(image, pictures[named]) < min(_difference(image, p) for p in far)
+
+
+def _difference(received: np.ndarray, sent: np.ndarray) -> float:
+    """Mean grey-level difference below the stamp's row."""
+    return float(np.abs(received[16:].astype(int) - sent[16:]).mean())
+
+
 def test_a_stalled_sender_gives_the_no_frames_message_and_recovers():
     port = free_udp_port()
     sender = Sender(port).start()
@@ -96,13 +132,11 @@ def test_a_stalled_sender_gives_the_no_frames_message_and_recovers():
 def test_the_queue_drops_the_oldest_frames_for_a_slow_consumer():
     port = free_udp_port()
     sender = Sender(port).start()
-    source = LiveVideoSource(
-        f"udp://127.0.0.1:{port}", georeference=GEO, stall_s=3.0, queue_frames=2
-    )
+    source = LiveVideoSource(f"udp://127.0.0.1:{port}", georeference=GEO, stall_s=3.0)
     frames = iter(source)
     try:
         first = next(frames)
-        # a consumer busy while 25 frames more than the queue holds arrive
+        # a consumer busy while 25 frames more than the one it will get arrive
         busy = wait_until(lambda: source.report.dropped >= 25, 10)
         late = next(frames)
     finally:

@@ -7,9 +7,10 @@ an MCAP recording of `foxglove.CompressedVideo`. Then, side by side:
   MP4 through OpenCV's `VideoCapture` (the peer), and the MCAP through `McapFrameSource`;
 - the whole engine over the MP4 (decode, KCF tracking of the 5 targets marked on the first frame,
   prediction, planning, the kinematic drone) as fast as it goes, as a multiple of real time;
-- live latency: a PyAV sender streams 640x480 30 fps MPEG-TS over loopback UDP (a smaller picture
-  than the files, as the sender's own encoder shares the machine), each frame numbered in its
-  pixels, and the time from its send to the engine step that gets it is measured per frame.
+- live latency: a PyAV sender streams the same scene at 640x480 (a smaller picture than the
+  files, as the sender's own encoder shares the machine), 30 fps MPEG-TS over loopback UDP, each
+  frame numbered in its pixels, and the time from its send to the engine step that gets it is
+  measured per frame, with the scene's 5 targets tracked all along.
 """
 
 from __future__ import annotations
@@ -30,14 +31,13 @@ from pipeline.engine import AddTarget, MissionEngine
 from pipeline.engine_config import EngineConfig
 from pipeline.mission import step_mission
 from pipeline.observe import TrackerObserver
-from pipeline.types import Box
 from pipeline.vehicle import KinematicVehicle
 from replay.mcap_source import McapFrameSource
 from replay.mcap_writer import record_frames
-from replay.scenario import load_scenario
+from replay.scenario import ScenarioSpec, load_scenario
 from replay.synthetic import SyntheticScene
 from replay.video_encode import write_video_file
-from replay.video_send import Sender, read_stamp
+from replay.video_send import Sender, back_and_forth, read_stamp
 from replay.video_source import VideoFrameSource
 from replay.video_stream import LiveVideoSource
 
@@ -61,23 +61,32 @@ def _opencv_frames(path: Path):
         cap.release()
 
 
-def _latency(frames: int, port: int) -> dict:
+def _latency(frames: int, port: int, spec: ScenarioSpec, seed: int) -> dict:
     """Send-to-engine latency of a 30 fps 640x480 MPEG-TS stream over loopback, per frame: from
-    the sender muxing the frame to the engine step that gets it, 5 targets tracked throughout
-    (marked on the first frame; the mission is not started, so it never ends early)."""
-    sender = Sender(port, size=(640, 480)).start()
+    the sender muxing the frame to the engine step that gets it, the scene's targets tracked
+    throughout (marked on the first frame received with that picture's ground-truth boxes; the
+    mission is not started, so it never ends early)."""
+    seconds = min(5.0, frames / spec.fps + 1.0)  # sent forward then backward as long as it takes
+    small = spec.replace(width=640, height=480, home_px=(320.0, 440.0), duration_s=seconds)
+    scene = SyntheticScene(small, seed=seed)
+    pictures = [scene.frame(i) for i in range(len(scene))]
+    sender = Sender(port, images=[p.image for p in pictures]).start()
     source = LiveVideoSource(f"udp://127.0.0.1:{port}", georeference=FixedScale(0.25))
     engine = MissionEngine(EngineConfig(), observer=TrackerObserver())
     vehicle = KinematicVehicle()
     vehicle.start(engine.config.altitude)
-    boxes = [Box(60.0 + 110.0 * k, 240.0, 40.0, 40.0) for k in range(5)]
     delays: list[float] = []
     try:
         for k, frame in enumerate(itertools.islice(source, frames)):
-            sent = sender.sent.get(read_stamp(frame.image))
+            number = read_stamp(frame.image)
+            sent = sender.sent.get(number)
             if sent is not None:
                 delays.append(time.monotonic() - sent)
-            step_mission(frame, engine, vehicle, [AddTarget(b) for b in boxes] if k == 0 else ())
+            marks: list[AddTarget] = []
+            if k == 0:
+                shown = pictures[back_and_forth(len(pictures), number)]
+                marks = [AddTarget(t.box) for t in shown.truth or () if t.in_frame]
+            step_mission(frame, engine, vehicle, marks)
     finally:
         source.close()
         sender.stop()
@@ -116,19 +125,21 @@ def run(args: argparse.Namespace) -> int:
         config = EngineConfig(drone_speed=spec.drone_speed_m_s)
         warm = VideoFrameSource(mp4, georeference=geo)
         run_replay(warm, config, targets=targets, max_frames=10)  # JIT-compiled kernels load here
-        t0, c0 = time.perf_counter(), time.process_time()
+        t0, c0, m0 = time.perf_counter(), time.process_time(), time.thread_time()
         outcome = run_replay(VideoFrameSource(mp4, georeference=geo), config, targets=targets)
         elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
+        engine_cpu = time.thread_time() - m0  # this thread runs the engine; decoding is ahead
         frames = outcome.result.frames
         figures.update(
             replay_frames=frames,
             replay_fps=frames / elapsed,
             replay_cpu_ms=1e3 * cpu / max(frames, 1),
+            replay_engine_cpu_ms=1e3 * engine_cpu / max(frames, 1),
             replay_x_real_time=frames / spec.fps / elapsed,
             targets_visited=outcome.result.summary.targets_visited,
         )
     if args.live_frames > 0:
-        figures.update(_latency(args.live_frames, args.live_port))
+        figures.update(_latency(args.live_frames, args.live_port, spec, args.seed))
     rows = [
         ["video", f"H.264 1280x720 @ {spec.fps:g} fps, {spec.target_count} targets, {n} frames"],
         ["decode MP4, PyAV (VideoFrameSource), frames/s", figures["decode_fps_pyav"]],
@@ -139,6 +150,10 @@ def run(args: argparse.Namespace) -> int:
         ["  ... CPU ms/frame", figures["decode_cpu_ms_mcap"]],
         ["whole engine over the MP4, frames/s", figures["replay_fps"]],
         ["  ... CPU ms/frame (both cores)", figures["replay_cpu_ms"]],
+        [
+            f"  ... of it the engine's thread (3x real time: <= {1e3 / (3 * spec.fps):.1f})",
+            figures["replay_engine_cpu_ms"],
+        ],
         ["whole engine over the MP4, x real time (goal >= 3)", figures["replay_x_real_time"]],
     ]
     if args.live_frames > 0:

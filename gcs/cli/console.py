@@ -23,6 +23,7 @@ if TYPE_CHECKING:
     from gcs.console.app import ConsoleApp
     from gcs.console.launch import Launch
     from gcs.console.session import MissionSession
+    from gcs.live_view import LiveView
 
 HELP = "the operator console: video, map, targets, plan; mark targets and fly the mission"
 
@@ -108,6 +109,11 @@ def run(args: argparse.Namespace) -> int:
     from gcs.kernels import prepare_kernels
 
     prepare_kernels(tracker=args.observer == "tracker")
+    return run_app(args, start(args))
+
+
+def start(args: argparse.Namespace) -> Launch:
+    """The session `console`'s options ask for (source, vehicle, engine), not yet running."""
     from gcs.console.launch import launch
 
     config = config_from(args)
@@ -119,10 +125,10 @@ def run(args: argparse.Namespace) -> int:
         georef=georef_from_args(args, config.altitude),
         observer=args.observer,
         time_scale=args.time_scale,
+        playing=not args.paused,  # paused: the first frame on the screen, waiting
     )
-    started.session.playing = not args.paused
     started.session.mark_truth = args.mark_truth
-    return run_app(args, started)
+    return started
 
 
 class _ToEvents(logging.Handler):
@@ -153,11 +159,11 @@ def _log_in_events(debug: bool, session: MissionSession) -> Iterator[None]:
         log.removeHandler(handler)
 
 
-def run_app(args: argparse.Namespace, started: Launch, **kwargs) -> int:
-    """Run the console app; with --foxglove, the session's steps stream to a live view too.
-    The exit code: 128 + the signal's number when a stop signal ended it."""
-    debug = getattr(args, "debug", False)  # the root parser's --debug
-    with live_view(args) as live, _log_in_events(debug, started.session):
+@contextlib.contextmanager
+def live_session(args: argparse.Namespace, started: Launch) -> Iterator[LiveView | None]:
+    """With --foxglove, the session's steps stream to a live view while this is open (its URL
+    is one of the console's notices); without, nothing."""
+    with live_view(args) as live:
         if live is not None:
             from replay.mcap_steps import live_steps
 
@@ -165,6 +171,14 @@ def run_app(args: argparse.Namespace, started: Launch, **kwargs) -> int:
             if steps is not None:
                 started.session.on_step = steps.record
             started.notices.append(live.describe())
+        yield live
+
+
+def run_app(args: argparse.Namespace, started: Launch, **kwargs) -> int:
+    """Run the console app, with its live view when asked. The exit code: 128 + the signal's
+    number when a stop signal ended it."""
+    debug = getattr(args, "debug", False)  # the root parser's --debug
+    with live_session(args, started), _log_in_events(debug, started.session):
         app = console_app(args, started, **kwargs)
         app.run()
     return _finished(app)

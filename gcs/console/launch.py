@@ -40,11 +40,13 @@ def launch(
     duration_s: float | None = None,
     fallback: bool = False,
     georef: GeorefOptions | None = None,
+    playing: bool = True,
 ) -> Launch:
     """Open the feed and the vehicle and build the session; `fallback` turns a vehicle that
     cannot start into the in-process drone with a notice (the demo), instead of an error.
     `georef` maps a video's pixels to metres (a fixed scale or the camera's field of view).
-    `time_scale` is the replay's speed, and the simulator's clock with `vehicle` sim."""
+    `time_scale` is the replay's speed, and the simulator's clock with `vehicle` sim; a session
+    not `playing` shows its first frame and waits."""
     if not (time_scale > 0 and math.isfinite(time_scale)):
         raise ConfigError(f"--time-scale must be a positive number, got {time_scale:g}")
     feed: FrameFeed = open_feed(source, topic, duration_s, georef)
@@ -60,4 +62,4 @@ def launch(
     if link.fixed_speed is not None and time_scale != link.fixed_speed:
         notices.append(f"the replay runs at x{link.fixed_speed:g} with a live vehicle")
         time_scale = link.fixed_speed
-    return Launch(MissionSession(feed, engine, link, speed=time_scale), notices)
+    return Launch(MissionSession(feed, engine, link, speed=time_scale, playing=playing), notices)
