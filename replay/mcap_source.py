@@ -55,6 +55,7 @@ from replay.mcap_video import (
     is_keyframe,
     video_message,
 )
+from replay.seek_point import SeekPoint
 from replay.source_report import SourceReport
 
 REORDER_MESSAGES = 64  # how far back in a stream a late message may still be sorted in
@@ -65,13 +66,15 @@ _DECODABLE = ("protobuf", "json", "cdr")
 _Message = tuple[int, Schema | None, Channel, bytes]
 
 
-class McapFrameSource:
+class McapFrameSource(SeekPoint):
     """Iterate it for `Frame`s; `seek(seconds)` sets where the next pass starts.
 
     Frames come as fast as they decode; pacing them to the wall clock is the mission loop's job
     (`pipeline.mission.run_mission(time_scale=...)`). Frame timestamps are seconds since the
     recording's first message, whatever the seek point.
     """
+
+    what = "recording"
 
     def __init__(
         self,
@@ -101,13 +104,7 @@ class McapFrameSource:
         # frame times count from the first message of any channel (the profile knows it)
         self.origin_ns: int = self.info.start_ns or 0
         self.report = SourceReport()
-        self._start = 0.0
         self.seek(start)
-
-    @property
-    def start(self) -> float:
-        """Where the next pass starts, seconds after the recording's first message."""
-        return self._start
 
     @property
     def metadata(self) -> dict[str, str]:
@@ -119,16 +116,6 @@ class McapFrameSource:
         if self.has_georef:
             return "recording"
         return "options" if self._mpp is not None else "default (1 m per pixel)"
-
-    def seek(self, seconds: float) -> None:
-        """Start the next pass at `seconds` after the recording's first message."""
-        if not (math.isfinite(seconds) and seconds >= 0):
-            raise ConfigError(f"seek time must be 0 or more seconds, got {seconds}")
-        if self.duration_s and seconds > self.duration_s:
-            raise ConfigError(
-                f"seek to {seconds:g} s is past the end of the recording ({self.duration_s:.2f} s)"
-            )
-        self._start = seconds
 
     def __iter__(self) -> Iterator[Frame]:
         self.report = SourceReport()

@@ -26,8 +26,9 @@ import av
 import numpy as np
 
 from pipeline.camera import Georeferencer
-from pipeline.errors import ConfigError, SourceError
+from pipeline.errors import SourceError
 from pipeline.types import Frame
+from replay.seek_point import SeekPoint
 from replay.source_report import SourceReport
 
 
@@ -42,7 +43,7 @@ def av_reason(exc: Exception) -> str:
     return str(text).rstrip(".")
 
 
-class VideoFrameSource:
+class VideoFrameSource(SeekPoint):
     """Iterate it for `Frame`s; `seek(seconds)` sets where the next pass starts.
 
     Frames come as fast as they decode (the mission loop paces them). Timestamps are seconds
@@ -51,6 +52,7 @@ class VideoFrameSource:
 
     has_truth = False
     has_georef = False
+    what = "video"
 
     def __init__(
         self, path: str | Path, *, georeference: Georeferencer, start: float = 0.0
@@ -76,14 +78,9 @@ class VideoFrameSource:
         self.topic = f"video stream 0 ({self.codec} {self.width}x{self.height})"
         self.origin_ns = 0
         self.report = SourceReport()
-        self._start = 0.0
         self.seek(start)
 
     # -- the attributes a replay reports --------------------------------------------------------
-
-    @property
-    def start(self) -> float:
-        return self._start
 
     @property
     def georef_source(self) -> str:
@@ -92,16 +89,6 @@ class VideoFrameSource:
     @property
     def metadata(self) -> dict[str, str]:
         return {"video": str(self.path), "codec": self.codec}
-
-    def seek(self, seconds: float) -> None:
-        """Start the next pass at the first frame at or after `seconds`."""
-        if not (math.isfinite(seconds) and seconds >= 0):
-            raise ConfigError(f"seek time must be 0 or more seconds, got {seconds}")
-        if self.duration_s and seconds > self.duration_s:
-            raise ConfigError(
-                f"seek to {seconds:g} s is past the end of the video ({self.duration_s:.2f} s)"
-            )
-        self._start = seconds
 
     # -- decoding -------------------------------------------------------------------------------
 

@@ -20,7 +20,7 @@ import pytest
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 from foxglove_schemas_protobuf.ImageAnnotations_pb2 import ImageAnnotations
 
-from gcs.cli.live_option import parse_address
+from gcs.cli.options import parse_address
 from gcs.live_view import LiveView
 from gcs.replay_run import run_replay
 from pipeline.engine_config import EngineConfig

@@ -11,7 +11,6 @@ import argparse
 from pathlib import Path
 
 from gcs.bench import reference
-from gcs.bench.video_options import add_video_options
 from gcs.cli.synth import add_scene_options
 
 # bench prediction's Kalman filter in pixels and frames (gcs.bench.prediction.PIXEL_CONFIG)
@@ -125,7 +124,15 @@ def _replay(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "--big-mb", type=int, default=2048, help="size of the streamed recording, MB (0: skip)"
     )
     parser.add_argument("--json", type=Path, help="write the figures to this file")
-    add_video_options(parser)
+    parser.add_argument(
+        "--video",
+        action="store_true",
+        help="H.264 1280x720: decode speed (ours, OpenCV, MCAP video), replay, live latency",
+    )
+    parser.add_argument(
+        "--live-frames", type=int, default=300, help="frames of the live latency run (0: skip)"
+    )
+    parser.add_argument("--live-port", type=int, default=5610, help="loopback UDP port to use")
     return parser
 
 

@@ -11,8 +11,13 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from gcs.cli.live_option import add_foxglove_option, live_view
-from gcs.cli.options import add_observer_option, add_time_scale_option, add_vehicle_option
+from gcs.cli.options import (
+    add_foxglove_option,
+    add_observer_option,
+    add_time_scale_option,
+    add_vehicle_option,
+    live_view,
+)
 from gcs.cli.record_sequence import add_georef_options, georef_from_args
 from gcs.console.graphics import CHOICES
 from gcs.vehicle_spec import check_vehicle_spec

@@ -18,8 +18,13 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from gcs.cli.live_option import add_foxglove_option, live_view
-from gcs.cli.options import add_observer_option, add_time_scale_option, add_vehicle_option
+from gcs.cli.options import (
+    add_foxglove_option,
+    add_observer_option,
+    add_time_scale_option,
+    add_vehicle_option,
+    live_view,
+)
 from gcs.cli.synth import add_scene_options, scene_from_args
 from gcs.interrupt import Interrupted, stop_on_signals
 from gcs.sim.process import SimProcess

@@ -13,8 +13,13 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from gcs.cli.live_option import add_foxglove_option, live_view
-from gcs.cli.options import add_observer_option, add_time_scale_option, check_time_scale
+from gcs.cli.options import (
+    add_foxglove_option,
+    add_observer_option,
+    add_time_scale_option,
+    check_time_scale,
+    live_view,
+)
 from gcs.cli.record_sequence import add_georef_options, add_video_option, georef_from_args
 from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError
