@@ -141,7 +141,7 @@ def compare(
     return {
         m: fly_method(
             scene_factory(), m, base, truth,
-            on_frame=(lambda i, m=m: on_frame(m, i)) if on_frame else None,
+            on_frame=functools.partial(on_frame, m) if on_frame else None,
         )
         for m in methods
     }  # fmt: skip
@@ -416,7 +416,8 @@ def edge_study(
         for a, b in visible_runs(track.visible):
             for i in range(a + lag, b, round(rec.fps)):
                 p, v = ground[i], (ground[i] - ground[i - lag]) / (lag / rec.fps)
-                bound = beyond(*(p + v * ahead_s), area, cfg.edge_margin)[0] >= 0
+                x, y = p + v * ahead_s
+                bound = beyond(x, y, area, cfg.edge_margin)[0] >= 0
                 if not bound or math.hypot(*v) < 0.5:
                     continue
                 moments += 1

@@ -26,7 +26,7 @@ if TYPE_CHECKING:
     from foxglove.websocket import ChannelView
 
 
-class _Subscriptions:
+class _Subscriptions(foxglove.websocket.ServerListener):
     """The server's listener: how many client subscriptions each topic has (server thread)."""
 
     def __init__(self) -> None:

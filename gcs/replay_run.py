@@ -55,7 +55,7 @@ def load_targets(path: Path) -> list[Box]:
     items = raw.get("targets", []) if isinstance(raw, dict) else raw
     boxes = []
     for k, item in enumerate(items if isinstance(items, list) else []):
-        values = item.get("box") if isinstance(item, dict) else item
+        values = (item.get("box") if isinstance(item, dict) else item) or ()  # () is no box
         try:
             box = Box(*(float(v) for v in values))
         except (TypeError, ValueError):

@@ -20,6 +20,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
+from google.protobuf.message import Message as ProtoMessage
 from mcap_protobuf.schema import build_file_descriptor_set
 
 from pipeline.types import Box, Georeference, HomePoint, Telemetry, TruthTarget
@@ -143,7 +144,7 @@ class ChannelSink(Protocol):
 
 
 @functools.cache
-def proto_spec(topic: str, cls: type) -> ChannelSpec:
+def proto_spec(topic: str, cls: type[ProtoMessage]) -> ChannelSpec:
     """A channel of protobuf messages `cls`, its schema the FileDescriptorSet of its file."""
     descriptors = build_file_descriptor_set(cls).SerializeToString()
     return ChannelSpec(topic, cls.DESCRIPTOR.full_name, "protobuf", descriptors, "protobuf")

@@ -174,8 +174,8 @@ def decode_raw(
         raise ImageDecodeError(f"raw image of {width}x{height} with step {step} is malformed")
     if len(data) < step * height:
         raise ImageDecodeError(f"raw image needs {step * height} bytes, message has {len(data)}")
-    pixels = np.frombuffer(data, dtype=np.uint8, count=step * height).reshape(height, step)
-    pixels = pixels[:, :row].reshape(height, width, channels)
+    rows = np.frombuffer(data, dtype=np.uint8, count=step * height).reshape(height, step)
+    pixels = rows[:, :row].reshape(height, width, channels)
     if conversion is None:
         return np.ascontiguousarray(pixels)
     return cv2.cvtColor(pixels, conversion)

@@ -233,7 +233,7 @@ def inspect_mcap(path: str | Path, validate: bool = False) -> RecordingInfo:
             info.notes.append(note)
         info.indexed = summary is not None and bool(summary.chunk_indexes)
         # an unindexed file is read front to back (as a replay reads it), so damage shows here
-        if info.indexed and summary.statistics is not None and not validate:
+        if summary is not None and info.indexed and summary.statistics is not None and not validate:
             _from_summary(info, summary, SeekingReader(f))
         else:
             _from_scan(info, f, p)

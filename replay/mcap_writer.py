@@ -529,7 +529,7 @@ class MissionRecorder:
         return Timestamp(seconds=ns // 1_000_000_000, nanos=ns % 1_000_000_000)
 
     def _write_proto(self, topic: str, t: float, msg: ProtoMessage) -> None:
-        self._add(proto_spec(topic, type(msg)), t, msg.SerializeToString())
+        self._add(proto_spec(topic, msg.__class__), t, msg.SerializeToString())
 
     def _add(self, spec: ChannelSpec, t: float, data: bytes) -> None:
         if self._closed:

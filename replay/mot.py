@@ -51,7 +51,7 @@ def read_mot(path: str | Path) -> dict[int, MotTrack]:
         track = rows.setdefault(tid, {})
         if frame in track:
             raise SourceError(f"{path}:{lineno}: target {tid} appears twice in frame {frame}")
-        track[frame] = box  # type: ignore[assignment]
+        track[frame] = box
     if not rows:
         raise SourceError(f"{path}: no annotations")
     tracks = {}

@@ -30,7 +30,8 @@ def target_colour(target_id: int) -> Rgb:
 
 def target_colour_unit(target_id: int) -> tuple[float, float, float]:
     """The same colour as 0-1 RGB (matplotlib, Foxglove)."""
-    return tuple(c / 255.0 for c in target_colour(target_id))  # type: ignore[return-value]
+    r, g, b = target_colour(target_id)
+    return (r / 255.0, g / 255.0, b / 255.0)
 
 
 def target_colour_bgr(target_id: int) -> Rgb:

@@ -144,6 +144,7 @@ class SyntheticScene:
                 clear = all(math.dist(start, p[:2]) > 0.6 * (p[2] + max(w, h)) for p in placed)
                 if clear and math.dist(start, spec.home_px) > 2.0 * max(w, h):
                     break
+        assert start is not None  # given, or drawn at least once above
         placed.append((start[0], start[1], max(w, h)))
         return _Mover(
             motion=motion,
@@ -287,7 +288,8 @@ class SyntheticScene:
         ox, oy = self._crop[i] + self._pad
         img = self._terrain[oy : oy + spec.height, ox : ox + spec.width].copy()
         centre = self._ground_to_frame_px(i, self._pos[i]) if self._movers else None
-        for k, sprite in enumerate(self._sprites):
+        for k, sprite in enumerate(self._sprites):  # a sprite per mover: then centre is set
+            assert centre is not None
             scale = self._scale[i, k]
             _blend(img, sprite, float(centre[k, 0]), float(centre[k, 1]), scale)
         for occ in self._occluders:
@@ -332,11 +334,12 @@ class SyntheticScene:
         w, h = max(2, round(mv.w * grow)), max(2, round(mv.h * grow))
         hue = rng.uniform(0, 180)
         base = cv2.cvtColor(
-            np.uint8([[[hue, rng.uniform(120, 255), rng.uniform(90, 240)]]]), cv2.COLOR_HSV2BGR
+            np.array([[[hue, rng.uniform(120, 255), rng.uniform(90, 240)]]], np.uint8),
+            cv2.COLOR_HSV2BGR,
         )[0, 0].astype(np.float32)
         tex = _smooth_noise(rng, h, w, cells=max(2, min(w, h) // 5))
         body = np.clip(base[None, None, :] * (0.65 + 0.7 * tex[..., None]), 0, 255)
-        alpha = np.zeros((h, w), np.float32)
+        alpha: np.ndarray = np.zeros((h, w), np.float32)
         if mv.look == "car":
             r = max(1, min(w, h) // 5)
             cv2.rectangle(alpha, (0, r), (w - 1, h - 1 - r), 1.0, -1)
@@ -378,7 +381,7 @@ class SyntheticScene:
             tex = _smooth_noise(rng, size, size, cells=6)
             green = np.array([40, 95, 35], np.float32)
             body = green[None, None, :] * (0.55 + 0.8 * tex[..., None])
-            alpha = np.zeros((size, size), np.float32)
+            alpha: np.ndarray = np.zeros((size, size), np.float32)
             for _ in range(5):  # a canopy is a cluster of overlapping crowns
                 c = rng.uniform(0.3, 0.7, size=2) * size
                 cv2.circle(alpha, (int(c[0]), int(c[1])), int(size * rng.uniform(0.18, 0.3)), 1, -1)
@@ -420,7 +423,9 @@ def _blend(img: np.ndarray, sprite: np.ndarray, cx: float, cy: float, scale: flo
     # Resample the sprite so its centre lands exactly on (cx, cy): one affine warp, scale included.
     out_w, out_h = math.ceil(sw * scale) + 2, math.ceil(sh * scale) + 2
     x0, y0 = math.floor(cx - out_w / 2), math.floor(cy - out_h / 2)
-    M = np.float32([[scale, 0, cx - x0 - scale * sw / 2], [0, scale, cy - y0 - scale * sh / 2]])
+    M = np.array(
+        [[scale, 0, cx - x0 - scale * sw / 2], [0, scale, cy - y0 - scale * sh / 2]], np.float32
+    )
     H, W = img.shape[:2]
     ax0, ay0, ax1, ay1 = max(0, x0), max(0, y0), min(W, x0 + out_w), min(H, y0 + out_h)
     if ax0 >= ax1 or ay0 >= ay1:

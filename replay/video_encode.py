@@ -80,6 +80,7 @@ class AccessUnitEncoder:
         if width % 2 or height % 2:
             raise ConfigError(f"{self.codec} video needs an even frame size, got {width}x{height}")
         ctx = av.CodecContext.create(self._encoder_name, "w")
+        assert isinstance(ctx, av.VideoCodecContext)  # a video encoder's context
         ctx.width, ctx.height, ctx.pix_fmt = width, height, "yuv420p"
         ctx.time_base = _TIME_BASE
         ctx.options = self._options
@@ -91,7 +92,7 @@ class AccessUnitEncoder:
         h, w = frame.image.shape[:2]
         if self._ctx is None:
             self._ctx = self._open(w, h)
-        elif (w, h) != self._size:
+        elif self._size is not None and (w, h) != self._size:
             raise ConfigError(
                 f"frame {frame.index} is {w}x{h}; the video started at {self._size[0]}x"
                 f"{self._size[1]} and one video keeps one size"
@@ -139,8 +140,9 @@ def write_video_file(
     count = 0
     with av.open(str(path), "w", options=options) as container:
         stream = container.add_stream(VIDEO_CODECS[codec][0], rate=rate)
+        assert isinstance(stream, av.VideoStream)  # a video codec's stream
         stream.pix_fmt = "yuv420p"
-        stream.options = encoder_options(VIDEO_CODECS[codec][0], keyframe_interval, 23)
+        stream.options = {**encoder_options(VIDEO_CODECS[codec][0], keyframe_interval, 23)}
         for frame in frames:
             if count == 0:
                 stream.height, stream.width = frame.image.shape[:2]

@@ -105,6 +105,7 @@ class Sender:
             container = self._open()  # a fresh stream after each pause, as a camera restarts
             encoder = VIDEO_CODECS[self.codec][0]
             stream = container.add_stream(encoder, rate=round(self.fps))
+            assert isinstance(stream, av.VideoStream)  # a video codec's stream
             stream.width, stream.height, stream.pix_fmt = w, h, "yuv420p"
             stream.options = {**encoder_options(encoder, 15, 23), "preset": "ultrafast"}
             t0, k = time.monotonic(), 0

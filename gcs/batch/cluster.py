@@ -24,12 +24,12 @@ from gcs.batch.runner import Backend, DaskBackend, SerialBackend
 from pipeline.errors import ConfigError, GcsError
 
 if TYPE_CHECKING:
-    from distributed import Client
+    from distributed import Client, WorkerPlugin
 
 CONNECT_TIMEOUT_S = 5.0  # an unreachable scheduler is an error after this long, not a hang
 
 
-def _worker_plugin() -> object:
+def _worker_plugin() -> WorkerPlugin:
     from distributed import WorkerPlugin
 
     class WarmKernels(WorkerPlugin):

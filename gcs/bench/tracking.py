@@ -23,6 +23,7 @@ opencv-contrib-python-headless, a benchmark peer that is never a runtime depende
 from __future__ import annotations
 
 import argparse
+import functools
 import hashlib
 import json
 import os
@@ -137,7 +138,8 @@ class _OpenCVTracker:
         except cv2.error:
             ok = False
         if ok:
-            self._box = tuple(float(v) for v in box)
+            x, y, w, h = (float(v) for v in box)
+            self._box = (x, y, w, h)
         self.confidence = float(bool(ok))
         return bool(ok), self._box
 
@@ -150,7 +152,7 @@ def opencv_peers() -> tuple[dict[str, Callable[[], Tracker]], str | None]:
             getattr(cv2, attr, None), "create", None
         )
         if create is not None:
-            makers[name] = lambda create=create: _OpenCVTracker(create)
+            makers[name] = functools.partial(_OpenCVTracker, create)
     note = None
     if not makers:
         note = (
@@ -387,7 +389,7 @@ def synthetic_sequences(
         for k in range(scene.spec.target_count):
             truth = [_visible_truth(f.truth, k) for f in rendered]
             if truth[0] is not None:
-                yield BenchSequence(f"{name}#{k}", lambda images=images: iter(images), truth, size)
+                yield BenchSequence(f"{name}#{k}", functools.partial(iter, images), truth, size)
 
 
 def _visible_truth(truth: Sequence | None, k: int) -> Box | None:
@@ -555,8 +557,8 @@ def run(args: argparse.Namespace) -> int:
     real = [s for names in groups.values() for s in names]
     means: dict[str, dict[str, Score]] = {}
     if len(groups) > 1:
-        for folder, names in groups.items():
-            means[f"mean ({Path(folder).name})"] = {
+        for group, names in groups.items():
+            means[f"mean ({Path(group).name})"] = {
                 n: mean_score([rows_by_seq[s][n] for s in names]) for n in makers
             }
     if real:

@@ -16,6 +16,7 @@ import re
 import statistics
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +26,7 @@ from gcs.link.mavsdk_vehicle import LinkConfig, MavsdkVehicle
 from gcs.sim.process import sim_process
 from pipeline.errors import ConfigError, VehicleError
 from pipeline.tracking import MultiTargetTracker
-from pipeline.types import Command, CommandKind
+from pipeline.types import Command, CommandKind, Telemetry
 from replay.scenario import load_scenario
 from replay.synthetic import SyntheticScene
 
@@ -102,14 +103,19 @@ def _latencies(v: MavsdkVehicle, trials: int, speed: float, threshold: float) ->
         before = v.telemetry().velocity[0]
         t0 = time.monotonic()
         v.command(Command(CommandKind.VELOCITY, velocity=(sign * speed, 0.0)))
-        moved = v.wait_for(lambda t, b=before, s=sign: s * (t.velocity[0] - b) > threshold, 5.0)
+        moved = v.wait_for(_faster(before, sign, threshold), 5.0)
         if moved is not None:
             out.append(time.monotonic() - t0)
-        v.wait_for(lambda t, s=sign: s * t.velocity[0] > 0.9 * speed, 5.0)
+        v.wait_for(_faster(0.0, sign, 0.9 * speed), 5.0)
         sign = -sign
     if len(out) < trials // 2:
         raise VehicleError(f"the vehicle answered only {len(out)} of {trials} velocity steps")
     return out
+
+
+def _faster(before: float, sign: float, by: float) -> Callable[[Telemetry], bool]:
+    """Telemetry whose east velocity has moved more than `by` m/s from `before` towards `sign`."""
+    return lambda t: sign * (t.velocity[0] - before) > by
 
 
 def _track(targets: int, seconds: float) -> int:

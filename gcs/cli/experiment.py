@@ -8,7 +8,7 @@ import dataclasses
 import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from gcs.cli.batch_options import add_batch_options, batch_figures, print_batch_notes, run_from_args
 from gcs.cli.options import add_observer_option
@@ -139,7 +139,8 @@ def run(args: argparse.Namespace) -> int:
             on_frame=on_frame,
         )  # fmt: skip
     single = args.experiment == "paper-single"
-    rows, figures = [], {}
+    rows: list[list[object]] = []
+    figures: dict[str, Any] = {}  # JSON: a row per method, then the saving
     for method, result in results.items():
         r = reach(result)
         s = result.summary
@@ -177,10 +178,10 @@ def run(args: argparse.Namespace) -> int:
         explain=PAPER_COLUMNS,
     )
     for method, row in figures.items():
-        changes = ", ".join(
+        orders = ", ".join(
             f"frame {c['frame']}: {' -> '.join(map(str, c['order']))}" for c in row["order_changes"]
         )
-        print(f"{LABELS[method]} visiting order (target ids): {changes}")
+        print(f"{LABELS[method]} visiting order (target ids): {orders}")
     a, b = figures["predictive"], figures["current_position"]
     key = "reach_time_s" if single else "mission_time_s"
     if a[key] and b[key]:

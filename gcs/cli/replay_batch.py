@@ -84,5 +84,5 @@ def run(args: argparse.Namespace) -> int:
     )
     print_batch_notes(report)
     print(f"reports in {args.out}/ (summary.md, one folder per recording)")
-    damaged = any(o.result.get("damaged") for o in report.outcomes if o.ok)
+    damaged = any(o.result and o.result.get("damaged") for o in report.outcomes if o.ok)
     return 130 if report.interrupted else (1 if report.failures or damaged else 0)

@@ -141,7 +141,7 @@ class ConsoleApp(App[None]):
         for wid, title in titles.items():
             self.query_one(f"#{wid}").border_title = title
         self._fold(self.size.width, self.size.height)
-        self._log = self.query_one(EventLog)
+        self._events = self.query_one(EventLog)
         q = self.query_one
         self._panes: list[_Shows] = [q(VideoPane), q(MapPane), q(StatusLine)]
         self._text_panes: list[_Shows] = [q(TargetsTable), q(VehiclePane), q(PlanPane)]
@@ -152,11 +152,11 @@ class ConsoleApp(App[None]):
         self.set_interval(1.0 / UI_HZ, self.poll)
         loop = asyncio.get_running_loop()
         # SIGINT, SIGTERM, SIGHUP (terminal closed): the vehicle left safe, gone within 5 s.
-        self.stopper = ConsoleStopper(
-            self.session,
-            lambda code: loop.call_soon_threadsafe(lambda: self.exit(return_code=code)),
-            self._loop_closed,
-        )
+
+        def exit_with(code: int) -> None:  # from the signal's thread
+            loop.call_soon_threadsafe(lambda: self.exit(return_code=code))
+
+        self.stopper = ConsoleStopper(self.session, exit_with, self._loop_closed)
         if self._autorun:
             self._thread = threading.Thread(target=self.session.run, name="mission-loop")
             self._thread.start()
@@ -210,9 +210,9 @@ class ConsoleApp(App[None]):
     def poll(self) -> None:
         """Pull the session's latest view and log lines; redraw what changed."""
         for line in self.session.drain():
-            self._log.add(line)
+            self._events.add(line)
             if line.severity != "information":
-                self.notify(line.text, severity=line.severity)  # type: ignore[arg-type]
+                self.notify(line.text, severity=line.severity)
         view = self.session.latest()
         if view is None or view.seq == self._shown:
             return

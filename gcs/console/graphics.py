@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from textual.widget import Widget
+    from textual_image.widget import SixelImage, TGPImage
 
 CHOICES = ("auto", "kitty", "sixel", "cells")
 PIXEL_MODES = ("kitty", "sixel")
@@ -72,7 +72,7 @@ def cell_pixels() -> tuple[int, int]:
     return (size.width, size.height)
 
 
-def picture_widget(mode: str) -> Widget:
+def picture_widget(mode: str) -> SixelImage | TGPImage:
     """textual-image's widget for `mode`, sized to fill its container."""
     from textual_image.widget import SixelImage, TGPImage
 

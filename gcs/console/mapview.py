@@ -99,8 +99,8 @@ def _uncertainty(
     major, minor = SIGMAS * np.sqrt(np.maximum(vals[::-1], 0.0)) * scale
     ex, ny = vecs[:, 1]
     angle = math.degrees(math.atan2(-ny, ex))  # image y points south
-    dim = tuple(c // 2 for c in colour)
-    canvas.ellipse(x, y, major, minor, angle, dim)  # type: ignore[arg-type]
+    r, g, b = colour
+    canvas.ellipse(x, y, major, minor, angle, (r // 2, g // 2, b // 2))
 
 
 class MapPane(Widget):

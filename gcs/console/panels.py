@@ -6,6 +6,7 @@ import math
 
 from rich.table import Table
 from rich.text import Text
+from textual.coordinate import Coordinate
 from textual.widgets import DataTable, RichLog, Static
 
 from gcs.console.session import LogLine, SessionView
@@ -62,13 +63,13 @@ class TargetsTable(DataTable):
             for name, value in zip(self.COLUMNS, cells, strict=True):
                 if self.get_cell(key, name) != value:  # each update re-renders the whole table
                     self.update_cell(key, name, value)
-        for key in [k for k in self.rows if k.value not in seen]:
-            self.remove_row(key)
+        for gone in [k for k in self.rows if k.value not in seen]:
+            self.remove_row(gone)
 
     def selected_target(self) -> int | None:
         if not self.row_count:
             return None
-        row = self.coordinate_to_cell_key((self.cursor_row, 0)).row_key
+        row = self.coordinate_to_cell_key(Coordinate(self.cursor_row, 0)).row_key
         return int(row.value) if row.value is not None else None
 
 

@@ -120,8 +120,8 @@ class Canvas:
             for col in range(self.cols):
                 label = self.labels.get((row, col))
                 if label is not None:
-                    if run_len:
-                        segments.append(Segment(UPPER_HALF * run_len, _style(*run_key)))  # type: ignore[misc]
+                    if run_key is not None:  # a run is open exactly while it has a key
+                        segments.append(Segment(UPPER_HALF * run_len, _style(*run_key)))
                         run_len, run_key = 0, None
                     ch, colour = label
                     bg = (fg_row[col] >> 1 & 0x7F7F7F) + (bg_row[col] >> 1 & 0x7F7F7F)
@@ -131,11 +131,11 @@ class Canvas:
                 if key == run_key:
                     run_len += 1
                 else:
-                    if run_len:
-                        segments.append(Segment(UPPER_HALF * run_len, _style(*run_key)))  # type: ignore[misc]
+                    if run_key is not None:
+                        segments.append(Segment(UPPER_HALF * run_len, _style(*run_key)))
                     run_key, run_len = key, 1
-            if run_len:
-                segments.append(Segment(UPPER_HALF * run_len, _style(*run_key)))  # type: ignore[misc]
+            if run_key is not None:
+                segments.append(Segment(UPPER_HALF * run_len, _style(*run_key)))
             out.append(Strip(segments, self.cols))
         return out
 

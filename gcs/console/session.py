@@ -24,7 +24,7 @@ from dataclasses import dataclass, replace
 
 from gcs.console import refusals
 from gcs.console.feed import FrameFeed
-from gcs.console.vehicle_ops import VehicleOps
+from gcs.console.vehicle_ops import Severity, VehicleOps
 from gcs.console.vehicles import VehicleLink
 from pipeline.clock import MissionClock
 from pipeline.engine import (
@@ -60,7 +60,7 @@ class LogLine:
     time: float
     kind: str
     text: str
-    severity: str = "information"  # "information", "warning" or "error": a toast for the latter
+    severity: Severity = "information"  # a warning or an error is also a toast
 
 
 @dataclass(frozen=True)
@@ -341,7 +341,7 @@ class MissionSession:
         )
         snap, tel, frame = step.snapshot, step.telemetry, step.frame
         for event in snap.events:
-            severity = "warning" if event.kind in WARNING_EVENTS else "information"
+            severity: Severity = "warning" if event.kind in WARNING_EVENTS else "information"
             self._say(event.kind, event.message, severity, event.time)
             if event.kind in ("returning", "mission-ended-early") and self._end_reason is None:
                 self._end_reason = str(event.data.get("reason", event.message))
@@ -386,7 +386,9 @@ class MissionSession:
         """A line of the event log from outside the loop (the log's lines under --debug)."""
         self._say(kind, text)
 
-    def _say(self, kind: str, text: str, severity: str = "information", t: float | None = None):
+    def _say(
+        self, kind: str, text: str, severity: Severity = "information", t: float | None = None
+    ) -> None:
         when = t if t is not None else (self._last_t or 0.0)
         with self._log_lock:
             self._log.append(LogLine(when, kind, text, severity))

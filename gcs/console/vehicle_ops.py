@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
+from typing import Literal
 
 from gcs.console.vehicles import VehicleLink
 from pipeline.actions import Action
@@ -18,7 +19,9 @@ from pipeline.errors import GcsError
 from pipeline.snapshot import MissionState, Snapshot
 from pipeline.types import Command, CommandKind
 
-Say = Callable[[str, str, str], None]  # (kind, text, severity) into the session's log
+# How loud a log line is: Textual's toast severities (a warning or an error is also a toast).
+Severity = Literal["information", "warning", "error"]
+Say = Callable[[str, str, Severity], None]  # (kind, text, severity) into the session's log
 
 
 class VehicleOps:

@@ -17,12 +17,24 @@ from pipeline.vehicle import KinematicLimits, KinematicVehicle, Vehicle
 
 
 class VehicleLink(Protocol):
-    """A vehicle plus the operator's controls over it."""
+    """A vehicle plus the operator's controls over it (read-only here, so each link may narrow
+    the types: the kinematic link's vehicle is a KinematicVehicle, its fixed speed None)."""
 
-    vehicle: Vehicle
-    name: str
-    live: bool  # runs on the wall clock: calls may block, the replay runs at `fixed_speed`
-    fixed_speed: float | None  # the replay speed the vehicle's clock imposes; None: any
+    @property
+    def vehicle(self) -> Vehicle: ...
+
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def live(self) -> bool:
+        """Runs on the wall clock: calls may block, the replay runs at `fixed_speed`."""
+        ...
+
+    @property
+    def fixed_speed(self) -> float | None:
+        """The replay speed the vehicle's clock imposes; None: any."""
+        ...
 
     def connect(self) -> None: ...
 

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import time
 from functools import partial
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 from PIL import Image as PILImage
@@ -33,6 +33,9 @@ from gcs.console.overlay import Overlay, Placement, overlay
 from gcs.console.render import Canvas
 from gcs.console.session import SessionView
 from pipeline.types import Box
+
+if TYPE_CHECKING:  # textual-image is imported only in pixel mode
+    from textual_image.widget import SixelImage, TGPImage
 
 MIN_BOX_PX = 4.0  # a drag smaller than this is a click, not a box
 ENCODE_SHARE = 0.5  # pixel mode: at most this share of the UI thread goes to encoding pictures
@@ -122,7 +125,7 @@ class VideoPane(Widget, can_focus=True):
         self._drag_from: tuple[float, float] | None = None
         self._min_interval = 1.0 / max_hz
         self._cell_px = (1, 2)  # surface pixels a cell; the terminal's cell size in pixel mode
-        self._picture: Widget | None = None
+        self._picture: SixelImage | TGPImage | None = None
         self._pending = False  # pixel mode: a picture is scheduled or being shown
         self._ready_at = 0.0
 
@@ -324,6 +327,7 @@ class VideoPane(Widget, can_focus=True):
         return self.image_point(event.screen_x - content.x, event.screen_y - content.y)
 
     def _drag_to(self, point: tuple[float, float]) -> None:
-        (ax, ay), (bx, by) = self._drag_from, point  # type: ignore[misc]
+        assert self._drag_from is not None  # called mid-drag only
+        (ax, ay), (bx, by) = self._drag_from, point
         self.selection = Box(min(ax, bx), min(ay, by), abs(bx - ax), abs(by - ay))
         self._changed()

@@ -82,11 +82,11 @@ class BadMessageError(ValueError):
     """A message whose fields make no sense; the simulator refuses it and says why."""
 
 
-def number(value: object) -> float | None:
-    """A MAVLink JSON number; NaN arrives as null."""
+def number(value: Any) -> float | None:
+    """A MAVLink JSON number (a JSON value: anything float() takes); NaN arrives as null."""
     if value is None:
         return None
-    v = float(value)  # type: ignore[arg-type]
+    v = float(value)
     return v if math.isfinite(v) else None
 
 
@@ -95,7 +95,7 @@ def _required(fields: dict[str, Any], *names: str) -> tuple[float, ...]:
     missing = [n for n, v in zip(names, values, strict=True) if v is None]
     if missing:
         raise BadMessageError(f"missing {', '.join(missing)}")
-    return values  # type: ignore[return-value]
+    return tuple(v for v in values if v is not None)  # all of them, checked above
 
 
 def decode_setpoint(message_name: str, fields: dict[str, Any], frame: LocalFrame) -> Setpoint:
