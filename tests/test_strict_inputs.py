@@ -112,6 +112,10 @@ def test_bad_configs_are_one_line(
         (["synth", "--fps", "nan", "--out", "{tmp}/y.mcap"], "fps"),
         (["bench", "planning", "--scenes", "0", "--skip-tsplib"], "--scenes"),
         (["bench", "planning", "--time-limit", "inf", "--skip-tsplib"], "--time-limit"),
+        (["bench", "soak", "--packet-loss", "120"], "--packet-loss must be 0..99"),
+        (["bench", "soak", "--outage-every", "3:5"], "--outage-every P:D needs 0 < D < P"),
+        (["bench", "vehicle", "--vehicle", "kinematic"], "--vehicle sim or a URL"),
+        (["bench", "vehicle", "--vehicle", "udp:14540"], "expected kinematic, sim or a URL"),
     ],
 )
 def test_bad_options_are_one_line(argv: list[str], expect: str, tmp_path: Path, capsys) -> None:

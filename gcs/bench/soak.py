@@ -1,12 +1,12 @@
 """`uavgcs bench soak --minutes N`: missions back to back against the simulator, under faults.
 
-One simulator process (10 % packet loss each way, the link silent for the last `--outage` s of
-every `--outage-every` s, a fresh battery after each landing) and one MAVSDK link for the whole
-run, as a ground station that stays up all day; a new engine for every mission on the next seed
-of a synthetic scene, with ground truth as the observer (the soak is about the link, the vehicle
-and memory, not the tracker). Each mission is complete (every target visited, home, landed) or
-aborted, with why. Measured: memory (resident set of this process) at start and end, the longest
-gap between setpoints streamed while a mission was flying offboard, and re-plans per minute.
+One simulator process (`--packet-loss`, 10 % each way; the link silent for the last D s of every P
+s, `--outage-every P:D`, 60:4; a fresh battery after each landing) and one MAVSDK link for the whole
+run, as a ground station that stays up all day; a new engine for every mission on the next seed of a
+synthetic scene, with ground truth as the observer (the soak is about the link, the vehicle and
+memory, not the tracker). Each mission is complete (every target visited, home, landed) or aborted,
+with why. Measured: memory (resident set of this process) at start and end, the longest gap between
+setpoints streamed while a mission was flying offboard, and re-plans per minute.
 """
 
 from __future__ import annotations
@@ -25,10 +25,11 @@ from pipeline.errors import ConfigError, VehicleError
 def run(args: argparse.Namespace) -> int:
     if not 0.1 <= args.minutes <= 24 * 60:
         raise ConfigError(f"--minutes must be 0.1..1440, got {args.minutes:g}")
-    if not 0.0 <= args.loss < 100.0:
-        raise ConfigError(f"--loss must be 0..99 per cent, got {args.loss:g}")
-    if not 0.0 < args.outage < args.outage_every:
-        raise ConfigError("need 0 < --outage < --outage-every")
+    if not 0.0 <= args.packet_loss < 100.0:
+        raise ConfigError(f"--packet-loss must be 0..99 per cent, got {args.packet_loss:g}")
+    every, outage = args.outage_every
+    if not 0.0 < outage < every:
+        raise ConfigError(f"--outage-every P:D needs 0 < D < P, got {every:g}:{outage:g}")
     if args.targets < 1:
         raise ConfigError(f"--targets must be at least 1, got {args.targets}")
     from gcs.kernels import prepare_kernels
@@ -38,8 +39,8 @@ def run(args: argparse.Namespace) -> int:
     from gcs.sim.process import sim_process
 
     faults = [
-        "--packet-loss", f"{args.loss:g}", "--seed", str(args.seed),
-        "--outage-every", f"{args.outage_every:g}:{args.outage:g}", "--swap-battery",
+        "--packet-loss", f"{args.packet_loss:g}", "--seed", str(args.seed),
+        "--outage-every", f"{every:g}:{outage:g}", "--swap-battery",
     ]  # fmt: skip
     with (
         tempfile.TemporaryDirectory() as tmp,
@@ -153,9 +154,9 @@ def _soak(args: argparse.Namespace, links: _Links) -> dict:
         "replans_per_minute": sum(m["replans"] for m in missions) / minutes,
         "links_made": links.made,
         "faults": {
-            "packet_loss_pct": args.loss,
-            "outage_s": args.outage,
-            "outage_every_s": args.outage_every,
+            "packet_loss_pct": args.packet_loss,
+            "outage_s": args.outage_every[1],
+            "outage_every_s": args.outage_every[0],
         },
         "time_scale": args.time_scale,
         "scenario": args.scenario,
@@ -182,8 +183,8 @@ def _report(args: argparse.Namespace, f: dict) -> None:
     why = "; ".join(f"{k} x{n}" for k, n in f["aborted_why"].items()) or "-"
     print_table(
         f"Soak: {f['minutes']:.1f} min of {args.scenario} missions ({args.targets} targets) "
-        f"against the simulator, {args.loss:g} % loss, {args.outage:g} s outage every "
-        f"{args.outage_every:g} s",
+        f"against the simulator, {args.packet_loss:g} % loss, {args.outage_every[1]:g} s outage "
+        f"every {args.outage_every[0]:g} s",
         ["measure", "value"],
         [
             ["missions", f["missions"]],

@@ -24,6 +24,7 @@ import numpy as np
 from gcs.bench.report import print_table, write_json
 from gcs.link.mavsdk_vehicle import LinkConfig, MavsdkVehicle
 from gcs.sim.process import sim_process
+from gcs.vehicle_spec import KINEMATIC, SIM, check_vehicle_spec
 from pipeline.errors import ConfigError, VehicleError
 from pipeline.tracking import MultiTargetTracker
 from pipeline.types import Command, CommandKind, Telemetry
@@ -34,7 +35,10 @@ from replay.synthetic import SyntheticScene
 def run(args: argparse.Namespace) -> int:
     if args.trials < 5 or args.targets < 1:
         raise ConfigError("need at least 5 trials and 1 target")
-    if args.vehicle:
+    check_vehicle_spec(args.vehicle)
+    if args.vehicle == KINEMATIC:
+        raise ConfigError("bench vehicle measures a MAVLink link: --vehicle sim or a URL")
+    if args.vehicle != SIM:
         return _measure(args, args.vehicle, None)
     with tempfile.TemporaryDirectory() as tmp, sim_process(Path(tmp) / "sim.log") as sim:
         return _measure(args, sim.gcs_url, sim.log)

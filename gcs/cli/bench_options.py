@@ -12,6 +12,7 @@ from pathlib import Path
 
 from gcs.bench import reference
 from gcs.cli.synth import add_scene_options
+from gcs.sim.faults import parse_outage
 
 # bench prediction's Kalman filter in pixels and frames (gcs.bench.prediction.PIXEL_CONFIG)
 PIXEL_ACCEL_STD, PIXEL_MEAS_STD = 0.4, 1.0
@@ -145,10 +146,10 @@ def _vehicle(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--targets", type=int, default=20, help="targets tracked during the rate test")
     p.add_argument(
         "--vehicle",
-        default=None,
-        metavar="URL",
-        help="measure this vehicle (e.g. udpin://0.0.0.0:14540 for PX4 SITL) instead of "
-        "starting the simulator on a free loopback port",
+        default="sim",
+        metavar="sim|URL",
+        help="sim: start the simulated vehicle on a free loopback port; or measure this MAVSDK "
+        "URL, e.g. udpin://0.0.0.0:14540 for PX4 SITL (default: %(default)s)",
     )
     p.add_argument("--json", type=Path, help="write the figures to this file")
     return p
@@ -157,16 +158,24 @@ def _vehicle(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 def _soak(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = sub.add_parser("soak", help="missions back to back against the simulator under faults")
     p.add_argument("--minutes", type=float, default=5.0, help="how long to run (default 5)")
-    p.add_argument("--loss", type=float, default=10.0, metavar="PCT", help="packet loss, %%")
-    p.add_argument("--outage-every", type=float, default=60.0, metavar="S", help="outage period")
-    p.add_argument("--outage", type=float, default=4.0, metavar="S", help="outage length")
+    # the simulator's own fault options (sim-vehicle), same names, same forms
+    p.add_argument(
+        "--packet-loss", type=float, default=10.0, metavar="PCT", help="drop PCT%% of datagrams"
+    )
+    p.add_argument(
+        "--outage-every",
+        type=parse_outage,
+        default=(60.0, 4.0),
+        metavar="P:D",
+        help="link silent for the last D s of every P s (default 60:4)",
+    )
     p.add_argument(
         "--time-scale", type=float, default=2.0, help="simulator clock x real time (default 2)"
     )
     p.add_argument("--scenario", default="paper-multi", help="synthetic scene (%(default)s)")
     p.add_argument("--targets", type=int, default=4, help="targets per mission (default 4)")
     p.add_argument("--seed", type=int, default=0, help="first scene seed; mission k uses seed+k")
-    p.add_argument("--json", help="write the figures (and every mission) to this file")
+    p.add_argument("--json", type=Path, help="write the figures (and every mission) to this file")
     return p
 
 
