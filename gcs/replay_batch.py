@@ -40,7 +40,7 @@ class ReplaySettings:
     """What every recording of the batch is replayed with (the `uavgcs replay` options)."""
 
     config: EngineConfig
-    truth_observer: bool = False
+    observer: str = "tracker"  # --observer: "tracker" (KCF) or "truth"
     topic: str | None = None
     max_frames: int | None = None
     metres_per_pixel: float | None = None
@@ -84,7 +84,7 @@ def replay_unit(recording: Path, folder: Path, settings: ReplaySettings) -> dict
     outcome = run_replay(
         source,
         settings.config,
-        truth_observer=settings.truth_observer,
+        observer=settings.observer,
         max_frames=settings.max_frames,
     )
     report = write_report(folder, outcome)

@@ -139,7 +139,7 @@ def run_replay(
     config: EngineConfig,
     *,
     targets: Sequence[Box] | None = None,
-    truth_observer: bool = False,
+    observer: str = "tracker",
     out: Path | None = None,
     video: str | None = None,
     live: ChannelSink | None = None,
@@ -148,15 +148,17 @@ def run_replay(
     progress: Console | None = None,
 ) -> ReplayOutcome:
     """One headless mission over the recording; the building block of `replay` and its bench.
-    `out` records it to MCAP, `live` streams the same channels to a Foxglove live view."""
+    `observer` is --observer's "tracker" or "truth"; `out` records it to MCAP, `live` streams
+    the same channels to a Foxglove live view."""
     if targets is None and not source.has_truth:
         raise ConfigError(
             f"{source.path} carries no ground truth to mark targets from: give --targets FILE"
         )
-    if truth_observer and not source.has_truth:
+    if observer == "truth" and not source.has_truth:
         raise ConfigError(f"{source.path} carries no ground truth to observe")
-    observer = TruthObserver() if truth_observer else TrackerObserver()
-    engine = MissionEngine(config, observer=observer)
+    engine = MissionEngine(
+        config, observer=TruthObserver() if observer == "truth" else TrackerObserver()
+    )
     vehicle = KinematicVehicle(KinematicLimits(max_speed=config.drone_speed))
     scorer = _TruthScorer()
     tracks: dict[int, list[tuple[float, float, float]]] = {}

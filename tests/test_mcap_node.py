@@ -141,7 +141,7 @@ def test_shipped_sample_reads_in_foxglove_typescript(checker) -> None:
 def test_replay_result_reads_in_foxglove_typescript(checker, tmp_path) -> None:
     source, result = tmp_path / "scene.mcap", tmp_path / "result.mcap"
     record_frames(small_scene(frames=8), source, {"seed": 3})
-    run_replay(McapFrameSource(source), EngineConfig(), truth_observer=True, out=result)
+    run_replay(McapFrameSource(source), EngineConfig(), observer="truth", out=result)
     done = _node_check(checker, result)
     assert done.returncode == 0, done.stderr
     report = json.loads(done.stdout)

@@ -92,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
             source,
             config,
             targets=targets,
-            truth_observer=args.observer == "truth",
+            observer=args.observer,
             out=args.out,
             video=args.video,
             live=live,

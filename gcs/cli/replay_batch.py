@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
 
     settings = ReplaySettings(
         config=EngineConfig.from_toml(args.config) if args.config else EngineConfig(),
-        truth_observer=args.observer == "truth",
+        observer=args.observer,
         topic=args.topic,
         max_frames=args.max_frames,
         metres_per_pixel=args.metres_per_pixel,
