@@ -11,6 +11,7 @@ import argparse
 from pathlib import Path
 
 from gcs.bench import reference
+from gcs.cli.options import add_json_option
 from gcs.cli.synth import add_scene_options
 from gcs.sim.faults import parse_outage
 
@@ -22,7 +23,7 @@ def _synth(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     parser = sub.add_parser("synth", help="frames per second of the synthetic scene generator")
     add_scene_options(parser)
     parser.set_defaults(targets=10, frames=600)
-    parser.add_argument("--json", type=Path, help="write the figures to this file")
+    add_json_option(parser)
     return parser
 
 
@@ -38,7 +39,7 @@ def _prediction(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
                         help="Kalman white-noise acceleration, px/frame^2")  # fmt: skip
     parser.add_argument("--meas-std", type=float, default=PIXEL_MEAS_STD,
                         help="Kalman measurement noise, px")  # fmt: skip
-    parser.add_argument("--json", type=Path, help="write the figures to this file")
+    add_json_option(parser)
     return parser
 
 
@@ -68,7 +69,7 @@ def _planning(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "--sizes", default="5,10,12,20,30", help="moving-target scene sizes (default 5,10,12,20,30)"
     )
     parser.add_argument("--skip-tsplib", action="store_true", help="only the moving-target part")
-    parser.add_argument("--json", type=Path, help="write the figures to this file")
+    add_json_option(parser)
     return parser
 
 
@@ -109,7 +110,7 @@ def _tracking(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         help="keep the peers' runs in this folder and reuse them (for tuning; report runs "
         "without it)",
     )
-    parser.add_argument("--json", type=Path, help="write the figures to this file")
+    add_json_option(parser)
     return parser
 
 
@@ -124,7 +125,7 @@ def _replay(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     parser.add_argument(
         "--big-mb", type=int, default=2048, help="size of the streamed recording, MB (0: skip)"
     )
-    parser.add_argument("--json", type=Path, help="write the figures to this file")
+    add_json_option(parser)
     parser.add_argument(
         "--video",
         action="store_true",
@@ -151,7 +152,7 @@ def _vehicle(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         help="sim: start the simulated vehicle on a free loopback port; or measure this MAVSDK "
         "URL, e.g. udpin://0.0.0.0:14540 for PX4 SITL (default: %(default)s)",
     )
-    p.add_argument("--json", type=Path, help="write the figures to this file")
+    add_json_option(p)
     return p
 
 
@@ -175,7 +176,7 @@ def _soak(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--scenario", default="paper-multi", help="synthetic scene (%(default)s)")
     p.add_argument("--targets", type=int, default=4, help="targets per mission (default 4)")
     p.add_argument("--seed", type=int, default=0, help="first scene seed; mission k uses seed+k")
-    p.add_argument("--json", type=Path, help="write the figures (and every mission) to this file")
+    add_json_option(p, "the figures (and every mission)")
     return p
 
 
@@ -183,7 +184,7 @@ def _pipeline(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     parser = sub.add_parser("pipeline", help="frames/s of the whole headless engine loop")
     add_scene_options(parser)
     parser.set_defaults(frames=600)
-    parser.add_argument("--json", type=Path, help="write the figures to this file")
+    add_json_option(parser)
     return parser
 
 
@@ -192,7 +193,7 @@ def _console(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--size", default="120x40", help="terminal COLSxROWS (%(default)s)")
     p.add_argument("--targets", type=int, default=10, help="targets marked (%(default)s)")
     p.add_argument("--seconds", type=float, default=8.0, help="wall-clock seconds measured")
-    p.add_argument("--json", type=Path, help="write the figures to this file")
+    add_json_option(p)
     return p
 
 

@@ -8,10 +8,10 @@ import logging
 import os
 import sys
 from collections.abc import Iterator
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 from gcs.cli.options import (
+    add_config_option,
     add_foxglove_option,
     add_observer_option,
     add_time_scale_option,
@@ -36,7 +36,7 @@ HELP = "the operator console: video, map, targets, plan; mark targets and fly th
 def add_console_options(p: argparse.ArgumentParser, vehicle_default: str) -> None:
     """Options `console` and `demo` share."""
     add_vehicle_option(p, vehicle_default)
-    p.add_argument("--config", type=Path, metavar="TOML", help="mission settings ([mission] table)")
+    add_config_option(p)
     add_observer_option(p)
     add_time_scale_option(
         p,

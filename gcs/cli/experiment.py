@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from gcs.cli.batch_options import add_batch_options, batch_figures, print_batch_notes, run_from_args
-from gcs.cli.options import add_observer_option
+from gcs.cli.options import add_config_option, add_json_option, add_observer_option
 from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError
 from replay.output_files import check_outputs
@@ -41,14 +41,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         p = kinds.add_parser(name, help=text)
         p.add_argument("--seed", type=int, default=0, help="scene seed (monte-carlo: first seed)")
         add_observer_option(p)
-        p.add_argument("--json", type=Path, help="write the figures to this file")
+        add_json_option(p)
         if name == "monte-carlo":
             p.add_argument("--seeds", type=int, default=20, help="number of scenes (default 20)")
             p.add_argument("--targets", type=int, default=6, help="targets per scene (default 6)")
             p.add_argument("--scenario", default="paper-multi", help="base scenario")
-            p.add_argument(
-                "--config", type=Path, help="mission settings for every drone ([mission] table)"
-            )
+            add_config_option(p, "mission settings for every drone (a TOML file's [mission] table)")
             p.add_argument(
                 "--methods",
                 default="predictive,current_position,greedy,oracle",
@@ -89,10 +87,9 @@ def _register_tracks(kinds: argparse._SubParsersAction) -> None:
     p.add_argument("--min-speed", type=float, default=0.5, help="m/s, mean over the window")
     p.add_argument("--drone-speed-ratio", type=float, default=2.0, help="default 2 (the paper's)")
     p.add_argument("--max-mission", type=float, default=120.0, help="seconds (default 120)")
-    p.add_argument(
-        "--config",
-        type=Path,
-        help="mission settings for every drone ([mission], then [recorded] over it; default: "
+    add_config_option(
+        p,
+        "mission settings for every drone ([mission], then [recorded] over it; default: "
         "the shipped data/mission.toml)",
     )
     p.add_argument(
@@ -101,7 +98,7 @@ def _register_tracks(kinds: argparse._SubParsersAction) -> None:
         help="fly nothing: measure what targets bound for the edge of the view do, and how each "
         "edge assumption of the forecast does on them",
     )
-    p.add_argument("--json", type=Path, help="write the figures to this file")
+    add_json_option(p)
     p.set_defaults(func=run)
 
 

@@ -15,11 +15,12 @@ import argparse
 import json
 import math
 import sys
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 from gcs.cli.options import (
+    add_config_option,
     add_foxglove_option,
+    add_json_option,
     add_observer_option,
     add_time_scale_option,
     add_vehicle_option,
@@ -60,7 +61,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--max-time", type=float, default=180.0, help="scene length, s (default 180)")
     add_observer_option(p)
-    p.add_argument("--config", type=Path, help="mission settings TOML ([mission] table)")
+    add_config_option(p)
     p.add_argument("--altitude", type=float, help="flight altitude above home, m")
     p.add_argument("--connect-timeout", type=float, default=10.0, help="seconds to find it")
     p.add_argument(
@@ -70,7 +71,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="S",
         help="end the mission with an error once the link has been lost this long (default 30)",
     )
-    p.add_argument("--json", type=Path, help="write the summary to this file")
+    add_json_option(p, "the summary")
     p.add_argument("--quiet", action="store_true", help="print only the summary")
     add_foxglove_option(p)
     p.set_defaults(func=run)

@@ -7,6 +7,7 @@ import dataclasses
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from gcs.cli.options import add_json_option
 from replay.output_files import check_outputs
 
 if TYPE_CHECKING:
@@ -25,7 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="read every record and check every CRC, even when the file is indexed",
     )
-    parser.add_argument("--json", type=Path, metavar="FILE", help="also write the profile as JSON")
+    add_json_option(parser, "the profile")
     parser.set_defaults(func=run)
 
 

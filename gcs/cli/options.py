@@ -2,7 +2,8 @@
 
 `--vehicle {kinematic,sim,URL}` is what flies, `--observer {tracker,truth}` what follows the
 targets, `--time-scale X` how many seconds of mission time pass per wall-clock second,
-`--foxglove [HOST:]PORT` where the live Foxglove view listens (`console`, `demo`, `fly`, `replay`).
+`--foxglove [HOST:]PORT` where the live Foxglove view listens (`console`, `demo`, `fly`, `replay`),
+`--json FILE` where a command's figures or summary go, `--config TOML` its mission settings.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import math
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from gcs.vehicle_spec import VEHICLE_HELP
@@ -39,6 +41,22 @@ def add_observer_option(p: argparse.ArgumentParser) -> None:
         default="tracker",
         help="follow the targets with the KCF tracker, or with the source's ground truth "
         "(to separate tracking error from planning error; default: %(default)s)",
+    )
+
+
+def add_json_option(p: argparse.ArgumentParser, what: str = "the figures") -> None:
+    """--json FILE: write `what` to FILE as JSON (the same option on every command that has one)."""
+    p.add_argument("--json", type=Path, metavar="FILE", help=f"write {what} to FILE as JSON")
+
+
+def add_config_option(p: argparse.ArgumentParser, text: str = "") -> None:
+    """--config TOML: the mission settings file (its [mission] table); `text` its help, where a
+    command says more."""
+    p.add_argument(
+        "--config",
+        type=Path,
+        metavar="TOML",
+        help=text or "mission settings (a TOML file's [mission] table)",
     )
 
 

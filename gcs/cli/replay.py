@@ -14,7 +14,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from gcs.cli.options import (
+    add_config_option,
     add_foxglove_option,
+    add_json_option,
     add_observer_option,
     add_time_scale_option,
     check_time_scale,
@@ -43,7 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_time_scale_option(
         parser, None, "recording seconds per wall-clock second (default: as fast as possible)"
     )
-    parser.add_argument("--config", type=Path, help="mission settings (TOML, [mission] table)")
+    add_config_option(parser)
     parser.add_argument(
         "--targets", type=Path, help="JSON or TOML boxes to mark on the first frame"
     )
@@ -53,7 +55,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_video_option(parser, "the --out recording's frames")
     add_foxglove_option(parser)
     parser.add_argument("--report", type=Path, metavar="DIR", help="write report.md and PNG plots")
-    parser.add_argument("--json", type=Path, metavar="FILE", help="write the summary as JSON")
+    add_json_option(parser, "the summary")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.set_defaults(func=run)
 

@@ -8,7 +8,7 @@ import dataclasses
 from pathlib import Path
 
 from gcs.cli.batch_options import add_batch_options, batch_figures, print_batch_notes, run_from_args
-from gcs.cli.options import add_observer_option
+from gcs.cli.options import add_config_option, add_observer_option
 from gcs.cli.record_sequence import add_georef_options, home_from_args
 from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError
@@ -29,7 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--topic", help="image topic (default: each recording's only one)")
     parser.add_argument("--max-frames", type=int, metavar="N", help="stop each after N frames")
-    parser.add_argument("--config", type=Path, help="mission settings (TOML, [mission] table)")
+    add_config_option(parser)
     add_observer_option(parser)
     add_georef_options(parser)
     add_batch_options(parser)
