@@ -31,9 +31,11 @@ from rich.text import Text
 from gcs.bench.tracking import accuracy
 from pipeline.engine import MissionEngine, Snapshot, TargetState
 from pipeline.engine_config import EngineConfig
-from pipeline.errors import ConfigError
+from pipeline.errors import ConfigError, GcsError
 from pipeline.mission import MissionResult, run_mission
 from pipeline.observe import TrackerObserver, TruthObserver, match_truth
+from pipeline.planner import MAX_TARGETS
+from pipeline.stop_request import StopRequest
 from pipeline.types import Box, Frame
 from pipeline.vehicle import KinematicLimits, KinematicVehicle
 from replay.mcap_channels import ChannelSink
@@ -65,6 +67,10 @@ def load_targets(path: Path) -> list[Box]:
         boxes.append(box)
     if not boxes:
         raise ConfigError(f"{path} holds no target boxes")
+    if len(boxes) > MAX_TARGETS:  # the engine would refuse the rest one by one
+        raise ConfigError(
+            f"{path} holds {len(boxes)} target boxes; one mission plans for at most {MAX_TARGETS}"
+        )
     return boxes
 
 
@@ -79,6 +85,8 @@ class ReplayOutcome:
     tracking_errors: dict[int, list[tuple[float, float]]] = field(default_factory=dict)
     precision20: float | None = None
     success_auc: float | None = None
+    out: Path | None = None  # where the recording went (its partial name if the run did not end)
+    recording_error: str | None = None  # why the recording stopped before the run did
 
     @property
     def damaged(self) -> bool:
@@ -98,6 +106,8 @@ class ReplayOutcome:
             damage=report.damage,
             corrupt_chunks=[c.describe(self.source.origin_ns) for c in report.corrupt_chunks],
             notes=list(report.notes),
+            out=None if self.out is None else str(self.out),
+            recording_error=self.recording_error,
         )
         if self.precision20 is not None:
             body.update(precision20=self.precision20, success_auc=self.success_auc)
@@ -146,10 +156,14 @@ def run_replay(
     time_scale: float | None = None,
     max_frames: int | None = None,
     progress: Console | None = None,
+    stop: StopRequest | None = None,
 ) -> ReplayOutcome:
     """One headless mission over the recording; the building block of `replay` and its bench.
     `observer` is --observer's "tracker" or "truth"; `out` records it to MCAP, `live` streams
-    the same channels to a Foxglove live view."""
+    the same channels to a Foxglove live view. A `stop` ends the mission before its next frame
+    ("interrupted"); the recording is then finished whole but keeps its partial name, like a run
+    that failed: what was recorded is kept, and an earlier `out` is not replaced by a run that
+    did not end."""
     if targets is None and not source.has_truth:
         raise ConfigError(
             f"{source.path} carries no ground truth to mark targets from: give --targets FILE"
@@ -168,6 +182,7 @@ def run_replay(
         frames = itertools.islice(frames, max_frames)
     recorder = _open_recorder(out, source, config, video, live)
     steps = StepRecorder(recorder) if recorder is not None else None
+    recording_error: list[str] = []
 
     def on_step(frame: Frame, snap: Snapshot) -> None:
         if not first:
@@ -175,8 +190,14 @@ def run_replay(
         scorer.add(frame, snap)
         for s in snap.targets:
             tracks.setdefault(s.target_id, []).append((frame.timestamp, *s.position))
-        if steps is not None:
-            steps.record(frame, snap)
+        if steps is not None and not recording_error:
+            try:
+                steps.record(frame, snap)
+            except GcsError as exc:
+                if recorder is None or recorder.failed is None:
+                    raise
+                # the file failed (a full disk): it keeps what it had; the mission goes on
+                recording_error.append(f"at {frame.timestamp:.1f} s: {exc}")
 
     # a run that raised keeps its recording under the partial name (MissionRecorder)
     with recorder or nullcontext(), _progress(progress, source, max_frames) as advance:
@@ -189,8 +210,15 @@ def run_replay(
             on_step=on_step,
             georeference=georeference_of(source),
             read_ahead=not getattr(source, "live", False),
+            stop=stop,
         )
+        if recorder is not None:
+            recorder.close(complete=result.ended_by != "interrupted" and not recording_error)
     outcome = ReplayOutcome(source, result, first[0] if first else None, tracks, scorer.errors)
+    outcome.recording_error = recording_error[0] if recording_error else None
+    if recorder is not None and recorder.path is not None:
+        whole = result.ended_by != "interrupted" and not recording_error
+        outcome.out = recorder.path if whole else recorder.partial
     if scorer.boxes:
         outcome.precision20, outcome.success_auc, _ = accuracy(scorer.boxes, scorer.truth)
     return outcome

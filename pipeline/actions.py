@@ -65,6 +65,7 @@ class Refusal(enum.Enum):
     NOT_ACTIVE = "not-active"  # holding a mission that is not flying its tour
     NOT_HELD = "not-held"  # resuming a mission that is not held
     NOT_UNDERWAY = "not-underway"  # returning home from a mission already going home or done
+    TOO_MANY_TARGETS = "too-many-targets"  # marking one more than the planner's cap
 
 
 @dataclass(frozen=True)

@@ -40,7 +40,7 @@ from pipeline.guidance import Guidance, GuidanceConfig
 from pipeline.heldkarp import MAX_NODES
 from pipeline.motion import Motion
 from pipeline.observe import Observer, TrackerObserver
-from pipeline.planner import Flight, MovingTargetPlanner, Plan, TargetForecast
+from pipeline.planner import MAX_TARGETS, Flight, MovingTargetPlanner, Plan, TargetForecast
 from pipeline.prediction import PredictorConfig
 from pipeline.replan_policy import ReplanConfig, ReplanPolicy
 from pipeline.snapshot import (
@@ -253,6 +253,11 @@ class MissionEngine:
             return Refusal.NOT_ACTIVE, f"cannot hold: the mission is {state.value}"
         if isinstance(action, ResumeMission) and state is not MissionState.HELD:
             return Refusal.NOT_HELD, f"cannot resume: the mission is {state.value}"
+        if isinstance(action, AddTarget) and len(self.book.active()) >= MAX_TARGETS:
+            return Refusal.TOO_MANY_TARGETS, (
+                f"already {MAX_TARGETS} targets, the most one mission plans for within its "
+                "re-plan budget: remove one first"
+            )
         underway = (MissionState.ACTIVE, MissionState.HELD, MissionState.IDLE)
         if isinstance(action, ReturnHome) and state not in underway:
             return Refusal.NOT_UNDERWAY, f"cannot return home: the mission is {state.value}"

@@ -8,6 +8,7 @@ read ahead in a thread (decoding the next frames on the second core while this o
 
 from __future__ import annotations
 
+import contextlib
 import math
 from collections.abc import Callable, Generator, Iterable, Sequence
 from dataclasses import dataclass, field, replace
@@ -24,6 +25,7 @@ from pipeline.engine import (
     Snapshot,
 )
 from pipeline.prefetch import prefetched
+from pipeline.stop_request import StopRequest
 from pipeline.types import Box, Command, CommandKind, Frame, Telemetry
 from pipeline.vehicle import Vehicle
 
@@ -39,7 +41,7 @@ class MissionResult:
     landed: bool
     frames: int
     # "complete" (every target visited, home and landed: `completed`), "home" (home again with a
-    # target not visited or not landed), "source ended", "stopped"
+    # target not visited or not landed), "source ended", "interrupted" (a `StopRequest`)
     ended_by: str
     path: list[tuple[float, float, float]] = field(default_factory=list)  # (t, east, north)
     order_changes: list[tuple[int, tuple[int, ...]]] = field(default_factory=list)
@@ -128,11 +130,15 @@ def run_mission(
     landing_timeout_s: float = 120.0,
     georeference: Georeferencer | None = None,
     read_ahead: bool = True,
+    stop: StopRequest | None = None,
 ) -> MissionResult:
     """Fly one mission. `targets` are marked on the first frame (default: its ground truth);
     a live `georeference` maps each frame from the vehicle's telemetry (`step_mission`).
     `read_ahead=False` for a live source: it keeps only its newest frames itself, and frames
-    queued here would be old by the time the engine got them."""
+    queued here would be old by the time the engine got them. Once `stop` is requested the
+    loop ends before its next step, `ended_by` "interrupted" (no landing is waited for); with a
+    `stop`, a KeyboardInterrupt after the request (the asker ran out of patience) ends it so too.
+    """
     clock = MissionClock(time_scale)
     engine.auto_start = True  # no operator here: start once the marked targets are observed
     vehicle.start(engine.config.altitude)
@@ -146,39 +152,59 @@ def run_mission(
     first_intercepts: dict[int, tuple[float, float]] = {}
     # the next frames are read while the engine works on this one
     ahead = prefetched(frames) if read_ahead else _unbuffered(frames)
+    stepping = stop.step if stop is not None else contextlib.nullcontext
+    if stop is not None:
+        stop.listen()
     try:
         for frame in ahead:
+            if stop is not None and stop.requested:
+                ended_by = "interrupted"
+                break
             if count == 0:
                 boxes = truth_boxes(frame) if targets is None else targets
                 pending += [AddTarget(b) for b in boxes]
-            clock.wait(frame.timestamp)
-            step = step_mission(frame, engine, vehicle, pending, georeference=georeference)
-            telemetry, snap, frame, pending = step.telemetry, step.snapshot, step.frame, []
-            if path:
-                distance += math.dist(path[-1][1:], telemetry.position)
-            path.append((frame.timestamp, *telemetry.position))
-            count += 1
-            if snap.mission is MissionState.ACTIVE and snap.order != last_order:  # while flying
-                order_changes.append((frame.index, snap.order))
-                last_order = snap.order
-                if not first_intercepts:
-                    first_intercepts = {
-                        s.target_id: s.intercept_point for s in snap.targets if s.intercept_point
-                    }
-            for s in snap.targets:
-                if s.visited_at is not None and s.target_id not in catches:
-                    catches[s.target_id] = (frame.timestamp, *telemetry.position)
-            if on_step is not None:
-                pending = list(on_step(frame, snap) or ())
+            clock.wait(frame.timestamp, None if stop is None else stop.wakeup)
+            if stop is not None and stop.requested:
+                ended_by = "interrupted"
+                break
+            with stepping():  # a stop signal is never let in here (a recording's write)
+                step = step_mission(frame, engine, vehicle, pending, georeference=georeference)
+                telemetry, snap, frame, pending = step.telemetry, step.snapshot, step.frame, []
+                if path:
+                    distance += math.dist(path[-1][1:], telemetry.position)
+                path.append((frame.timestamp, *telemetry.position))
+                count += 1
+                if snap.mission is MissionState.ACTIVE and snap.order != last_order:  # flying
+                    order_changes.append((frame.index, snap.order))
+                    last_order = snap.order
+                    if not first_intercepts:
+                        first_intercepts = {
+                            s.target_id: s.intercept_point
+                            for s in snap.targets
+                            if s.intercept_point
+                        }
+                for s in snap.targets:
+                    if s.visited_at is not None and s.target_id not in catches:
+                        catches[s.target_id] = (frame.timestamp, *telemetry.position)
+                if on_step is not None:
+                    pending = list(on_step(frame, snap) or ())
             if snap.mission in (MissionState.LANDING, MissionState.COMPLETE):
                 ended_by = "home"
                 break
+    except KeyboardInterrupt:
+        if stop is None or not stop.requested:
+            raise
+        ended_by = "interrupted"  # stopped between steps where no frame came (a stalled stream)
     finally:
         ahead.close()  # the source has stopped (its report, its file) once this returns
+        if stop is not None:
+            stop.acknowledge()  # what is left (the landing, closing files) is not to be cut
     landed = False
     if telemetry is not None and engine.state in (MissionState.LANDING, MissionState.COMPLETE):
-        landed = _land(vehicle, telemetry, landing_timeout_s, clock)
+        landed = _land(vehicle, telemetry, landing_timeout_s, clock, stop)
         ended_by = "complete" if landed and engine.summary().completed else "home"
+    if stop is not None and stop.requested and not landed:  # once landed, the stop changed nothing
+        ended_by = "interrupted"
     return MissionResult(
         engine.summary(),
         distance,
@@ -197,12 +223,19 @@ def _unbuffered(frames: Iterable[Frame]) -> Generator[Frame, None, None]:
     yield from frames
 
 
-def _land(vehicle: Vehicle, telemetry: Telemetry, timeout_s: float, clock: MissionClock) -> bool:
-    """Command LAND and let the vehicle come down; True once it reports on the ground."""
+def _land(
+    vehicle: Vehicle,
+    telemetry: Telemetry,
+    timeout_s: float,
+    clock: MissionClock,
+    stop: StopRequest | None,
+) -> bool:
+    """Command LAND and let the vehicle come down; True once it reports on the ground (False
+    as soon as a `stop` is requested: the landing is then not waited for)."""
     vehicle.command(Command(CommandKind.LAND))
     t = telemetry.time
     deadline = t + timeout_s
-    while t < deadline:
+    while t < deadline and not (stop is not None and stop.requested):
         t += 0.1
         clock.wait(t)
         telemetry = vehicle.advance(t)

@@ -17,13 +17,16 @@ time (and at 1 MiB), and each closed chunk is followed by a footer with no summa
 magic, which the next chunk overwrites. Between writes the partial file is therefore a valid MCAP
 without an index, which `mcap`'s `make_reader` and `@mcap/core` read front to back up to the last
 closed chunk. Chunk boundaries follow the recording's clock, not the wall clock, so the same input
-still gives the same bytes.
+still gives the same bytes. A write that fails (a full disk) cuts the file back to its last seal
+and seals it again: the partial file stays the valid recording it was before the failure.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Iterable, Mapping, Sequence
+import os
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from types import TracebackType
@@ -158,18 +161,54 @@ class McapFile:
         self._sealed_at = -1  # file offset of the last seal
         self._channels: dict[str, tuple[int, str]] = {}  # topic -> (channel id, schema name)
         self._schema_ids: dict[str, int] = {}
-        self._writer.add_metadata(METADATA_NAME, dict(metadata))
-        self._seal()
+        self.failed: str | None = None  # why writing stopped (then the file holds what it had)
+        with self._failing("write"):
+            self._writer.add_metadata(METADATA_NAME, dict(metadata))
+            self._seal()
 
     def finish(self, *, complete: bool = True) -> None:
-        try:
+        if self.failed is not None:
+            return  # cut back and sealed when it failed: nothing more to write
+        with self._failing("finish"):
             self._writer.finish()
             self._file.truncate()  # the finished file ends where its footer does
             self._file.close()
+        try:
             if complete:
                 self.partial.replace(self.path)
         except OSError as exc:
-            raise GcsError(f"cannot finish the recording {self.partial}: {exc.strerror}") from exc
+            raise GcsError(f"cannot rename {self.partial} to {self.path}: {exc.strerror}") from exc
+
+    @contextlib.contextmanager
+    def _failing(self, what: str) -> Iterator[None]:
+        """An OS error inside (a full disk, an I/O error) leaves the file as it was at its last
+        seal (`_abandon`) and becomes one `GcsError` saying so; later writes are refused."""
+        if self.failed is not None:
+            raise GcsError(f"the recording {self.partial} stopped earlier: {self.failed}")
+        try:
+            yield
+        except OSError as exc:
+            self.failed = exc.strerror or str(exc)
+            kept = self._abandon()
+            raise GcsError(
+                f"cannot {what} the recording {self.partial}: {self.failed} ({kept})"
+            ) from exc
+
+    def _abandon(self) -> str:
+        """Cut the file back to where its last seal began and write the seal again (the space of
+        the failed chunk is free again), under the buffered writer, whose unwritten bytes must
+        never land: closing the raw file first makes its close and flush do nothing."""
+        raw, fd = self._file.raw, self._file.fileno()
+        end = max(self._sealed_at, 0)
+        try:
+            os.ftruncate(fd, end)
+            os.pwrite(fd, _SEAL, end)
+            kept = "it keeps what was recorded before, readable"
+        except OSError:
+            kept = "what was recorded before may be cut short"
+        finally:
+            raw.close()
+        return kept
 
     def _seal(self) -> None:
         """Write what the file still needs to be complete (see `_SEAL`) after everything written
@@ -199,15 +238,16 @@ class McapFile:
         return channel_id
 
     def write(self, spec: ChannelSpec, ns: int, data: bytes) -> None:
-        channel_id = self._channel(spec)
-        if self._chunk_due_ns is None:
-            self._chunk_due_ns = ns + self._flush_ns
-        elif ns >= self._chunk_due_ns:
-            self._writer.flush()  # closes the chunk: a kill now loses at most `flush_s`
-            self._chunk_due_ns = ns + self._flush_ns
-        self._writer.add_message(channel_id, log_time=ns, data=data, publish_time=ns)
-        if self._file.tell() != self._sealed_at:  # a chunk was written (by time or by size)
-            self._seal()
+        with self._failing("write"):
+            channel_id = self._channel(spec)
+            if self._chunk_due_ns is None:
+                self._chunk_due_ns = ns + self._flush_ns
+            elif ns >= self._chunk_due_ns:
+                self._writer.flush()  # closes the chunk: a kill now loses at most `flush_s`
+                self._chunk_due_ns = ns + self._flush_ns
+            self._writer.add_message(channel_id, log_time=ns, data=data, publish_time=ns)
+            if self._file.tell() != self._sealed_at:  # a chunk was written (by time or size)
+                self._seal()
 
 
 class MissionRecorder:
@@ -260,6 +300,11 @@ class MissionRecorder:
         return self._file.partial if self._file is not None else None
 
     @property
+    def failed(self) -> str | None:
+        """Why the file stopped taking messages (a full disk), or None."""
+        return self._file.failed if self._file is not None else None
+
+    @property
     def active(self) -> bool:
         """Whether anything takes messages now: a file always, a live view once subscribed."""
         return self._file is not None or self._live.active  # type: ignore[union-attr]
@@ -283,7 +328,7 @@ class MissionRecorder:
         `partial`. Closing twice does nothing; the live sink is its owner's to close."""
         if self._closed:
             return
-        if self._video is not None:  # the frames the encoder still holds
+        if self._video is not None and self.failed is None:  # the frames the encoder holds
             for unit in self._video.flush():
                 self._write_unit(unit)
         self._closed = True

@@ -18,7 +18,7 @@ from pipeline.types import Frame
 from replay.mcap_source import McapFrameSource
 from replay.source_report import SourceReport
 from replay.source_spec import SPEC_HELP, is_stream_url, is_video_file
-from replay.video_source import VideoFrameSource
+from replay.video_source import VideoFrameSource, existing_video
 from replay.video_stream import LiveVideoSource
 
 
@@ -74,5 +74,6 @@ def open_source(
             start=start,
         )  # fmt: skip
     if is_video_file(spec):
-        return VideoFrameSource(spec, georeference=georef.choose(spec), start=start)
+        path = existing_video(spec)  # before its georeference: a mistyped name says so
+        return VideoFrameSource(path, georeference=georef.choose(spec), start=start)
     raise ConfigError(f"{spec!r} is not a source: expected {SPEC_HELP}")

@@ -134,8 +134,10 @@ def detect_format(path: Path) -> TrackFormat:
     try:
         with path.open(encoding="utf-8") as fh:
             line = next((ln.strip() for ln in fh if ln.strip() and not ln.startswith("#")), "")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SourceError(f"cannot read track file {path}: {exc}") from exc
+    except OSError as exc:
+        raise SourceError(f"cannot read track file {path}: {exc.strerror or exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise SourceError(f"cannot read track file {path}: not text ({exc.reason})") from exc
     if "," in line:
         return TrackFormat.MOT
     if line.endswith('"') and len(line.split()) >= 10:

@@ -43,6 +43,15 @@ def av_reason(exc: Exception) -> str:
     return str(text).rstrip(".")
 
 
+def existing_video(path: str | Path) -> Path:
+    """`path`, or a SourceError when there is no such file (said before anything else about it:
+    a mistyped name is the likeliest mistake)."""
+    path = Path(path)
+    if not path.is_file():
+        raise SourceError(f"{path}: no such video file")
+    return path
+
+
 class VideoFrameSource(SeekPoint):
     """Iterate it for `Frame`s; `seek(seconds)` sets where the next pass starts.
 
@@ -57,10 +66,8 @@ class VideoFrameSource(SeekPoint):
     def __init__(
         self, path: str | Path, *, georeference: Georeferencer, start: float = 0.0
     ) -> None:
-        self.path = Path(path)
+        self.path = existing_video(path)
         self.georeference = georeference
-        if not self.path.is_file():
-            raise SourceError(f"{self.path}: no such video file")
         with self._open() as container:
             stream = self._stream(container)
             self.codec = stream.codec_context.name

@@ -10,6 +10,7 @@ from __future__ import annotations
 import base64
 import io
 import json
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -196,3 +197,18 @@ def full_mission(path: Path, frames: int = 4) -> None:
             )
             r.write_json("plan", t, {"order": [0, 2, 1, 0], "length_m": 12.5})
             r.write_json("events", t, {"kind": "replan", "message": "target 2 moved"})
+
+
+def wait_for_recorded_seconds(path: Path, seconds: float, timeout: float) -> float:
+    """Poll the growing file until it holds `seconds` of messages; return how many it held."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        try:
+            with path.open("rb") as f:
+                times = [m.log_time for _, _, m in make_reader(f).iter_messages()]
+        except Exception:  # caught mid-write (or not created yet): look again
+            times = []
+        if times and (max(times) - min(times)) / 1e9 >= seconds:
+            return (max(times) - min(times)) / 1e9
+        time.sleep(0.2)
+    raise AssertionError(f"{path} never held {seconds} s of messages")

@@ -195,7 +195,8 @@ def test_a_unit_that_raises_is_retried_once_then_reported(
     ]  # fmt: skip
 
 
-def test_ctrl_c_writes_the_summary_of_what_finished(tmp_path: Path) -> None:
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
+def test_a_stop_signal_writes_the_summary_of_what_finished(tmp_path: Path, signum: int) -> None:
     out = tmp_path / "mc.json"
     journal = tmp_path / "mc.jsonl"
     args = ["-m", "gcs", "experiment", "monte-carlo", *SMALL, "--seeds", "20", "--json", str(out)]
@@ -204,16 +205,18 @@ def test_ctrl_c_writes_the_summary_of_what_finished(tmp_path: Path) -> None:
     )
     try:
         _wait_for_lines(journal, 2, proc)  # the header and one finished unit
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(signum)
         stdout, stderr = proc.communicate(timeout=240)
     finally:
         proc.kill()
-    assert proc.returncode == 130, stderr
+    assert proc.returncode == 128 + signum, stderr
     figures = json.loads(out.read_text())
     assert figures["interrupted"] is True
+    assert figures["stopped_by"] == signal.Signals(signum).name
     assert 1 <= figures["units_done"] < 40
     assert len(figures["runs"]) == figures["units_done"]
-    assert f"interrupted: {figures['units_done']} of 40 units finished" in stdout
+    name = signal.Signals(signum).name
+    assert f"interrupted by {name}: {figures['units_done']} of 40 units finished" in stdout
 
 
 def _wait_for_lines(path: Path, count: int, proc: subprocess.Popen, timeout: float = 240) -> None:

@@ -24,6 +24,7 @@ from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError
 from pipeline.mission import run_mission, truth_boxes
 from pipeline.observe import TrackerObserver, TruthObserver
+from pipeline.planner import MAX_TARGETS
 from pipeline.types import Box, Telemetry
 from pipeline.vehicle import KinematicLimits, KinematicVehicle
 from replay.scenario import ScenarioSpec, TargetGroup, load_scenario
@@ -212,6 +213,25 @@ def test_zero_targets_holds_and_start_is_refused():
     assert [r.reason for r in snap.refused] == [Refusal.NOTHING_TO_VISIT]
     assert snap.events[-1].kind == "action-refused"
     assert snap.events[-1].message == "nothing to visit: mark a target first"
+
+
+def test_one_target_more_than_the_planners_cap_is_refused_in_one_line():
+    """MAX_TARGETS marked, the next one is refused (the re-plan budget would not hold); once
+    one is removed, a target can be marked again."""
+    frame = SyntheticScene(load_scenario("paper-multi"), seed=0).frame(0)
+    engine = MissionEngine(EngineConfig())
+    grid = [Box(8 + 30 * (k % 20), 8 + 40 * (k // 20), 16, 16) for k in range(MAX_TARGETS + 1)]
+    _, snap = engine.step(frame, Telemetry(0.0, (0.0, 0.0)), [AddTarget(b) for b in grid])
+    assert len(snap.targets) == MAX_TARGETS
+    assert [r.reason for r in snap.refused] == [Refusal.TOO_MANY_TARGETS]
+    assert snap.refused[0].action == AddTarget(grid[-1])
+    assert snap.refused[0].message == (
+        f"already {MAX_TARGETS} targets, the most one mission plans for within its re-plan "
+        "budget: remove one first"
+    )
+    _, snap = engine.step(frame, Telemetry(0.0, (0.0, 0.0)), [RemoveTarget(1), AddTarget(grid[-1])])
+    assert not snap.refused
+    assert len(snap.targets) == MAX_TARGETS
 
 
 def test_a_refused_action_is_reported_and_the_others_of_the_step_still_apply():

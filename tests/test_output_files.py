@@ -10,13 +10,12 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import cv2
 import pytest
 from mcap.reader import make_reader
-from mcap_recordings import pattern_image, small_scene
+from mcap_recordings import pattern_image, small_scene, wait_for_recorded_seconds
 from unprivileged import as_nobody, open_folder
 
 from gcs.cli import main
@@ -153,7 +152,7 @@ def test_a_killed_replay_leaves_a_recording_the_standard_reader_reads(tmp_path: 
     )  # fmt: skip
     partial = partial_path(out)
     try:
-        seen = _wait_for_recorded_seconds(partial, 3.0, timeout=60.0)
+        seen = wait_for_recorded_seconds(partial, 3.0, timeout=60.0)
     finally:
         proc.send_signal(signal.SIGKILL)
         proc.wait(timeout=10)
@@ -162,21 +161,6 @@ def test_a_killed_replay_leaves_a_recording_the_standard_reader_reads(tmp_path: 
         times = [m.log_time for _, _, m in make_reader(f, validate_crcs=True).iter_messages()]
     assert times
     assert (max(times) - min(times)) / 1e9 >= seen
-
-
-def _wait_for_recorded_seconds(path: Path, seconds: float, timeout: float) -> float:
-    """Poll the growing file until it holds `seconds` of messages; return how many it held."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        try:
-            with path.open("rb") as f:
-                times = [m.log_time for _, _, m in make_reader(f).iter_messages()]
-        except Exception:  # caught mid-write (or not created yet): look again
-            times = []
-        if times and (max(times) - min(times)) / 1e9 >= seconds:
-            return (max(times) - min(times)) / 1e9
-        time.sleep(0.2)
-    raise AssertionError(f"{path} never held {seconds} s of messages")
 
 
 def _file(path: Path) -> Path:

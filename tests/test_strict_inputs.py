@@ -7,6 +7,7 @@ silently; the real command runs on real files, sockets and permissions.
 from __future__ import annotations
 
 import importlib
+import json
 import socket
 from pathlib import Path
 
@@ -16,6 +17,7 @@ from mcap_recordings import small_scene
 from unprivileged import as_nobody, open_folder
 
 from gcs.cli import main
+from pipeline.planner import MAX_TARGETS
 from replay.mcap_writer import record_frames
 
 
@@ -116,10 +118,27 @@ def test_bad_configs_are_one_line(
         (["bench", "soak", "--outage-every", "3:5"], "--outage-every P:D needs 0 < D < P"),
         (["bench", "vehicle", "--vehicle", "kinematic"], "--vehicle sim or a URL"),
         (["bench", "vehicle", "--vehicle", "udp:14540"], "expected kinematic, sim or a URL"),
+        # a mistyped video name says so, before what else it would need (a georeference)
+        (["replay", "{tmp}/nothere.mp4"], "nothere.mp4: no such video file"),
+        (["replay-batch", "{tmp}/nothere.mcap", "--out", "{tmp}/out"], "no such recording"),
+        (["experiment", "tracks", "{tmp}/t.txt", "--json", "{tmp}/t.txt"], "is the input"),
     ],
 )
 def test_bad_options_are_one_line(argv: list[str], expect: str, tmp_path: Path, capsys) -> None:
+    (tmp_path / "t.txt").write_text("1,1,10,10,5,5,1,-1,-1,-1\n")
     _one_line_error(capsys, [a.format(tmp=tmp_path) for a in argv], expect)
+
+
+def test_more_targets_than_one_mission_plans_for_is_one_line(
+    recording: Path, tmp_path: Path, capsys
+) -> None:
+    many = tmp_path / "many.json"
+    many.write_text(json.dumps([[10 * k, 10, 5, 5] for k in range(MAX_TARGETS + 1)]))
+    _one_line_error(
+        capsys,
+        ["replay", str(recording), "--targets", str(many), "--no-progress"],
+        f"holds {MAX_TARGETS + 1} target boxes; one mission plans for at most {MAX_TARGETS}",
+    )
 
 
 def test_a_second_simulator_on_a_busy_port_is_one_line(capsys) -> None:

@@ -13,6 +13,7 @@ from gcs.batch.cluster import open_backend
 from gcs.batch.journal import Journal
 from gcs.batch.progress import BatchProgress
 from gcs.batch.runner import BatchReport, Unit, run_batch
+from gcs.interrupt import stop_on_signals
 
 
 def run_units(
@@ -27,7 +28,8 @@ def run_units(
     progress: bool = True,
 ) -> BatchReport:
     """Run the units where asked (`workers`: a local cluster; `scheduler`: an existing one;
-    neither: here), journalling each to `journal` (continuing it when `resume`)."""
+    neither: here), journalling each to `journal` (continuing it when `resume`). SIGINT,
+    SIGTERM and SIGHUP stop it alike, with what has finished (`BatchReport.interrupted`)."""
     console = Console(stderr=True, highlight=False)
     with contextlib.ExitStack() as stack:
         book = stack.enter_context(Journal(journal, header, resume=resume)) if journal else None
@@ -37,7 +39,8 @@ def run_units(
             console.print(f"{journal}: {len(book.done)} of {len(units)} units already done")
         backend = stack.enter_context(open_backend(workers, scheduler, console))
         bar = BatchProgress(title, console) if progress else None
-        report = run_batch(units, backend, journal=book, progress=bar)
+        with stop_on_signals():
+            report = run_batch(units, backend, journal=book, progress=bar)
     if journal is not None:
         note = f"results journalled to {journal} (continue with --resume {journal})"
         console.print(note, soft_wrap=True)

@@ -10,6 +10,7 @@ report lists them in unit order, so that a summary never depends on which worker
 
 from __future__ import annotations
 
+import signal
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -57,10 +58,16 @@ class BatchReport:
     total: int
     resumed: int = 0  # units taken from the journal of an earlier run
     interrupted: bool = False
+    stopped_by: int = signal.SIGINT  # the signal that interrupted it (Ctrl-C unless said)
     failures: list[Outcome] = field(init=False)
 
     def __post_init__(self) -> None:
         self.failures = [o for o in self.outcomes if not o.ok]
+
+    @property
+    def exit_code(self) -> int | None:
+        """128 + the stop signal's number when interrupted (the shell's convention), else None."""
+        return 128 + self.stopped_by if self.interrupted else None
 
     @property
     def results(self) -> dict[str, dict[str, Any]]:
@@ -161,7 +168,8 @@ def run_batch(
     journal: Journal | None = None,
     progress: BatchProgress | None = None,
 ) -> BatchReport:
-    """Run every unit the journal does not already hold; Ctrl-C stops with what has finished.
+    """Run every unit the journal does not already hold; Ctrl-C (or SIGTERM, SIGHUP: see
+    `gcs.batch.run.run_units`) stops with what has finished.
 
     Each result is appended to the journal as it arrives. A unit that raises is submitted once
     more; if that raises too, its error is journalled and reported and the other units go on.
@@ -174,7 +182,7 @@ def run_batch(
     todo = [u for u in units if u.key not in outcomes]
     if progress is not None:
         progress.start(len(units), done=len(outcomes))
-    interrupted = False
+    interrupted, stopped_by = False, signal.SIGINT
     try:
         backend.submit(todo, 1)
         for unit, attempt, result, exc in backend.finished():
@@ -187,12 +195,14 @@ def run_batch(
                 journal.append(outcome)
             if progress is not None:
                 progress.advance(outcome)
-    except KeyboardInterrupt:
-        interrupted = True
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM/SIGHUP as gcs.interrupt raises them
+        interrupted, stopped_by = True, getattr(exc, "signum", signal.SIGINT)
         backend.cancel()
     finally:
         if progress is not None:
             progress.stop()
     ordered = [outcomes[k] for k in keys if k in outcomes]
     resumed = sum(1 for k in earlier if k in set(keys))
-    return BatchReport(ordered, len(units), resumed=resumed, interrupted=interrupted)
+    return BatchReport(
+        ordered, len(units), resumed=resumed, interrupted=interrupted, stopped_by=stopped_by
+    )

@@ -214,6 +214,8 @@ def bench_moving(
         fig["planner_ms"] = float(np.median(plan_ms))
         fig["planner_max_ms"] = float(np.max(plan_ms))
         fig["planner_cpu_ms"] = float(np.median(plan_cpu_ms))
+        # how far the slowest plan ran past its budget (negative: it kept within it)
+        fig["planner_over_ms"] = float(np.max(plan_ms)) - 1000.0 * time_limit
         if n <= HK_MAX:
             fig.update({f"{k}_equal_hk": float(v) / scenes for k, v in matches.items()})
         out[str(n)] = fig
@@ -322,11 +324,12 @@ def run(args: argparse.Namespace) -> int:
     print_table(
         f"Moving targets: mean mission time, s ({args.scenes} scenes per size, drone {SPEED} m/s, "
         f"plan budget {args.time_limit:g} s)",
-        ["targets", *cols, "planner = HK", "aco = HK", "planner ms", "max ms", "CPU ms"],
+        ["targets", *cols, "planner = HK", "aco = HK", "planner ms", "max ms", "over ms",
+         "CPU ms"],
         [
             [n] + [m.get(f"{c}_s") for c in cols]
             + [m.get("planner_equal_hk"), m.get("aco_equal_hk"), m["planner_ms"],
-               m["planner_max_ms"], m["planner_cpu_ms"]]
+               m["planner_max_ms"], m["planner_over_ms"], m["planner_cpu_ms"]]
             for n, m in moving.items()
         ],
         explain={
@@ -336,7 +339,8 @@ def run(args: argparse.Namespace) -> int:
             "current positions, nearest intercept next",
             "planner = HK / aco = HK": "share of scenes where it found Held-Karp's tour",
             "planner ms / max ms / CPU ms": "the planner's wall-clock time a plan (median, worst) "
-            "and its CPU time",
+            "and its CPU time (the fair figure on a busy machine)",
+            "over ms": "how far the slowest plan ran past its budget (negative: within it)",
         },
     )  # fmt: skip
     replan = bench_replan(20, max(args.scenes, 5), args.time_limit)

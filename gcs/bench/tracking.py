@@ -43,6 +43,7 @@ from pipeline.errors import SourceError
 from pipeline.kcf import KCFTracker
 from pipeline.tracking import MultiTargetTracker
 from pipeline.types import Box
+from replay.output_files import write_text
 from replay.sequence import ImageSequence, find_sequences
 
 PRECISION_PX = 20.0
@@ -353,7 +354,7 @@ class PeerCache:
     def put(self, seq: BenchSequence, tracker: str, run: Run) -> None:
         path = self._path(seq, tracker)
         if path is not None:
-            path.write_text(json.dumps(run.to_json()))
+            write_text(path, json.dumps(run.to_json()))  # whole or not at all: a kill mid-write
 
 
 def run_each(

@@ -4,6 +4,7 @@ summary lines it prints about the units themselves (failures, an interrupted run
 from __future__ import annotations
 
 import argparse
+import signal
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -60,7 +61,8 @@ def print_batch_notes(report: BatchReport) -> None:
         print(f"failed: {failure.key} after {failure.attempts} attempts: {failure.error}")
     if report.interrupted:
         print(
-            f"interrupted: {len(report.outcomes)} of {report.total} units finished "
+            f"interrupted by {signal.Signals(report.stopped_by).name}: {len(report.outcomes)} of "
+            f"{report.total} units finished "
             f"({len(report.failures)} failed); the figures are over those"
         )
 
@@ -72,5 +74,6 @@ def batch_figures(report: BatchReport) -> dict[str, Any]:
         "units_done": len(report.outcomes) - len(report.failures),
         "units_resumed": report.resumed,
         "interrupted": report.interrupted,
+        "stopped_by": signal.Signals(report.stopped_by).name if report.interrupted else None,
         "failures": [{"unit": f.key, "error": f.error} for f in report.failures],
     }

@@ -103,6 +103,14 @@ def _register_tracks(kinds: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """SIGTERM and SIGHUP stop an experiment as Ctrl-C does (a batch keeps what finished)."""
+    from gcs.interrupt import stop_on_signals
+
+    with stop_on_signals():
+        return _experiment(args)
+
+
+def _experiment(args: argparse.Namespace) -> int:
     png = getattr(args, "png", None)
     check_outputs(
         {
@@ -111,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
             "--png (order panels)": _orders_png(png, args),
             "--resume": getattr(args, "resume", None),
         },
-        [getattr(args, "config", None)],
+        [getattr(args, "config", None), *getattr(args, "files", []), getattr(args, "scales", None)],
     )
     from gcs.kernels import prepare_kernels
 
@@ -346,7 +354,7 @@ def _monte_carlo(args: argparse.Namespace) -> int:
             "runs": list(report.results.values()),
         },
     )
-    return 130 if report.interrupted else (1 if report.failures else 0)
+    return report.exit_code or (1 if report.failures else 0)
 
 
 def _on_truth(args: argparse.Namespace) -> bool:

@@ -2,7 +2,9 @@
 
 Real footage then replays like any flight: the frames (JPEG files stored as they are, others
 encoded), the ground-truth box as target 0, and a georeference only when the operator gives a
-scale, so a replay of an unscaled sequence says it is assuming one.
+scale, so a replay of an unscaled sequence says it is assuming one. SIGINT, SIGTERM and SIGHUP
+stop it between frames: the frames so far are finished as a valid recording under the partial
+name (`--out` is left as it was), and the exit code is 128 + the signal's number.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from gcs.interrupt import exit_code, stop_requested
 from pipeline.errors import ConfigError, GcsError
 from replay.output_files import check_outputs
 
@@ -104,22 +107,30 @@ def run(args: argparse.Namespace) -> int:
     if mpp is not None:
         meta["metres_per_pixel"] = mpp
     count = 0
-    recorder = MissionRecorder(args.out, meta, video=args.video)
-    try:
-        with recorder:
-            for frame in seq.frames(args.fps, georef):
-                if frame.index >= limit:
-                    break
-                path = seq.paths[frame.index]
-                as_is = args.video is None and path.suffix.lower() in (".jpg", ".jpeg")
-                jpeg = path.read_bytes() if as_is else None
-                recorder.write_frame(frame, jpeg=jpeg, georef=mpp is not None)
-                count += 1
-    except GcsError as exc:  # the recorder kept what it had under its partial name
-        raise GcsError(
-            f"{exc} (the {count} frames before it are in {recorder.partial}; "
-            f"{args.out} is left as it was)"
-        ) from exc
+    with stop_requested("uavgcs record-sequence") as stop:
+        recorder = MissionRecorder(args.out, meta, video=args.video)
+        try:
+            with recorder:
+                for frame in stop.steps(seq.frames(args.fps, georef)):
+                    if frame.index >= limit:
+                        break
+                    path = seq.paths[frame.index]
+                    as_is = args.video is None and path.suffix.lower() in (".jpg", ".jpeg")
+                    jpeg = path.read_bytes() if as_is else None
+                    recorder.write_frame(frame, jpeg=jpeg, georef=mpp is not None)
+                    count += 1
+                recorder.close(complete=not stop.requested)
+        except GcsError as exc:  # the recorder kept what it had under its partial name
+            raise GcsError(
+                f"{exc} (the {count} frames before it are in {recorder.partial}; "
+                f"{args.out} is left as it was)"
+            ) from exc
+    if stop.requested:
+        print(
+            f"record-sequence: {stop.reason}: stopped after {count} frames; they are in "
+            f"{recorder.partial} ({args.out} is left as it was)"
+        )
+        return exit_code(stop)
     truth = "with ground truth" if seq.truth else "without ground truth"
     stored = f" as {args.video} video" if args.video else ""
     print(

@@ -5,13 +5,18 @@ console, with the kinematic drone, as fast as possible unless `--time-scale` ask
 of real time. Targets are marked on the first frame from its ground truth, or from `--targets FILE`.
 `--out` records the run to MCAP, `--report` writes a Markdown report with PNG plots, `--json` the
 summary (the `fly` keys plus frames, skipped frames and, with ground truth, tracking scores).
+SIGINT, SIGTERM and SIGHUP stop the run before its next frame: the summary and `--json` are
+written with `ended_by: "interrupted"`, the recording is finished whole under its partial name
+(`run.partial.mcap`; an earlier `run.mcap` is left as it was), and the exit code is 128 + the
+signal's number. `--report` is not written then: its plots take seconds, a stop is to take fewer
+(the partial recording replays for one).
 """
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from gcs.cli.options import (
     add_config_option,
@@ -23,6 +28,7 @@ from gcs.cli.options import (
     live_view,
 )
 from gcs.cli.record_sequence import add_georef_options, add_video_option, georef_from_args
+from gcs.interrupt import exit_code, stop_requested
 from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError
 from replay.output_files import check_outputs
@@ -32,6 +38,7 @@ if TYPE_CHECKING:
     from rich.console import Console
 
     from gcs.replay_run import ReplayOutcome
+    from pipeline.stop_request import StopRequest
 
 HELP = "run the mission engine over a recording, a video file or a live stream"
 
@@ -66,6 +73,11 @@ def run(args: argparse.Namespace) -> int:
         [None if is_stream_url(args.file) else Path(args.file), args.config, args.targets],
         folders=["--report"],
     )
+    with stop_requested("uavgcs replay") as stop:
+        return _replay(args, stop)
+
+
+def _replay(args: argparse.Namespace, stop: StopRequest) -> int:
     from rich.console import Console
 
     from replay.open_source import open_source
@@ -101,20 +113,36 @@ def run(args: argparse.Namespace) -> int:
             time_scale=args.time_scale,
             max_frames=args.max_frames,
             progress=None if args.no_progress else console,
+            stop=stop,
         )
-    _print_summary(outcome, console)  # first: a file that then fails to write loses nothing
-    if args.report:
+    interrupted = outcome.result.ended_by == "interrupted"
+    summary = outcome.summary
+    if interrupted:
+        summary["stopped_by"] = stop.reason
+    # the summary first: a file that then fails to write loses nothing
+    _print_summary(outcome, summary, console)
+    if interrupted and args.out is not None:
+        console.print(
+            f"{stop.reason}: stopped; the recording so far is in {outcome.out} "
+            f"({args.out} is left as it was)",
+            soft_wrap=True,
+        )
+    if args.report and interrupted:
+        note = f"note: --report {args.report} not written: the run was interrupted"
+        console.print(note, soft_wrap=True)
+    elif args.report:
         from gcs.replay_report import write_report  # matplotlib only when a report is asked for
 
         write_report(args.report, outcome)
-    write_json(args.json, outcome.summary)
-    if outcome.damaged:
+    write_json(args.json, summary)
+    if stop.requested:
+        return exit_code(stop)
+    if outcome.damaged or outcome.recording_error:
         return 2
     return 0 if outcome.result.completed else 1  # a summary that did not happen is no success
 
 
-def _print_summary(outcome: ReplayOutcome, console: Console) -> None:
-    s = outcome.summary
+def _print_summary(outcome: ReplayOutcome, s: dict[str, Any], console: Console) -> None:
     mission = f"{s['mission_time_s']:.1f} s" if s["mission_time_s"] is not None else "not finished"
     line = (
         f"replay: {s['frames']} frames ({s['frames_skipped']} skipped), "
@@ -126,6 +154,8 @@ def _print_summary(outcome: ReplayOutcome, console: Console) -> None:
     print(line)
     if not s["completed"]:
         why = [f"target {k} not visited: {reason}" for k, reason in s["not_visited"].items()]
+        if s.get("stopped_by"):
+            why.insert(0, f"stopped by {s['stopped_by']}")
         if not s["targets_total"]:
             why.append("no target was marked")
         elif not s["returned_home"]:
@@ -137,3 +167,5 @@ def _print_summary(outcome: ReplayOutcome, console: Console) -> None:
         console.print(f"note: {note}")
     if s["damage"]:
         console.print(f"[bold red]damaged recording:[/] {s['damage']}")
+    if s["recording_error"]:
+        console.print(f"[bold red]error:[/] {s['recording_error']}", soft_wrap=True)

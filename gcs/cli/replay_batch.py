@@ -43,6 +43,9 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--max-frames must be positive, got {args.max_frames}")
     if len(set(args.files)) != len(args.files):
         raise ConfigError("a recording is named twice")
+    missing = [str(f) for f in args.files if not _is_file(f)]
+    if missing:  # found now, not as a unit that fails twice after the others ran
+        raise ConfigError(f"no such recording (or no permission to reach it): {', '.join(missing)}")
     from gcs.bench.report import print_table, write_json
     from gcs.replay_batch import (
         SUMMARY_COLUMNS,
@@ -85,4 +88,11 @@ def run(args: argparse.Namespace) -> int:
     print_batch_notes(report)
     print(f"reports in {args.out}/ (summary.md, one folder per recording)")
     damaged = any(o.result and o.result.get("damaged") for o in report.outcomes if o.ok)
-    return 130 if report.interrupted else (1 if report.failures or damaged else 0)
+    return report.exit_code or (1 if report.failures or damaged else 0)
+
+
+def _is_file(path: Path) -> bool:
+    try:
+        return path.is_file()
+    except OSError:  # a folder on the way that cannot be entered
+        return False
