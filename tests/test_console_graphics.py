@@ -272,7 +272,9 @@ def test_pixel_mode_mounts_textual_image_and_renders_the_frame(mode, monkeypatch
             cw, ch = graphics.cell_pixels()
             size = video.content_size
             assert picture.image.size == (size.width * cw, size.height * ch)
-            assert video.placement.w == picture.image.size[0]  # full width: real pixels
+            # real pixels: the frame fills the picture along its limiting side
+            full = (video.placement.w, video.placement.h)
+            assert full[0] == picture.image.size[0] or full[1] == picture.image.size[1]
             if mode == "sixel":
                 (impl,) = picture.children
                 lines = impl.render_lines(Region(0, 0, size.width, size.height))

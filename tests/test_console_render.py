@@ -55,6 +55,23 @@ def test_labels_off_the_canvas_are_clipped_not_wrapped() -> None:
     assert all(s.cell_length == 4 for s in canvas.strips())
 
 
+def test_labels_that_would_touch_go_a_row_apart() -> None:
+    """Ids 2 and 1 side by side would read "21"; the second moves to the nearest free row."""
+    canvas = Canvas(20, 5)
+    canvas.text(10, 4, "2", (255, 0, 0), apart=True)
+    canvas.text(11, 4, "1", (0, 255, 0), apart=True)
+    canvas.text(9, 4, "#3", (0, 0, 255), apart=True)
+    rows: dict[int, str] = {}
+    for (row, col), (ch, _) in sorted(canvas.labels.items()):
+        rows[row] = rows.get(row, "") + f"{col}:{ch} "
+    assert rows[2] == "10:2 "  # first come keeps its place
+    assert {rows[1], rows[3]} == {"11:1 ", "9:# 10:3 "}  # the others a row up and down
+    full = Canvas(3, 1)  # nowhere else to go: the label stays where it was asked
+    full.text(0, 0, "a", (1, 1, 1), apart=True)
+    full.text(1, 0, "b", (1, 1, 1), apart=True)
+    assert full.labels[(0, 1)][0] == "b"
+
+
 def test_drawing_far_off_the_canvas_is_ignored() -> None:
     canvas = Canvas(8, 4)
     canvas.line(np.array([[-1e9, 0], [1e9, 5]]), (255, 0, 0))

@@ -43,6 +43,8 @@ UI_HZ = 15.0  # video, map and status line
 TEXT_HZ = 2.0  # the text panes: a table update re-renders it whole (a third of a refresh at 4 Hz)
 NARROW = 100  # below this many columns the map shares its place with the targets (w switches)
 SHORT = 30  # below this many rows the event log shares its place with the plan (w switches)
+WIDE = 120  # from this many columns the plan pane gets the width its sentences need
+TALL = 36  # from this many rows the bottom panes get two more lines
 LARGE = (160, 50)  # from this many columns and rows the panes grow
 PANES = ("", "pane-map", "pane-log")  # what w cycles through on a small terminal
 FOOTER_FIRST = ("help", "quit")  # a narrow footer is cut from the right: these stay in view
@@ -80,14 +82,20 @@ class ConsoleApp(App[None]):
     Screen.narrow.pane-map #map { display: block; }
     Screen.narrow.pane-map #targets { display: none; }
     Screen.short #log { display: none; }
-    Screen.short #bottom { height: 7; }
+    Screen.short #bottom { height: 8; }
     Screen.short.pane-log #log { display: block; }
     Screen.short.pane-log #plan { display: none; }
+    Screen.wide #vehicle { width: 30; }
+    Screen.wide #plan { width: 1fr; }
+    Screen.wide #log { width: 1fr; }
+    Screen.tall #bottom { height: 10; }
     Screen.large #targets { height: 1fr; }
     Screen.large #map { height: 2fr; }
     Screen.large #bottom { height: 12; }
-    ToastRack { dock: top; align: left top; margin-top: 2; margin-bottom: 0; }
-    Toast { max-width: 44; }
+    ToastRack { dock: top; align: left top; margin-top: 2; margin-bottom: 0; max-height: 50%; }
+    ToastHolder { align-horizontal: left; }
+    Toast { max-width: 44; padding: 0 1; }
+    Screen.narrow Toast { max-width: 34; }
     """
     BINDINGS: ClassVar[list[BindingType]] = [
         Binding(a.keys, a.action, a.label, show=a.footer, priority=a.action == "quit")
@@ -183,6 +191,8 @@ class ConsoleApp(App[None]):
     def _fold(self, width: int, height: int) -> None:
         self.screen.set_class(width < NARROW, "narrow")
         self.screen.set_class(height < SHORT, "short")
+        self.screen.set_class(width >= WIDE, "wide")
+        self.screen.set_class(height >= TALL, "tall")
         self.screen.set_class(width >= LARGE[0] and height >= LARGE[1], "large")
 
     def action_cycle_panes(self) -> None:

@@ -57,6 +57,12 @@ def _pack1(rgb: Rgb) -> int:
     return (rgb[0] << 16) | (rgb[1] << 8) | rgb[2]
 
 
+def _nearest(row: int, rows: int, reach: int = 2) -> list[int]:
+    """`row`, then the rows above and below it out to `reach`, nearest first, on the canvas."""
+    out = [row] + [r for d in range(1, reach + 1) for r in (row - d, row + d)]
+    return [r for r in out if 0 <= r < rows]
+
+
 class Canvas:
     """`cols` x `rows` cells = `cols` x 2`rows` RGB pixels, plus text labels on cells."""
 
@@ -92,16 +98,25 @@ class Canvas:
 
     # -- text on cells ---------------------------------------------------------------------------
 
-    def text(self, x: float, y: float, text: str, colour: Rgb) -> None:
-        """Write `text` starting at the cell holding pixel (x, y), clipped to the canvas."""
+    def text(self, x: float, y: float, text: str, colour: Rgb, apart: bool = False) -> None:
+        """Write `text` starting at the cell holding pixel (x, y), clipped to the canvas.
+
+        `apart`: a label that would touch one already written (ids 2 and 1 side by side read
+        "21") goes a row up or down, the nearest free one, or stays if none is."""
         if not np.isfinite([x, y]).all():
             return
         col, row = int(x), int(y) // 2
+        if apart:
+            row = next((r for r in _nearest(row, self.rows) if self._free(r, col, len(text))), row)
         if not 0 <= row < self.rows:
             return
         for k, ch in enumerate(text):
             if 0 <= col + k < self.cols:
                 self.labels[(row, col + k)] = (ch, colour)
+
+    def _free(self, row: int, col: int, width: int) -> bool:
+        """No label on `row` from the cell before `col` to the cell after the text."""
+        return not any((row, c) in self.labels for c in range(col - 1, col + width + 1))
 
     # -- output ----------------------------------------------------------------------------------
 

@@ -62,20 +62,21 @@ def paint_cells(
     px = place.to_surface
     if len(marks.path):
         canvas.line(px(marks.path), render.PATH)
+    # home and the drone where they are; then the labels, each kept apart from the others
+    hx, hy = px(marks.home)
+    canvas.text(hx, hy, "H", render.PATH)
+    dx, dy = px(marks.drone)
+    canvas.text(dx, dy - 2, "◆", render.DRONE)
     for m in marks.marks:
         if m.box is not None:
             (bx, by), (bx2, by2) = px(np.reshape(m.box, (2, 2)))
             canvas.rect(bx, by, bx2 - bx, by2 - by, m.colour, dashed=m.lost)
-            canvas.text(bx, by - 2, m.tag, m.colour)
+            canvas.text(bx, by - 2, m.tag, m.colour, apart=True)
         if m.intercept is not None:
             ix, iy = px((m.intercept.x, m.intercept.y))
             canvas.cross(ix, iy, m.colour)
-            canvas.text(ix + 2, iy, f"#{m.intercept.order}", render.PATH)
-    hx, hy = px(marks.home)
-    canvas.text(hx, hy, "H", render.PATH)
-    dx, dy = px(marks.drone)
-    canvas.dot(dx, dy, render.DRONE, 1)
-    canvas.text(dx, dy - 2, "◆", render.DRONE)
+            canvas.text(ix + 2, iy, f"#{m.intercept.order}", render.PATH, apart=True)
+    canvas.dot(dx, dy, render.DRONE, 1)  # over the boxes and crosses
     if marks.selection is not None:
         (ax, ay), (bx, by) = px(np.reshape(marks.selection, (2, 2)))
         canvas.rect(ax, ay, bx - ax, by - ay, render.SELECTION)
