@@ -12,6 +12,7 @@ the GIL, so that a frame reader or the console's UI runs beside them on another 
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Sequence
 
 import cv2
@@ -74,31 +75,37 @@ def fhog(gray: np.ndarray, cell: int, out: np.ndarray | None = None) -> np.ndarr
 
 def _gradients(gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Gradient magnitude and angle in [0, 2 pi] (cv2's vectorised phase)."""
-    dx, dy = _differences(gray)
+    dx, dy, magnitude = _differences(gray)
     width = gray.shape[2]
-    dx, dy = dx.reshape(-1, width), dy.reshape(-1, width)
-    # numpy's magnitude, not cv2's: cv2 takes a different SIMD path by buffer alignment, so its
-    # last bit (and then the tracker's boxes, and the mission) varied from process to process.
-    magnitude = np.sqrt(dx * dx + dy * dy)
-    return magnitude.reshape(gray.shape), cv2.phase(dx, dy).reshape(gray.shape)
+    return magnitude, cv2.phase(dx.reshape(-1, width), dy.reshape(-1, width)).reshape(gray.shape)
 
 
 @numba.njit(cache=True, nogil=True)
-def _differences(gray: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Centred differences [-1, 0, 1] of gray/255 inside each patch, one-sided at its border."""
+def _differences(gray: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Centred differences [-1, 0, 1] of gray/255 inside each patch, one-sided at its border,
+    and the gradient magnitude sqrt(dx^2 + dy^2).
+
+    Compiled without fastmath, so the magnitude is IEEE float32 arithmetic bit for bit (cv2's
+    magnitude takes a different SIMD path by buffer alignment, and its last bit, then the
+    tracker's boxes and the mission, varied from process to process).
+    """
     n, h, w = gray.shape
     dx = np.empty((n, h, w), np.float32)
     dy = np.empty((n, h, w), np.float32)
+    magnitude = np.empty((n, h, w), np.float32)
     s = np.float32(1.0 / 255.0)
     for k in range(n):
         for y in range(h):
             ym, yp = max(y - 1, 0), min(y + 1, h - 1)
             for x in range(w):
-                dx[k, y, x] = s * (
-                    np.float32(gray[k, y, min(x + 1, w - 1)]) - gray[k, y, max(x - 1, 0)]
+                gx = np.float32(
+                    s * (np.float32(gray[k, y, min(x + 1, w - 1)]) - gray[k, y, max(x - 1, 0)])
                 )
-                dy[k, y, x] = s * (np.float32(gray[k, yp, x]) - gray[k, ym, x])
-    return dx, dy
+                gy = np.float32(s * (np.float32(gray[k, yp, x]) - gray[k, ym, x]))
+                dx[k, y, x] = gx
+                dy[k, y, x] = gy
+                magnitude[k, y, x] = np.sqrt(gx * gx + gy * gy)
+    return dx, dy, magnitude
 
 
 @numba.njit(cache=True, fastmath=True, nogil=True)
@@ -210,7 +217,8 @@ class Pyramid:
 
     Sampling a region shrunk by more than 2x from the full frame would alias; an exact 2x
     INTER_AREA step is a fast special case in OpenCV. Reduced levels cover only `roi`
-    (x0, y0, x1, y1), the part of the frame the patches of this frame can reach.
+    (x0, y0, x1, y1), the part of the frame the patches of this frame can reach. Patches may
+    be sampled from several threads at once (`pipeline.patch_workers`): one of them makes a level.
     """
 
     def __init__(self, image: np.ndarray, roi: tuple[int, int, int, int] | None = None) -> None:
@@ -225,6 +233,7 @@ class Pyramid:
         self._origin = (float(x0), float(y0))
         self._roi = image[y0:y1, x0:x1]
         self._levels: list[np.ndarray] = []  # level k is reduced 2^(k+1) times
+        self._making = threading.Lock()
 
     def level(self, shrink: float) -> tuple[np.ndarray, float, tuple[float, float]]:
         """The level for a region shrunk by `shrink`: (pixels, scale, origin in frame pixels).
@@ -234,6 +243,15 @@ class Pyramid:
         depth = max(0, math.floor(math.log2(1.0 / shrink))) if shrink < 0.5 else 0
         if depth == 0:
             return self.image, 1.0, (0.0, 0.0)
+        if len(self._levels) < depth:
+            with self._making:
+                self._make_levels(depth)
+        depth = min(depth, len(self._levels))
+        if depth == 0:
+            return self.image, 1.0, (0.0, 0.0)
+        return self._levels[depth - 1], 0.5**depth, self._origin
+
+    def _make_levels(self, depth: int) -> None:
         while len(self._levels) < depth:
             top = self._levels[-1] if self._levels else self._roi
             h, w = top.shape[:2]
@@ -241,10 +259,6 @@ class Pyramid:
                 break
             even = top[: h // 2 * 2, : w // 2 * 2]
             self._levels.append(cv2.resize(even, (w // 2, h // 2), interpolation=cv2.INTER_AREA))
-        depth = min(depth, len(self._levels))
-        if depth == 0:
-            return self.image, 1.0, (0.0, 0.0)
-        return self._levels[depth - 1], 0.5**depth, self._origin
 
 
 def sample_patch(
@@ -266,13 +280,17 @@ def sample_patches(
     center: tuple[float, float],
     sizes: Sequence[tuple[float, float]] | np.ndarray,
     out: tuple[int, int],
+    *,
+    level_for: tuple[float, float] | None = None,
 ) -> np.ndarray:
     """(len(sizes), out_h, out_w, 3): concentric regions of (w, h) `sizes`, each resampled like
-    `sample_patch`."""
+    `sample_patch`, all from the pyramid level of the largest size (or of the `level_for`
+    size: the parts of a stack sampled apart then come from the level of the whole)."""
     pyramid = image if isinstance(image, Pyramid) else Pyramid(image)
     ow, oh = out
     wh = np.asarray(sizes, np.float64)
-    shrink = min(ow / wh[:, 0].max(), oh / wh[:, 1].max())
+    lw, lh = level_for or (wh[:, 0].max(), wh[:, 1].max())
+    shrink = min(ow / lw, oh / lh)
     source, g, (ox, oy) = pyramid.level(shrink)
     cx, cy = (center[0] - ox) * g, (center[1] - oy) * g
     patches = np.empty((len(sizes), oh, ow, 3), np.uint8)

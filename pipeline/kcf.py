@@ -32,6 +32,7 @@ import scipy.fft as fft
 from pipeline.errors import ConfigError
 from pipeline.features import Pyramid, extract_features, sample_patches
 from pipeline.kcf_kernels import blend_model, cross_power
+from pipeline.patch_workers import map_chunks, run_both
 from pipeline.scale import ScaleFilter
 from pipeline.track_motion import MotionModel
 from pipeline.track_quality import ResponseQuality
@@ -75,6 +76,11 @@ class KCFParams:
     reacquire_ratio: float = 0.7  # a lost track takes back only a response above this share
     reuse_shift_cells: float = 1.0  # training reuses the detection patch below this move
     psr_exclusion: int = 2  # cells either side of the peak left out of the sidelobe
+    # Threads that sample and featurise a frame's patches and overlap the scale step with the
+    # training (`pipeline.patch_workers`); the boxes are the same bit for bit with any number.
+    # 1 by default: on the shared 2-core VM (load 30) a second thread cost 5-10 % of wall time
+    # for one target and for ten; give it 2 where a core is free.
+    workers: int = 1
 
     def __post_init__(self) -> None:
         checks = {
@@ -103,6 +109,7 @@ class KCFParams:
             "min_scale": 0 < self.min_scale <= 1 <= self.max_scale,
             "reuse_shift_cells": self.reuse_shift_cells >= 0,
             "psr_exclusion": 0 <= self.psr_exclusion < self.template_cells // 4,
+            "workers": self.workers >= 1,
         }
         bad = [name for name, ok in checks.items() if not ok]
         if bad:
@@ -294,11 +301,24 @@ def _translation_spectra(
 ) -> tuple[np.ndarray, np.ndarray]:
     """rfft2 spectra and energies of the windowed feature patches at (center, size) windows."""
     px = params.template_px
-    patches = np.concatenate([sample_patches(image, c, [s], (px, px)) for c, s in windows])
-    feats = extract_features(patches, params.cell_size, params.colour)
-    feats *= _cos_window(params.template_cells)
-    energy = np.einsum("ncij,ncij->n", feats, feats)
-    return fft.rfft2(feats, axes=(2, 3)), energy
+
+    def spectra(
+        chunk: Sequence[tuple[tuple[float, float], tuple[float, float]]],
+    ) -> tuple[np.ndarray, np.ndarray]:
+        patches = np.concatenate([sample_patches(image, c, [s], (px, px)) for c, s in chunk])
+        feats = extract_features(patches, params.cell_size, params.colour)
+        feats *= _cos_window(params.template_cells)
+        return feats, fft.rfft2(feats, axes=(2, 3))
+
+    parts = map_chunks(spectra, windows, params.workers)
+    feats = parts[0][0] if len(parts) == 1 else np.concatenate([p[0] for p in parts])
+    spectra_f = parts[0][1] if len(parts) == 1 else np.concatenate([p[1] for p in parts])
+    # The energies of the whole batch at once (see `_training_models`).
+    return spectra_f, np.einsum("ncij,ncij->n", feats, feats)
+
+
+# A scale sampling job: centre, some of a filter's sample sizes, and its largest size.
+_ScaleJob = tuple[tuple[float, float], np.ndarray, tuple[float, float]]
 
 
 def _scale_samples(
@@ -312,11 +332,22 @@ def _scale_samples(
     if not filters:
         return []
     side = params.scale_cells * params.cell_size
-    patches = [
-        sample_patches(image, f.center, np.outer(f.scale_filter.factors, f.size), (side, side))
-        for f in filters
-    ]
-    feats = extract_features(np.concatenate(patches), params.cell_size, colour=False)
+    # Jobs of whole filters; a lone filter's stack split between the workers.
+    parts = params.workers if len(filters) == 1 else 1
+    jobs: list[_ScaleJob] = []
+    for f in filters:
+        sizes = np.outer(f.scale_filter.factors, f.size)
+        largest = (float(sizes[:, 0].max()), float(sizes[:, 1].max()))
+        jobs.extend((f.center, part, largest) for part in np.array_split(sizes, parts))
+
+    def samples(chunk: Sequence[_ScaleJob]) -> np.ndarray:
+        patches = [
+            sample_patches(image, center, sizes, (side, side), level_for=largest)
+            for center, sizes, largest in chunk
+        ]
+        return extract_features(np.concatenate(patches), params.cell_size, colour=False)
+
+    feats = np.concatenate(map_chunks(samples, jobs, params.workers))
     return list(feats.reshape(len(filters), params.n_scales, -1))
 
 
@@ -351,8 +382,26 @@ def track_frame(image: np.ndarray, filters: Sequence[TargetFilter]) -> None:
     learners = [d for d in found if d.filter in apart and d.learn]
     if not learners:
         return
-    # The scale samples, taken at the new centre, also teach the scale filter: at a few per cent
-    # of change per frame, sampling again at the new size would cost a lot and change little.
+    # A small move's training sample is the detection patch shifted, whatever the new size:
+    # while every learner moved little, their models are made on a worker thread as the scale
+    # filter runs on this one, and kept unless a size changed.
+    small = all(_small_move(d, params) for d in learners)
+    _, shifted = run_both(
+        lambda: _rescale(pyramid, params, learners),
+        lambda: _shifted_models(params, learners) if small else None,
+        params.workers if small else 1,
+    )
+    if any(abs(d.scale_change - 1.0) >= 0.01 for d in learners):
+        shifted = None
+    _learn_translation(pyramid, params, learners, shifted)
+
+
+def _rescale(pyramid: Pyramid, params: KCFParams, learners: list[_Detection]) -> None:
+    """Each learner's scale step (DSST): estimate the size change, apply it, learn.
+
+    The scale samples, taken at the new centre, also teach the scale filter: at a few per cent
+    of change per frame, sampling again at the new size would cost a lot and change little.
+    """
     moved = [d.filter for d in learners]
     for d, samples in zip(learners, _scale_samples(pyramid, params, moved), strict=True):
         f = d.filter
@@ -360,7 +409,6 @@ def track_frame(image: np.ndarray, filters: Sequence[TargetFilter]) -> None:
         d.scale_change = f.scale_filter.estimate(spectrum)
         f.rescale(d.scale_change)
         f.scale_filter.learn(spectrum, params.scale_learning_rate)
-    _learn_translation(pyramid, params, learners)
 
 
 @dataclass
@@ -374,36 +422,67 @@ class _Detection:
     scale_change: float = 1.0
 
 
-def _learn_translation(pyramid: Pyramid, params: KCFParams, learners: list[_Detection]) -> None:
-    """Train on the patch centred on each target's new position and size.
+def _small_move(d: _Detection, params: KCFParams) -> bool:
+    return max(abs(d.shift[0]), abs(d.shift[1])) <= params.reuse_shift_cells
 
-    A small move needs no new patch: the detection patch shifted circularly by the displacement
-    is that patch, bar the few wrapped-around cells the cosine window mutes; in the Fourier
-    domain the shift is a phase ramp, x_f = z_f * exp(2 pi i (k_y dy + k_x dx) / T).
+
+def _shifted_spectrum(d: _Detection, params: KCFParams) -> np.ndarray:
+    """The detection patch shifted circularly by the displacement: the patch at the new
+    centre, bar the few wrapped-around cells the cosine window mutes; in the Fourier domain the
+    shift is a phase ramp, x_f = z_f * exp(2 pi i (k_y dy + k_x dx) / T)."""
+    ky, kx = _frequencies(params.template_cells)
+    dy, dx = d.shift
+    return d.zf * np.exp(2j * np.pi * (ky * dy + kx * dx)).astype(np.complex64)
+
+
+@functools.cache
+def _frequencies(t: int) -> tuple[np.ndarray, np.ndarray]:
+    """Row and column frequencies of a T x T rfft2 spectrum, in cycles per cell."""
+    return np.fft.fftfreq(t)[:, None], np.fft.rfftfreq(t)[None, :]
+
+
+def _training_models(
+    params: KCFParams, spectra: list[np.ndarray], learners: list[_Detection]
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per learner, its training patch's masked spectrum and kernel autocorrelation k_f^{xx}.
+
+    All learners in one batch: numpy's einsum sums a lone patch's energy in another order than
+    a batch's, and the tracker's figures are kept bit for bit.
     """
-    t = params.template_cells
-    reuse = [
-        max(abs(d.shift[0]), abs(d.shift[1])) <= params.reuse_shift_cells
-        and abs(d.scale_change - 1.0) < 0.01
-        for d in learners
-    ]
-    fresh = [d.filter for d, r in zip(learners, reuse, strict=True) if not r]
-    if fresh:
-        xf_new, _ = _translation_spectra(pyramid, params, [(f.center, f.window) for f in fresh])
-        fresh_spectra = iter(xf_new)
-    ky = np.fft.fftfreq(t)[:, None]
-    kx = np.fft.rfftfreq(t)[None, :]
-    specs = []
-    for d, reused in zip(learners, reuse, strict=True):
-        if reused:
-            dy, dx = d.shift
-            ramp = np.exp(2j * np.pi * (ky * dy + kx * dx)).astype(np.complex64)
-            specs.append(d.zf * ramp)
-        else:
-            specs.append(next(fresh_spectra))
-    xf, energy = _masked(np.stack(specs), np.stack([d.filter.mask for d in learners]))
+    xf, energy = _masked(np.stack(spectra), np.stack([d.filter.mask for d in learners]))
     kf = gaussian_correlation(xf, xf, energy, energy, params.kernel_sigma)  # all at once
-    for d, spec, k in zip(learners, xf, kf, strict=True):
+    return list(zip(xf, kf, strict=True))
+
+
+def _shifted_models(
+    params: KCFParams, learners: list[_Detection]
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The training models of learners that all moved little, from their detection patches."""
+    return _training_models(params, [_shifted_spectrum(d, params) for d in learners], learners)
+
+
+def _learn_translation(
+    pyramid: Pyramid,
+    params: KCFParams,
+    learners: list[_Detection],
+    models: list[tuple[np.ndarray, np.ndarray]] | None,
+) -> None:
+    """Train on the patch centred on each target's new position and size: with `models` (made
+    from the shifted detection patches) as they are, else the shifted detection patch for a
+    small move at an unchanged size and a new patch for the others."""
+    if models is None:
+        reuse = [_small_move(d, params) and abs(d.scale_change - 1.0) < 0.01 for d in learners]
+        fresh = [d.filter for d, r in zip(learners, reuse, strict=True) if not r]
+        fresh_spectra = iter(())
+        if fresh:
+            windows = [(f.center, f.window) for f in fresh]
+            fresh_spectra = iter(_translation_spectra(pyramid, params, windows)[0])
+        specs = [
+            _shifted_spectrum(d, params) if r else next(fresh_spectra)
+            for d, r in zip(learners, reuse, strict=True)
+        ]
+        models = _training_models(params, specs, learners)
+    for d, (spec, k) in zip(learners, models, strict=True):
         f = d.filter
         f.learn(spec, k, params.learning_rate)
         # The usual response follows only frames the model learns from: weak frames (a target
@@ -422,9 +501,10 @@ def _detect(
     filter's best candidate; move the found filters, mark the others lost. Returns the found."""
     t = params.template_cells
     zf, z_energy = _translation_spectra(pyramid, params, windows)
-    xf = np.stack([f.xf for f in filters])[owners]
-    alphaf = np.stack([f.alphaf for f in filters])[owners]
-    x_energy = np.array([f.x_energy for f in filters], np.float32)[owners]
+    models = [filters[i] for i in owners]  # one per window
+    xf = np.stack([f.xf for f in models])
+    alphaf = np.stack([f.alphaf for f in models])
+    x_energy = np.array([f.x_energy for f in models], np.float32)
     kzf = gaussian_correlation(xf, zf, x_energy, z_energy, params.kernel_sigma)
     responses = fft.irfft2(kzf * alphaf, s=(t, t), axes=(1, 2))  # KCF eq. 22
     peaks, psrs, dys, dxs = analyse_responses(responses, params.psr_exclusion)
@@ -492,14 +572,15 @@ def _apart(found: list[TargetFilter]) -> list[TargetFilter]:
     target: the one with the weaker response is marked lost, so it re-detects its own target.
     """
     overlapping: set[int] = set()
+    boxes = [f.box for f in found]
     for a in range(len(found)):
         for b in range(a + 1, len(found)):
-            fa, fb = found[a], found[b]
-            iou = fa.box.iou(fb.box)
+            iou = boxes[a].iou(boxes[b])
             if iou <= 0:
                 continue
             overlapping.update((a, b))
             if iou > 0.5:
+                fa, fb = found[a], found[b]
                 weaker = fa if fa.confidence < fb.confidence else fb
                 weaker.lost, weaker.frames_lost = True, 1
     return [f for k, f in enumerate(found) if k not in overlapping]
