@@ -258,7 +258,12 @@ class McapFrameSource(SeekPoint):
         held: dict[int, tuple[Georeference | None, tuple[TruthTarget, ...] | None]] = {}
         start_ns = self.origin_ns + round(self._start * 1e9)
 
-        def frame(log_time: int, image: np.ndarray, geo, seen) -> Frame | None:
+        def frame(
+            log_time: int,
+            image: np.ndarray,
+            geo: Georeference | None,
+            seen: tuple[TruthTarget, ...] | None,
+        ) -> Frame | None:
             if log_time < start_ns:
                 return None  # decoded from the keyframe before the seek point
             f = Frame(

@@ -29,6 +29,8 @@ from replay.output_files import replacing
 from replay.palette import target_colour_unit
 
 if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
     from pipeline.mission import MissionResult
 
 # Drones in black and grey, apart from every target colour: the first is the paper's
@@ -225,7 +227,7 @@ def tracking_error_figure(
 # -- marks --------------------------------------------------------------------------------------
 
 
-def _track(ax, tid: int, en: np.ndarray, *, now: bool = False) -> None:
+def _track(ax: Axes, tid: int, en: np.ndarray, *, now: bool = False) -> None:
     """A target's track in its colour: start circle, id beside it, arrow at its end (or 'now')."""
     colour = target_colour_unit(tid)
     ax.plot(en[:, 0], en[:, 1], color=colour, lw=1.6, zorder=3, path_effects=OUTLINE)
@@ -243,7 +245,7 @@ def _track(ax, tid: int, en: np.ndarray, *, now: bool = False) -> None:
 
 
 def _flight(
-    ax, flight: Flight, style: tuple[str, str], ranks: Mapping[int, int], label_dy: float
+    ax: Axes, flight: Flight, style: tuple[str, str], ranks: Mapping[int, int], label_dy: float
 ) -> None:
     """A drone's path, its first planned intercepts and its catches labelled #k (below the
     catch for the first drone, above for the second, so two drones' labels do not overlap)."""
@@ -298,7 +300,7 @@ def _extent_points(tracks: Tracks, flights: Sequence[Flight]) -> np.ndarray:
     return np.concatenate(parts)
 
 
-def _frame_axes(ax, points: np.ndarray, title: str, fontsize: float = 10) -> None:
+def _frame_axes(ax: Axes, points: np.ndarray, title: str, fontsize: float = 10) -> None:
     lo, hi = points.min(axis=0), points.max(axis=0)
     pad = 0.06 * max(float((hi - lo).max()), 10.0)
     ax.set_xlim(lo[0] - pad, hi[0] + pad)
@@ -310,7 +312,7 @@ def _frame_axes(ax, points: np.ndarray, title: str, fontsize: float = 10) -> Non
     ax.grid(alpha=0.25)
 
 
-def _background(ax, frame: Frame | None, points: np.ndarray) -> None:
+def _background(ax: Axes, frame: Frame | None, points: np.ndarray) -> None:
     """The first frame under the figure when its georeference is a north-up overhead view."""
     if frame is None:
         return

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Callable
 
 from gcs.bench.report import print_table, write_json
 from gcs.cli.synth import scene_from_args
@@ -23,7 +24,7 @@ from replay.mcap_steps import live_steps
 from replay.synthetic import SyntheticScene
 
 
-def _timed(label: str, scene: SyntheticScene, run) -> list:
+def _timed(label: str, scene: SyntheticScene, run: Callable[[SyntheticScene], int]) -> list:
     t0, c0 = time.perf_counter(), time.process_time()
     frames = run(scene)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0

@@ -16,10 +16,17 @@ import collections
 import contextlib
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from gcs.bench.report import print_table, write_json
 from pipeline.errors import ConfigError, VehicleError
+
+if TYPE_CHECKING:
+    from gcs.link.mavsdk_vehicle import MavsdkVehicle
+    from pipeline.snapshot import Snapshot
+    from pipeline.types import Frame
 
 
 def run(args: argparse.Namespace) -> int:
@@ -58,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
 class _Links:
     """The link the soak flies through; after an aborted mission, a new one (reconnected)."""
 
-    def __init__(self, make) -> None:
+    def __init__(self, make: Callable[[], MavsdkVehicle]) -> None:
         self._make = make
         self.vehicle = make()
         self.vehicle.connect()
@@ -108,7 +115,12 @@ def _soak(args: argparse.Namespace, links: _Links) -> dict:
         engine = MissionEngine(config, observer=TruthObserver())
         polled = [time.monotonic()]
 
-        def on_step(_frame, snap, polled=polled, vehicle=vehicle) -> None:
+        def on_step(
+            _frame: Frame,
+            snap: Snapshot,
+            polled: list[float] = polled,
+            vehicle: MavsdkVehicle = vehicle,
+        ) -> None:
             # Gaps between setpoints streamed while the mission flies offboard (the stream is
             # off, by design, during take-off, landing and between missions).
             now = time.monotonic()

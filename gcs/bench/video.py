@@ -20,9 +20,11 @@ import itertools
 import statistics
 import tempfile
 import time
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
 import cv2
+import numpy as np
 
 from gcs.bench.report import print_table, write_json
 from gcs.replay_run import run_replay
@@ -42,14 +44,14 @@ from replay.video_source import VideoFrameSource
 from replay.video_stream import LiveVideoSource
 
 
-def _decode_rate(frames_of) -> tuple[int, float, float]:
+def _decode_rate(frames_of: Callable[[], Iterable[object]]) -> tuple[int, float, float]:
     """(frames, frames/s, CPU ms per frame over every thread: what a loaded machine blurs less)."""
     t0, c0 = time.perf_counter(), time.process_time()
     n = sum(1 for _ in frames_of())
     return n, n / (time.perf_counter() - t0), 1e3 * (time.process_time() - c0) / max(n, 1)
 
 
-def _opencv_frames(path: Path):
+def _opencv_frames(path: Path) -> Iterator[np.ndarray]:
     cap = cv2.VideoCapture(str(path))
     try:
         while True:

@@ -8,7 +8,7 @@ import logging
 import os
 import sys
 from collections.abc import Iterator
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from gcs.cli.options import (
     add_config_option,
@@ -97,7 +97,7 @@ def _finished(app: ConsoleApp) -> int:
     return app.return_code or 0
 
 
-def console_app(args: argparse.Namespace, started: Launch, **kwargs) -> ConsoleApp:
+def console_app(args: argparse.Namespace, started: Launch, **kwargs: Any) -> ConsoleApp:
     """The app on `started`'s session, its video drawn as --graphics asks.
 
     The terminal is asked what it supports here, before the app owns it."""
@@ -179,7 +179,7 @@ def live_session(args: argparse.Namespace, started: Launch) -> Iterator[LiveView
         yield live
 
 
-def run_app(args: argparse.Namespace, started: Launch, **kwargs) -> int:
+def run_app(args: argparse.Namespace, started: Launch, **kwargs: Any) -> int:
     """Run the console app, with its live view when asked. The exit code: 128 + the signal's
     number when a stop signal ended it."""
     debug = getattr(args, "debug", False)  # the root parser's --debug

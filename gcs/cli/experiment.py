@@ -18,6 +18,8 @@ from replay.output_files import check_outputs
 from replay.scenario import load_scenario
 
 if TYPE_CHECKING:
+    import numpy as np
+
     from gcs.experiments import MethodStats, WindowResult
     from pipeline.mission import MissionResult
     from replay.synthetic import SyntheticScene
@@ -304,7 +306,7 @@ def _draw(
     return [png, orders_png]
 
 
-def _moments(results: dict[str, MissionResult], times, panels: int = 4) -> list[float]:
+def _moments(results: dict[str, MissionResult], times: np.ndarray, panels: int = 4) -> list[float]:
     """The panels' times: the first plan, then moments the experimental drone changed its order
     (the paper's frames 50, 70 and 90 were such), spread over the flight, at most `panels`."""
     changes = [f for f, _ in _order_changes(results["predictive"])]

@@ -15,6 +15,7 @@ import argparse
 import json
 import math
 import sys
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 from gcs.cli.options import (
@@ -177,7 +178,7 @@ def _vehicle(args: argparse.Namespace, sim: SimProcess | None) -> Vehicle:
 class _Progress:
     """Prints engine events, vehicle messages and a progress line every 5 s of scene time."""
 
-    def __init__(self, say, vehicle: Vehicle) -> None:
+    def __init__(self, say: Callable[[str], None], vehicle: Vehicle) -> None:
         self._say = say
         self._vehicle = vehicle
         self._next = 0.0

@@ -8,6 +8,7 @@ home. The view zooms to fit everything with a margin and draws a grid at a round
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from textual.geometry import Size
@@ -108,7 +109,7 @@ class MapPane(Widget):
 
     DEFAULT_CSS = "MapPane { border: round $primary; border-title-align: left; }"
 
-    def __init__(self, **kwargs) -> None:
+    def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self.view: SessionView | None = None
         self._strips: list[Strip] = []

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from rich.table import Table
 from rich.text import Text
@@ -105,7 +106,7 @@ class PlanPane(Static):
     DEFAULT_CSS = "PlanPane { border: round $primary; height: auto; }"
     STEADY_S = 2.0
 
-    def __init__(self, **kwargs) -> None:
+    def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self._shown: tuple[int, ...] = ()
         self._next: tuple[tuple[int, ...], float] = ((), 0.0)
@@ -132,7 +133,7 @@ class PlanPane(Static):
         grid.add_row("last", replan_words(snap.last_replan))
         self.update(grid, layout=False)  # fixed size: no relayout of the screen
 
-    def _steady(self, order: tuple[int, ...], mission: MissionState, now: float):
+    def _steady(self, order: tuple[int, ...], mission: MissionState, now: float) -> tuple[int, ...]:
         if mission not in (MissionState.IDLE, MissionState.HELD) or set(order) != set(self._shown):
             self._shown, self._next = order, (order, now)
         elif order != self._shown:

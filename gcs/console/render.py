@@ -81,13 +81,17 @@ class Canvas:
     def line(self, points: np.ndarray, colour: Rgb, closed: bool = False) -> None:
         polyline(self.pixels, points, colour, closed)
 
-    def rect(self, x: float, y: float, w: float, h: float, colour: Rgb, dashed: bool = False):
+    def rect(
+        self, x: float, y: float, w: float, h: float, colour: Rgb, dashed: bool = False
+    ) -> None:
         rect(self.pixels, (x, y, x + w, y + h), colour, dashed=dashed)
 
     def cross(self, x: float, y: float, colour: Rgb, r: int = 2) -> None:
         cross(self.pixels, x, y, colour, r)
 
-    def ellipse(self, x: float, y: float, ax: float, ay: float, angle_deg: float, colour: Rgb):
+    def ellipse(
+        self, x: float, y: float, ax: float, ay: float, angle_deg: float, colour: Rgb
+    ) -> None:
         if not (np.isfinite([x, y, ax, ay, angle_deg]).all() and max(ax, ay) < 1e4):
             return
         axes = (max(1, round(ax)), max(1, round(ay)))

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import time
 from functools import partial
-from typing import TYPE_CHECKING, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from PIL import Image as PILImage
@@ -114,7 +114,7 @@ class VideoPane(Widget, can_focus=True):
             super().__init__()
             self.box = box
 
-    def __init__(self, graphics: str = "cells", max_hz: float = 15.0, **kwargs) -> None:
+    def __init__(self, graphics: str = "cells", max_hz: float = 15.0, **kwargs: Any) -> None:
         """`graphics`: "cells", "kitty" or "sixel"; `max_hz`: pictures a second at most."""
         super().__init__(**kwargs)
         self.graphics = graphics

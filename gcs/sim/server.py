@@ -367,13 +367,13 @@ class SimVehicle:
 
     # ---- MAVLink in (MAVSDK callback threads) -----------------------------------------------
 
-    def on_any_command(self, msg: MavlinkMessage, _user=None) -> None:
+    def on_any_command(self, msg: MavlinkMessage, _user: object = None) -> None:
         """A command nobody here handles is acked UNSUPPORTED, so its sender need not retry."""
         cmd = int(json.loads(msg.fields_json)["command"])
         if cmd not in HANDLED_COMMANDS:
             self._send("COMMAND_ACK", msg, unsupported_ack(cmd, msg.system_id, msg.component_id))
 
-    def on_command(self, msg: MavlinkMessage, _user=None) -> None:
+    def on_command(self, msg: MavlinkMessage, _user: object = None) -> None:
         f = json.loads(msg.fields_json)
         cmd = int(f["command"])
         with self._lock:
@@ -437,7 +437,7 @@ class SimVehicle:
                 self.autopilot.takeoff_alt = rel
         return self.autopilot.takeoff()
 
-    def on_setpoint(self, msg: MavlinkMessage, _user=None) -> None:
+    def on_setpoint(self, msg: MavlinkMessage, _user: object = None) -> None:
         try:
             sp = decode_setpoint(msg.message_name, json.loads(msg.fields_json), self.frame)
         except BadMessageError as exc:
