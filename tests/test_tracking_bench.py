@@ -102,3 +102,25 @@ def test_half_resolution_halves_frames_and_boxes(tmp_path: Path) -> None:
 def test_bench_says_when_a_given_sequence_folder_is_missing(tmp_path: Path, capsys) -> None:
     assert main(["bench", "tracking", "--sequences", str(tmp_path / "none")]) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_two_tracker_workers_give_the_same_figures_and_zero_is_refused(
+    tmp_path: Path, capsys
+) -> None:
+    _sequence(tmp_path / "seqs" / "slide")
+    runs = []
+    for workers in ("1", "2"):
+        out = tmp_path / f"w{workers}.json"
+        args = ["bench", "tracking", "--data", str(tmp_path / "seqs"), "--scenario", "none"]
+        args += ["--multi-frames", "0", "--workers", workers, "--json", str(out)]
+        assert main(args) == 0
+        figures = json.loads(out.read_text())
+        assert figures["workers"] == int(workers)
+        runs.append(figures["sequences"]["slide"][OURS])
+    timing = {"updates_per_s", "cpu_ms_per_update"}
+    assert {k: v for k, v in runs[0].items() if k not in timing} == {
+        k: v for k, v in runs[1].items() if k not in timing
+    }
+    capsys.readouterr()
+    assert main(["bench", "tracking", "--data", str(tmp_path / "seqs"), "--workers", "0"]) == 2
+    assert "workers" in capsys.readouterr().err

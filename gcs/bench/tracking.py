@@ -40,7 +40,7 @@ from scipy.stats import rankdata
 from gcs.bench.reference import SEQUENCES, present
 from gcs.bench.report import print_table, write_json
 from pipeline.errors import SourceError
-from pipeline.kcf import KCFTracker
+from pipeline.kcf import KCFParams, KCFTracker
 from pipeline.tracking import MultiTargetTracker
 from pipeline.types import Box
 from replay.output_files import write_text
@@ -401,7 +401,11 @@ def _visible_truth(truth: Sequence | None, k: int) -> Box | None:
 
 
 def multi_target_row(
-    peers: dict[str, Callable[[], Tracker]], targets: int, frames: int, seed: int
+    peers: dict[str, Callable[[], Tracker]],
+    targets: int,
+    frames: int,
+    seed: int,
+    params: KCFParams | None = None,
 ) -> dict[str, dict[str, float]]:
     """ms per frame for `targets` targets at 640x480: MultiTargetTracker vs separate OpenCV KCFs."""
     from replay.scenario import load_scenario
@@ -414,7 +418,7 @@ def multi_target_row(
     starts = [t.box for t in first.truth or ()]
     results: dict[str, dict[str, float]] = {}
 
-    multi = MultiTargetTracker()
+    multi = MultiTargetTracker(params)
     ids = [multi.add(first.image, box) for box in starts]
     watch, hits, scored = Stopwatch(), 0, 0
     for f in rendered[1:]:
@@ -533,7 +537,8 @@ def run(args: argparse.Namespace) -> int:
     peers, note = opencv_peers()
     if note:
         print(note)
-    makers: dict[str, Callable[[], Tracker]] = {OURS: KCFTracker, **peers}
+    params = KCFParams(workers=args.workers)
+    makers: dict[str, Callable[[], Tracker]] = {OURS: lambda: KCFTracker(params), **peers}
     cache = PeerCache(args.peer_cache) if args.peer_cache else None
     scenarios = args.scenarios or ["paper-single", "crossing"]
     scenarios = [s for s in scenarios if s != "none"]
@@ -580,6 +585,7 @@ def run(args: argparse.Namespace) -> int:
     )
     figures: dict[str, object] = {
         "half_res": args.half_res,
+        "workers": args.workers,
         "sequences": {
             s: {n: asdict(sc) for n, sc in scores.items()} for s, scores in rows_by_seq.items()
         },
@@ -594,7 +600,7 @@ def run(args: argparse.Namespace) -> int:
     figures["updates_per_s_by_size"] = speed
 
     if args.multi_frames > 0:
-        multi = multi_target_row(peers, args.targets, args.multi_frames, args.seed)
+        multi = multi_target_row(peers, args.targets, args.multi_frames, args.seed, params)
         print_table(
             f"Multi-target: {args.targets} targets, 640x480 synthetic, {args.multi_frames} frames",
             ["tracker", "ms/frame", "CPU ms/frame", "P@20"],

@@ -110,6 +110,13 @@ def _tracking(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         help="keep the peers' runs in this folder and reuse them (for tuning; report runs "
         "without it)",
     )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="threads of the project's tracker (KCFParams.workers; the same boxes with any "
+        "number, 2 pays only where a core is free)",
+    )
     add_json_option(parser)
     return parser
 
