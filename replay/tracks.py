@@ -261,12 +261,13 @@ def _read_mot(path: Path, frame_base: int | None) -> dict[int, _Rows]:
         base = 0 if min(int(t.frames[0]) for t in tracks.values()) == 0 else 1
     out: dict[int, _Rows] = {}
     for tid, t in tracks.items():
-        rows = {
-            int(f) - base: (*map(float, b), True) for f, b in zip(t.frames, t.boxes, strict=True)
-        }
+        rows: dict[int, tuple[float, float, float, float, bool]] = {}
+        for f, b in zip(t.frames, t.boxes, strict=True):
+            x, y, w, h = (float(v) for v in b)
+            rows[int(f) - base] = (x, y, w, h, True)
         if min(rows) < 0:
             raise SourceError(f"{path}: frame numbers below the {base}-based first frame")
-        out[tid] = (rows, "", (tid,))  # type: ignore[assignment]
+        out[tid] = (rows, "", (tid,))
     return out
 
 

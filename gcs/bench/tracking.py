@@ -31,7 +31,7 @@ import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Protocol
+from typing import Any, Protocol
 
 import cv2
 import numpy as np
@@ -123,19 +123,19 @@ class _OpenCVTracker:
     """An OpenCV tracker behind the common interface: integer boxes in, float boxes out; its
     found/lost flag is its confidence (it reports nothing finer)."""
 
-    def __init__(self, create: Callable[[], object]) -> None:
-        self._tracker = create()
+    def __init__(self, create: Callable[[], Any]) -> None:
+        self._tracker = create()  # cv2.TrackerKCF or TrackerCSRT: their stubs share no type
         self._box = (0.0, 0.0, 0.0, 0.0)
         self.confidence = 1.0
 
     def init(self, image: np.ndarray, box: tuple[float, float, float, float]) -> None:
         x, y, w, h = box
         self._box = box
-        self._tracker.init(image, (round(x), round(y), max(round(w), 1), max(round(h), 1)))  # type: ignore[attr-defined]
+        self._tracker.init(image, (round(x), round(y), max(round(w), 1), max(round(h), 1)))
 
     def update(self, image: np.ndarray) -> tuple[bool, Sequence[float]]:
         try:
-            ok, box = self._tracker.update(image)  # type: ignore[attr-defined]
+            ok, box = self._tracker.update(image)
         except cv2.error:
             ok = False
         if ok:
