@@ -26,6 +26,7 @@ from pipeline.stop_request import StopRequest
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 GRACE_S = 2.0  # how long a loop has to see a stop request before it is interrupted between steps
+FORCING_THREAD = "uavgcs-stop-forcing"  # the thread that interrupts a loop past the grace
 
 
 class Interrupted(KeyboardInterrupt):
@@ -95,7 +96,10 @@ def stop_requested(command: str, grace_s: float = GRACE_S) -> Iterator[StopReque
         if not stop.requested:
             stop.request(name)
             threading.Thread(
-                target=_force, args=(stop, signum, grace_s, ended, sending), daemon=True
+                target=_force,
+                args=(stop, signum, grace_s, ended, sending),
+                name=FORCING_THREAD,
+                daemon=True,
             ).start()
         elif not (stop.acknowledged or stop.stepping or raised):
             raised.append(signum)

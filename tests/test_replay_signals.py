@@ -26,7 +26,7 @@ from mcap_recordings import small_scene, wait_for_recorded_seconds
 from shared_data import shared_path
 from waits import wait_until
 
-from gcs.interrupt import Interrupted, stop_requested
+from gcs.interrupt import FORCING_THREAD, Interrupted, stop_requested
 from replay.mcap_writer import record_frames
 from replay.output_files import partial_path
 
@@ -139,7 +139,9 @@ def test_a_step_under_way_is_never_cut() -> None:
                 time.sleep(1.0)  # well past the grace; the sleep resumes after each signal
             finished.append(step)
         assert stop.acknowledged
-        time.sleep(0.6)  # the forcing thread had its chances: it must have let go
+        # the forcing thread lets go (and, until it has, must not interrupt the acknowledged loop)
+        forcing = lambda: any(t.name == FORCING_THREAD for t in threading.enumerate())  # noqa: E731
+        assert wait_until(lambda: not forcing(), 5)
     assert finished == [0, 1]
     assert stop.reason == "SIGINT"
 
