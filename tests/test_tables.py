@@ -48,3 +48,20 @@ def test_the_replay_batch_summary_explains_its_columns_with_one_precision_each()
             line.startswith("- **") and column in line.split("**")[1].split(" / ")
             for line in text.splitlines()
         ), column
+
+
+def test_a_long_writer_shows_a_bar_on_a_terminal_and_nothing_in_a_pipe() -> None:
+    import io
+
+    from rich.console import Console
+
+    from gcs.cli.progress import with_bar
+
+    piped = io.StringIO()
+    assert list(with_bar(range(5), 5, "synth: frames", Console(file=piped))) == [0, 1, 2, 3, 4]
+    assert piped.getvalue() == ""
+    terminal = io.StringIO()
+    shown = Console(file=terminal, force_terminal=True, width=80)
+    assert list(with_bar(range(5), 5, "synth: frames", shown)) == [0, 1, 2, 3, 4]
+    assert "synth: frames" in terminal.getvalue()
+    assert "5/5" in terminal.getvalue()

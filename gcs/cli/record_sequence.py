@@ -14,6 +14,7 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from gcs.cli.progress import with_bar
 from gcs.interrupt import exit_code, stop_requested
 from pipeline.errors import ConfigError, GcsError
 from replay.output_files import check_outputs
@@ -111,7 +112,8 @@ def run(args: argparse.Namespace) -> int:
         recorder = MissionRecorder(args.out, meta, video=args.video)
         try:
             with recorder:
-                for frame in stop.steps(seq.frames(args.fps, georef)):
+                frames = with_bar(seq.frames(args.fps, georef), limit, "record-sequence: frames")
+                for frame in stop.steps(frames):
                     if frame.index >= limit:
                         break
                     path = seq.paths[frame.index]

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from gcs import __version__
+from gcs.cli.progress import with_bar
 from pipeline.errors import ConfigError
 from replay.output_files import check_outputs, write_bytes
 from replay.scenario import ScenarioSpec, load_scenario, scenario_names
@@ -87,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigError(f"cannot encode the preview image {args.preview}")
         write_bytes(args.preview, image.tobytes())
     write = record_frames if recording else write_frame_dir
-    n = write(scene, args.out, meta)
+    n = write(with_bar(scene, len(scene), "synth: frames"), args.out, meta)
     spec = scene.spec
     print(
         f"synth: {spec.name} seed {scene.seed}: {n} frames {spec.width}x{spec.height} "
