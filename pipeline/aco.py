@@ -18,7 +18,9 @@ The same colony runs on a static distance matrix (`solve_tsp`) and on moving tar
 
 from __future__ import annotations
 
+import itertools
 import math
+import os
 import threading
 import time
 from dataclasses import dataclass, replace
@@ -256,6 +258,56 @@ class ColonyResult:
     elapsed_s: float
 
 
+class _Alarm:
+    """One thread that sets each colony's stop flag at its deadline (`arm`), for every colony in
+    the process. A `threading.Timer` per plan started a thread each time, and `Thread.start`
+    waits until the new thread runs: milliseconds on a busy machine, on every re-plan."""
+
+    def __init__(self) -> None:
+        self._due: dict[int, tuple[float, np.ndarray]] = {}  # token -> (deadline, flag)
+        self._tokens = itertools.count()
+        self._wake = threading.Condition()
+        self._thread: threading.Thread | None = None
+
+    def arm(self, seconds: float, flag: np.ndarray) -> int:
+        """Set `flag[0]` `seconds` from now, unless disarmed first; returns the token."""
+        with self._wake:
+            token = next(self._tokens)
+            self._due[token] = (time.perf_counter() + seconds, flag)
+            if self._thread is None or not self._thread.is_alive():
+                self._thread = threading.Thread(target=self._run, name="colony-alarm", daemon=True)
+                self._thread.start()
+            self._wake.notify()
+        return token
+
+    def disarm(self, token: int) -> None:
+        with self._wake:
+            self._due.pop(token, None)
+
+    def _run(self) -> None:
+        with self._wake:
+            while True:
+                now = time.perf_counter()
+                for token, (deadline, flag) in list(self._due.items()):
+                    if deadline <= now:
+                        flag[0] = True
+                        del self._due[token]
+                soonest = min((d for d, _ in self._due.values()), default=None)
+                self._wake.wait(None if soonest is None else soonest - now)
+
+
+_ALARM = _Alarm()
+
+
+def _fresh_alarm() -> None:
+    """A forked child has no alarm thread, and may hold the parent's lock: it gets its own."""
+    global _ALARM
+    _ALARM = _Alarm()
+
+
+os.register_at_fork(after_in_child=_fresh_alarm)
+
+
 def _run(
     problem: _Static | _Moving,
     params: ACOParams,
@@ -269,7 +321,7 @@ def _run(
 ) -> ColonyResult:
     """The colony loop: ants, blending, eq. 9 update with bounds, adaptive rho, restarts.
 
-    A `time_limit` holds inside an iteration too: a timer sets `problem.stop`, which the moving
+    A `time_limit` holds inside an iteration too: an alarm sets `problem.stop`, which the moving
     kernels poll (they release the GIL for it), so a colony over many targets, whose one iteration
     can take seconds, hands back its best tour so far (at worst the greedy one) on time. Without
     a time limit nothing is timed: an iteration budget gives the same tour on every machine.
@@ -277,11 +329,7 @@ def _run(
     t_start = time.perf_counter()
     stop = problem.stop
     stop[0] = False
-    alarm = None
-    if time_limit is not None:
-        alarm = threading.Timer(time_limit, stop.fill, args=(True,))
-        alarm.daemon = True
-        alarm.start()
+    alarm = _ALARM.arm(time_limit, stop) if time_limit is not None else None
     n, p = problem.n, params
     m = min(p.ants, n)
     rng = np.random.default_rng(seed)
@@ -368,7 +416,7 @@ def _run(
         else:
             np.maximum(tau, 1e-12 * tau0, out=tau)
     if alarm is not None:
-        alarm.cancel()
+        _ALARM.disarm(alarm)
     return ColonyResult(best, best_cost, tau, it, time.perf_counter() - t_start)
 
 

@@ -36,10 +36,10 @@ from pipeline.motion import Motion, pack
 TargetForecast = tuple[int, Motion] | tuple[int, np.ndarray, np.ndarray]
 # The most targets one mission tracks and plans at once. A re-plan's budget holds for the colony
 # (it is stopped inside an iteration), but building the problem and the greedy tour it starts
-# from are O(n^2) and run whatever the budget: 9 ms of CPU at 100 targets, 12 at 150, 21 at 300
-# (`uavgcs bench planning --sizes ... --time-limit 0.0001`, see the README). At 100 that floor is
-# a fifth of the default 50 ms budget, so a re-plan ends within a few ms of its budget; the
-# engine refuses the next target, in one line, rather than plan late.
+# from are O(n^2) and run whatever the budget: 7.6 ms of CPU at 100 targets, 12.9 at 150, 21 at
+# 200, 32.8 at 300 (`uavgcs bench planning --skip-tsplib --sizes 50,100,150,200,300 --time-limit
+# 0.0001`, see the README). At 100 that floor is a sixth of the default 50 ms budget, so the
+# colony has the rest; the engine refuses the next target, in one line, rather than plan late.
 MAX_TARGETS = 100
 # Fewer ants and shorter neighbour lists than on TSPLIB: every intercept-cost move is flown out,
 # and live re-planning needs milliseconds, not seconds.
