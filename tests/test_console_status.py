@@ -6,6 +6,7 @@ Pilot tests drive the real app; snapshots lock the screens at 80x24 and 120x40.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import threading
 
 import pytest
@@ -14,7 +15,7 @@ from textual.widgets import Footer
 from gcs.console.app import ConsoleApp
 from gcs.console.feed import SceneFeed
 from gcs.console.panels import PlanPane, StatusLine, replan_words
-from gcs.console.status import mission_status
+from gcs.console.status import MissionStatus, mission_status
 from gcs.console.vehicles import KinematicLink
 from pipeline.engine import MissionState, ReturnHome, StartMission
 from pipeline.snapshot import Replan
@@ -71,6 +72,18 @@ def test_the_header_says_taking_off_while_the_drone_climbs_then_the_engines_stat
         if session.latest().snapshot.mission is MissionState.ACTIVE:
             break
     assert mission_status(session.latest()).label == "ACTIVE"
+
+
+def test_idle_in_the_air_says_so() -> None:
+    """A drone that took off but has no mission (t, or a start that did not follow) is IDLE in
+    the air, not plain IDLE as on the ground."""
+    session = make_session("paper-multi", truth=True, playing=True, mark_truth=True)
+    session.tick()
+    view = session.latest()
+    assert mission_status(view) == MissionStatus("IDLE", "cyan", "")
+    flying = dataclasses.replace(view.snapshot.telemetry, in_air=True, altitude=12.0)
+    view = dataclasses.replace(view, snapshot=dataclasses.replace(view.snapshot, telemetry=flying))
+    assert mission_status(view).detail == "in the air, 12.0 m: s starts"
 
 
 def _ended_early_session():

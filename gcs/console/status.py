@@ -49,6 +49,8 @@ def mission_status(view: SessionView) -> MissionStatus:
         if visited < total:
             return MissionStatus("LANDED", EARLY, early + why)
         return MissionStatus("COMPLETE", STYLE[mission], f"all {total} visited, landed")
+    if mission is MissionState.IDLE and tel.in_air:  # a take-off without a start (or it failed)
+        return MissionStatus("IDLE", STYLE[mission], f"in the air, {tel.altitude:.1f} m: s starts")
     if mission is MissionState.RETURNING and visited < total:
         return MissionStatus("RETURNING", STYLE[mission], f"early: {visited} of {total}{why}")
     return MissionStatus(mission.value.upper(), STYLE.get(mission, ""))
