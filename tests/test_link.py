@@ -228,6 +228,21 @@ def test_an_outage_during_the_take_off_waits_for_the_link(tmp_path: Path) -> Non
         assert v.control is ControlMode.OFFBOARD
 
 
+def test_a_landing_ordered_in_an_outage_waits_for_the_link_and_lands(tmp_path: Path) -> None:
+    """The engine's LAND falls in an outage (its sends and acks are lost): it is sent again once
+    the link is back, within the link-lost policy, instead of failing the mission."""
+    with (
+        running_sim(tmp_path, "--outage", "5:10", time_scale=2.0) as sim,
+        link_to(sim, ready_timeout_s=3.0) as v,
+    ):
+        v.start(5.0)
+        assert v.wait_for(lambda t: not t.link_ok, 15) is not None  # the outage began
+        v.command(Command(CommandKind.LAND))  # returns once LAND is acked after the outage
+        assert v.link_ok
+        assert v.wait_for(lambda t: not t.in_air, 20) is not None
+        assert not [e for e in v.events() if "refused" in e]
+
+
 def test_a_link_lost_for_good_during_the_take_off_is_an_error_saying_when(tmp_path: Path) -> None:
     with (
         running_sim(tmp_path, "--outage", "1:60", time_scale=2.0) as sim,

@@ -28,6 +28,7 @@ import threading
 import time
 from collections.abc import Callable, Coroutine
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any, TypeVar
 
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
@@ -231,7 +232,7 @@ class MavsdkVehicle:
         only the operator's, on a vehicle that was already down, is told the vehicle's refusal."""
         was_flying = self.telemetry().in_air
         try:
-            self._run(self._action("land", lambda a: a.land()), self.config.ready_timeout_s)
+            self._run(self._land(), self.config.ready_timeout_s + self.config.link_lost_abort_s)
         except VehicleError:
             now = self.telemetry()
             obeyed = not now.in_air or now.flight_mode.upper() in ("LAND", "LANDING")
@@ -239,6 +240,33 @@ class MavsdkVehicle:
                 raise
             where = "landing" if now.in_air else "on the ground"
             self._event(f"land refused but the vehicle is already {where}")
+
+    async def _land(self) -> None:
+        """Send LAND until the vehicle acks it or is seen landing. A TIMEOUT in an outage is the
+        outage's: wait for the link (up to `link_lost_abort_s`, as a take-off does) and send it
+        again. Three TIMEOUTs with the link up are a refusal."""
+        if self._mavsdk is None:
+            raise VehicleError("land: not connected to a vehicle")
+        timeouts = 0
+        while True:
+            sent = time.monotonic()
+            try:
+                await self._action_p.land()
+                return
+            except MavsdkError as exc:
+                if _reason(exc) != "TIMEOUT":
+                    raise VehicleError(f"land refused by the vehicle: {_reason(exc)}") from None
+            with self._lock:
+                heard = time.monotonic() - self._telemetry.raw.heard < 0.5
+            if heard and self._watch.ok:
+                timeouts += 1
+                if timeouts >= 3:
+                    raise VehicleError("land refused by the vehicle: TIMEOUT")
+            await self._until(partial(_heard_after, sent + 0.5), "answer after the outage")
+            with self._lock:
+                r = self._telemetry.raw
+                if r.mode in ("LAND", "LANDING") or not r.in_air:
+                    return  # obeyed, its ack lost
 
     def _take_back(self) -> None:
         """From an autopilot action back to link control: offboard if flying, else take off."""
@@ -707,6 +735,10 @@ class MavsdkVehicle:
     def _event(self, text: str) -> None:
         with self._lock:
             self._events.append(text)
+
+
+def _heard_after(t: float, r: RawTelemetry) -> bool:
+    return r.heard > t
 
 
 def _reason(exc: BaseException) -> str:
