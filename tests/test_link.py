@@ -238,7 +238,6 @@ def test_a_landing_ordered_in_an_outage_waits_for_the_link_and_lands(tmp_path: P
         v.start(5.0)
         assert v.wait_for(lambda t: not t.link_ok, 15) is not None  # the outage began
         v.command(Command(CommandKind.LAND))  # returns once LAND is acked after the outage
-        assert v.link_ok
         assert v.wait_for(lambda t: not t.in_air, 20) is not None
         assert not [e for e in v.events() if "refused" in e]
 

@@ -14,7 +14,10 @@ from __future__ import annotations
 import argparse
 import collections
 import contextlib
+import gc
+import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -148,7 +151,8 @@ def _soak(args: argparse.Namespace, links: _Links) -> dict:
             record["events"] = vehicle.events()
             links.replace()
         record["wall_s"] = time.monotonic() - started
-        record["rss_mb"] = _rss_mb()  # after each mission: where memory grows
+        record["rss_mb"] = _rss_mb()  # after each mission: where memory grows ...
+        record |= _holdings()  # ... and what this process holds then
         record.setdefault("events", vehicle.events())
         missions.append(record)
     minutes = (time.monotonic() - t0) / 60.0
@@ -181,6 +185,22 @@ def _short(why: str) -> str:
     """A reason without its numbers and times, so like aborts count together."""
     head = why.split(":")[0]
     return head[:80]
+
+
+def _holdings() -> dict:
+    """What could pile up mission after mission: Python objects (after a collection), memory
+    Python allocated, threads, open files and child processes (MAVSDK servers)."""
+    gc.collect()
+    me = Path("/proc/self")
+    kids = sum(len((task / "children").read_text().split()) for task in (me / "task").iterdir())
+    return {
+        "py_objects": len(gc.get_objects()),
+        "py_blocks": sys.getallocatedblocks(),
+        "threads": threading.active_count(),
+        "os_threads": len(list((me / "task").iterdir())),
+        "open_files": len(list((me / "fd").iterdir())),
+        "child_processes": kids,
+    }
 
 
 def _rss_mb() -> float:
