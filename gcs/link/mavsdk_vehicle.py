@@ -51,6 +51,7 @@ from pipeline.types import Command, CommandKind, HomePoint, Telemetry
 
 _STOPS = (CommandKind.HOLD, CommandKind.LAND)  # commands the stream flies as a hold in place
 _AUTOPILOT_OVERRIDES = (Override.RETURN, Override.LAND, Override.ABORT)
+_SENDS_IN_FLIGHT = 3  # setpoint sends waiting on the MAVSDK server at once, at most
 T = TypeVar("T")
 
 
@@ -101,6 +102,7 @@ class MavsdkVehicle:
         self._bridge = LoopThread("mavsdk-link")
         self._mavsdk: Mavsdk | None = None
         self._tasks: list[asyncio.Future] = []
+        self._sends: set[asyncio.Future] = set()  # the stream's setpoint sends in flight
         self._wake: asyncio.Event | None = None
         self._unroute_log = route_mavsdk_log(self._event)  # MAVSDK's warnings, once each
 
@@ -415,6 +417,7 @@ class MavsdkVehicle:
     async def _shutdown(self) -> None:
         if self._recovery is not None:
             self._tasks.append(self._recovery)
+        self._tasks += self._sends
         for task in self._tasks:
             task.cancel()
         # A task inside a MAVSDK call may not see the cancel at once; give them a second, not more,
@@ -541,6 +544,9 @@ class MavsdkVehicle:
         self._event(f"{why}: flying with goto_location instead")
 
     async def _control_loop(self) -> None:
+        """The setpoint stream at `setpoint_hz`, on its own timer. Each setpoint goes out in a
+        task of its own: a send waiting on a slow MAVSDK server (0.2-0.3 s measured on a loaded
+        machine) does not hold back the next tick's; at most `_SENDS_IN_FLIGHT` wait at once."""
         period = 1.0 / self.config.setpoint_hz
         assert self._wake is not None
         due = time.monotonic()
@@ -548,24 +554,28 @@ class MavsdkVehicle:
             self._watch_link()
             mode = self._state.mode
             raw = self._telemetry.raw
-            try:
-                if not (raw.armed and raw.in_air):
-                    pass  # nothing to steer: never stream to a landed or disarmed vehicle
-                elif mode is ControlMode.OFFBOARD or (
-                    mode is ControlMode.IDLE and self._state.flying
-                ):
-                    await self._send_setpoint()
-                elif mode is ControlMode.GOTO:
-                    await self._send_goto()
-            except MavsdkError as exc:
-                # A send lost in an outage is the link's, not a refusal: the next tick sends again.
-                if self._watch.ok or _reason(exc) != "TIMEOUT":
-                    self._fail(f"setpoint refused by the vehicle: {_reason(exc)}")
+            if not (raw.armed and raw.in_air):
+                pass  # nothing to steer: never stream to a landed or disarmed vehicle
+            elif mode is ControlMode.OFFBOARD or (mode is ControlMode.IDLE and self._state.flying):
+                if len(self._sends) < _SENDS_IN_FLIGHT:
+                    send = asyncio.ensure_future(self._stream(self._send_setpoint()))
+                    self._sends.add(send)
+                    send.add_done_callback(self._sends.discard)
+            elif mode is ControlMode.GOTO:
+                await self._stream(self._send_goto())  # a command with its ack: one at a time
             self._wake.clear()
             # A fixed rate (not period after each send), catching up at most one tick.
             due = max(due + period, time.monotonic())
             with contextlib.suppress(TimeoutError):
                 await asyncio.wait_for(self._wake.wait(), due - time.monotonic())
+
+    async def _stream(self, send: Coroutine[Any, Any, None]) -> None:
+        try:
+            await send
+        except MavsdkError as exc:
+            # A send lost in an outage is the link's, not a refusal: the next tick sends again.
+            if self._watch.ok or _reason(exc) != "TIMEOUT":
+                self._fail(f"setpoint refused by the vehicle: {_reason(exc)}")
 
     def _current_setpoint(self) -> Setpoint:
         with self._lock:
