@@ -14,7 +14,7 @@ import math
 import operator
 from collections.abc import Iterator
 from dataclasses import dataclass
-from functools import cached_property, lru_cache
+from functools import cached_property
 
 import cv2
 import numpy as np
@@ -79,6 +79,10 @@ class SyntheticScene:
             2 * math.pi * self.times / spec.illumination_period_s
         )
         self._noise_index = self._rng_noise.integers(0, _NOISE_BANK, size=n)
+        # This scene's georeferences by crop (drift is slow: few distinct). Kept by the scene, not
+        # in a class-wide cache, which would hold the last scenes (terrain and noise bank, ~13 MB
+        # each) alive after their missions.
+        self._georefs: dict[tuple[int, int], Georeference] = {}
 
     def __len__(self) -> int:
         return self.spec.frame_count
@@ -92,10 +96,14 @@ class SyntheticScene:
         """Frame i's pixel -> ground map: the home point's pixel moves against the camera drift."""
         return self._georef_at(int(self._crop[i, 0]), int(self._crop[i, 1]))
 
-    @lru_cache(maxsize=4)  # noqa: B019 - the scene lives as long as its frames; drift is slow
     def _georef_at(self, cx: int, cy: int) -> Georeference:
-        hx, hy = self.spec.home_px
-        return Georeference.overhead(self.spec.metres_per_pixel, (hx - cx, hy - cy), self.home)
+        georef = self._georefs.get((cx, cy))
+        if georef is None:
+            hx, hy = self.spec.home_px
+            s = self.spec.metres_per_pixel
+            georef = Georeference.overhead(s, (hx - cx, hy - cy), self.home)
+            self._georefs[(cx, cy)] = georef
+        return georef
 
     def _ground_to_frame_px(self, i: int, ground: np.ndarray) -> np.ndarray:
         s, (hx, hy) = self.spec.metres_per_pixel, self.spec.home_px
