@@ -10,7 +10,8 @@ import pytest
 from vehicle_fixtures import free_udp_port, link_to, running_sim, status_lines, wait_until
 
 from gcs.link.control import ControlMode
-from gcs.link.mavsdk_vehicle import LinkConfig, MavsdkVehicle
+from gcs.link.core import LinkConfig
+from gcs.link.mavsdk_vehicle import MavsdkVehicle
 from gcs.sim.server import RESEND_S
 from pipeline.errors import VehicleError
 from pipeline.geodesy import LocalFrame

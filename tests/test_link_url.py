@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from gcs.link.mavsdk_vehicle import LinkConfig, MavsdkVehicle
+from gcs.link.core import LinkConfig
+from gcs.link.mavsdk_vehicle import MavsdkVehicle
 from pipeline.errors import VehicleError
 
 

@@ -13,7 +13,8 @@ from typing import Any
 
 from waits import wait_until
 
-from gcs.link.mavsdk_vehicle import LinkConfig, MavsdkVehicle
+from gcs.link.core import LinkConfig
+from gcs.link.mavsdk_vehicle import MavsdkVehicle
 from gcs.sim.process import SimProcess, free_udp_port, sim_process
 
 __all__ = [

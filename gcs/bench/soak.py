@@ -45,7 +45,8 @@ def run(args: argparse.Namespace) -> int:
     from gcs.kernels import prepare_kernels
 
     prepare_kernels(tracker=False)
-    from gcs.link.mavsdk_vehicle import LinkConfig, MavsdkVehicle
+    from gcs.link.core import LinkConfig
+    from gcs.link.mavsdk_vehicle import MavsdkVehicle
     from gcs.sim.process import sim_process
 
     faults = [

@@ -22,7 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from gcs.bench.report import print_table, write_json
-from gcs.link.mavsdk_vehicle import LinkConfig, MavsdkVehicle
+from gcs.link.core import LinkConfig
+from gcs.link.mavsdk_vehicle import MavsdkVehicle
 from gcs.sim.process import sim_process
 from gcs.vehicle_spec import KINEMATIC, SIM, check_vehicle_spec
 from pipeline.errors import ConfigError, VehicleError

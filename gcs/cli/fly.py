@@ -162,7 +162,8 @@ def run(args: argparse.Namespace) -> int:
 
 def _vehicle(args: argparse.Namespace, sim: SimProcess | None) -> Vehicle:
     """The --vehicle: the in-process model, or MAVSDK to the URL (or to the simulator `sim`)."""
-    from gcs.link.mavsdk_vehicle import LinkConfig, MavsdkVehicle
+    from gcs.link.core import LinkConfig
+    from gcs.link.mavsdk_vehicle import MavsdkVehicle
     from pipeline.vehicle import KinematicVehicle
 
     if args.vehicle == KINEMATIC:

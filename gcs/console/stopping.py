@@ -76,5 +76,9 @@ class ConsoleStopper:
             # deadline the process goes, wherever its exit is.
             time.sleep(max(0.0, deadline - time.monotonic()))
         elif not closed:
-            self._session.close()  # no loop thread (or it hangs): close the link and simulator
+            # No loop thread (or it hangs): close the link and the simulator, in a thread of its
+            # own, as the close waits for a vehicle operation in flight (a take-off: a minute).
+            closer = threading.Thread(target=self._session.close, name="console-close", daemon=True)
+            closer.start()
+            closer.join(max(0.0, deadline - time.monotonic()))
         os._exit(code)  # still here: Textual's exit is stuck on a terminal that is gone

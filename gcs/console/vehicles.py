@@ -92,7 +92,8 @@ class MavsdkLink:
     live = True
 
     def __init__(self, url: str, sim: SimProcess | None = None) -> None:
-        from gcs.link.mavsdk_vehicle import LinkConfig, MavsdkVehicle
+        from gcs.link.core import LinkConfig
+        from gcs.link.mavsdk_vehicle import MavsdkVehicle
 
         self.url, self.sim = url, sim
         self.fixed_speed = sim.time_scale if sim else 1.0
