@@ -94,6 +94,17 @@ def show_debug_log() -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command in `argv` (None: the process's own arguments) and return its exit code."""
+    code = _run(argv)
+    if argv is None:  # the process's entry: all that is left is exiting, files are closed
+        # Python's exit garbage-collects every module's objects: about 2 s with numba, OpenCV
+        # and the engine loaded, more than half of a stop signal's 5 s. Frozen objects are left
+        # to the OS (nothing of ours is only closed by the collector: files close in with-blocks)
+        gc.freeze()
+    return code
+
+
+def _run(argv: Sequence[str] | None) -> int:
     parser = build_parser(argv)
     args = parser.parse_args(argv)
     if args.debug:
