@@ -42,7 +42,7 @@ from pipeline.motion import Motion
 from pipeline.observe import Observer, TrackerObserver
 from pipeline.planner import MAX_TARGETS, Flight, MovingTargetPlanner, Plan, TargetForecast
 from pipeline.prediction import PredictorConfig
-from pipeline.replan_policy import ReplanConfig, ReplanPolicy
+from pipeline.replan_policy import HomeNoise, ReplanConfig, ReplanPolicy
 from pipeline.snapshot import (
     Event,
     MissionState,
@@ -116,8 +116,12 @@ class MissionEngine:
                 hysteresis_ratio=cfg.hysteresis_ratio,
                 hysteresis_s=cfg.hysteresis_s,
                 commit_s=cfg.commit_s,
+                return_noise=cfg.return_noise,
+                tail_noise=cfg.tail_noise,
+                noise_memory=cfg.noise_memory,
             )
         )
+        self._noise = HomeNoise()  # the flown plan's home-time noise, for the hysteresis
         self.guidance = Guidance(
             GuidanceConfig(
                 drone_speed=cfg.drone_speed,
@@ -362,8 +366,21 @@ class MissionEngine:
         self._reasons = []
         new = self._solve(drone, targets, flight)
         old_order = self._plan.order if self._plan else ()
-        decision = self.policy.decide(self._t, current, new, {t[0] for t in targets})
+        flying, memory = self.state is MissionState.ACTIVE, self.config.noise_memory
+        if current is not None:
+            self._noise = self._noise.observe(current, self._t, flying, memory)
+        # a return to an order left moments ago, or a change behind the next target, must beat
+        # the forecasts' noise as well as the hysteresis (`ReplanPolicy.decide`)
+        decision = self.policy.decide(
+            self._t,
+            current,
+            new,
+            {t[0] for t in targets},
+            noise=self._noise.rms,
+            returning=self.order_log.left_recently(new.order, self._t),
+        )
         self._plan = current if current is not None and not decision.adopt else new
+        self._noise = self._noise.anchor(self._plan, self._t, flying)
         self._planned_at = self._t
         self.replans.append(
             Replan(

@@ -63,6 +63,16 @@ class EngineConfig:
     hysteresis_ratio: float = 0.02  # switch order only if the new plan is this much quicker ...
     hysteresis_s: float = 0.2  # ... and by at least this many seconds
     commit_s: float = 3.0  # within this many seconds of the next intercept, keep that target next
+    # Flapping (pipeline.replan_policy): a return to an order left less than 5 s before must
+    # beat `return_noise` x the noise of the flown plan's predicted home time (the root mean square
+    # of its moves between re-plans, newest weighted `noise_memory`), a change behind the next
+    # target `tail_noise` x it. Synthetic seeds 0-39 (monte-carlo, ground truth, predictive drone):
+    # both 0 (off) 35.92 s, 3.25 flip-flops a mission, 21.0 order changes a minute; both 2:
+    # 35.86 s, 0.47 and 10.6 (returns only, seeds 0-22: 36.26 s, 0.91, 18.5 against off's 36.86 s,
+    # 3.57, 22.4). The current-position drone flies the same either way.
+    return_noise: float = 2.0
+    tail_noise: float = 2.0
+    noise_memory: float = 0.3
     lost_confidence: float = 0.0  # tracks below this confidence feed no measurement
     seed: int = 0  # seeds the ant colony
     auto_start: bool = False  # start the mission by itself once targets are marked (headless runs)
@@ -146,6 +156,9 @@ _RANGES: dict[str, tuple[float, float]] = {
     "hysteresis_ratio": (0.0, 1.0),  # share of the remaining mission
     "hysteresis_s": (0.0, 3600.0),
     "commit_s": (0.0, 3600.0),
+    "return_noise": (0.0, 100.0),  # multiples of the home-time noise
+    "tail_noise": (0.0, 100.0),  # multiples of the home-time noise
+    "noise_memory": (0.0, 1.0),  # weight of the newest move
     "lost_confidence": (0.0, 1.0),  # tracker confidence
     "seed": (0, 2**32 - 1),  # numpy and numba take unsigned 32-bit seeds
     "auto_start_after": (0.0, 3600.0),  # s

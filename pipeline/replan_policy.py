@@ -6,13 +6,28 @@ ran out, or the planned intercepts drifted); `decide` compares the current order
 with the candidate the planner found and says whether to adopt it, with the reason. A new order
 must buy time beyond the hysteresis (predictions wobble, and every switch turns the drone), and
 within `commit_s` of the next intercept the drone keeps that target next.
+
+Flapping. A claimed gain is the difference of two forecasts of the future, and it wobbles as the
+forecasts are redone: a tour that switches on every wobble goes [1, 6, 3, 4] -> [1, 3, 6, 4] and
+back within a second or two, which an operator cannot follow. The wobble is measured
+(`HomeNoise`: how far the flown order's predicted home time moves from one re-plan to the next),
+and two kinds of switch must beat a multiple of it besides the hysteresis:
+- a *return* to an order left less than the flip window before (a flip-flop, `pipeline.stability`):
+  `return_noise` x the noise; the evidence for leaving it was as strong a moment ago;
+- a change *behind the next target* (the same target next, another order after it):
+  `tail_noise` x the noise. Guidance flies only to the next target, so such a change alters
+  nothing the drone does until that catch, when the tour is planned again anyway; waiting for it
+  costs no flight time, and showing every wobble of the later order costs the operator's trust.
+New orders with another next target keep the plain hysteresis: asking them to beat the noise too
+lost mission time (the noise is largest while the filters settle, when the first plans most need
+changing).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Set
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -29,6 +44,9 @@ class ReplanConfig:
     hysteresis_ratio: float = 0.02  # switch order only if the new plan is this much quicker ...
     hysteresis_s: float = 0.2  # ... and by at least this many seconds
     commit_s: float = 3.0  # within this long of the next intercept, keep that target next
+    return_noise: float = 0.0  # a return to a recently left order beats this x the noise ...
+    tail_noise: float = 0.0  # ... a change behind the next target this x the noise ...
+    noise_memory: float = 0.3  # ... the newest move's weight in the noise's running mean square
 
 
 @dataclass(frozen=True)
@@ -38,6 +56,42 @@ class Decision:
     adopt: bool
     reason: str
     gain_s: float | None  # current minus candidate mission time; None when not comparable
+
+
+@dataclass(frozen=True)
+class HomeNoise:
+    """How far the flown order's predicted home time moves between re-plans (its noise).
+
+    Flying, a perfect forecast keeps the absolute home time where it was; holding (idle, held),
+    the time from now until home. Each re-plan folds the move since the last one into a running
+    mean square, m <- (1 - w) m + w d^2 (w the memory), while the order is the one anchored (less
+    the targets visited or dropped since); a new order, or flying after holding, re-anchors.
+    """
+
+    mean_square: float = 0.0
+    order: tuple[int, ...] = ()
+    home: float | None = None  # the anchored plan's home time (flying) or time to home (holding)
+    flying: bool = False
+
+    @property
+    def rms(self) -> float:
+        return math.sqrt(self.mean_square)
+
+    def observe(self, current: Plan, now: float, flying: bool, memory: float) -> HomeNoise:
+        """Fold in how far `current` (the anchored order costed at `now`) has moved."""
+        value = current.home_time - (0.0 if flying else now)
+        kept = set(current.order)
+        same = current.order == tuple(t for t in self.order if t in kept)
+        if self.home is None or flying != self.flying or not same or not math.isfinite(value):
+            return self
+        move = value - self.home
+        return replace(self, mean_square=(1.0 - memory) * self.mean_square + memory * move * move)
+
+    def anchor(self, plan: Plan, now: float, flying: bool) -> HomeNoise:
+        """Measure the next move from `plan`, the one flown from `now`."""
+        value = plan.home_time - (0.0 if flying else now)
+        home = value if math.isfinite(value) else None
+        return replace(self, order=plan.order, home=home, flying=flying)
 
 
 class ReplanPolicy:
@@ -72,12 +126,21 @@ class ReplanPolicy:
         return None
 
     def decide(
-        self, now: float, current: Plan | None, candidate: Plan, target_ids: Set[int]
+        self,
+        now: float,
+        current: Plan | None,
+        candidate: Plan,
+        target_ids: Set[int],
+        *,
+        noise: float = 0.0,
+        returning: bool = False,
     ) -> Decision:
         """Adopt `candidate` over `current` (the flown order costed at `now`) or keep the latter.
 
         The two compare only when the current order covers the same targets (`target_ids`, the
         ones planned for) and still gets home; otherwise the candidate is taken as it is.
+        `noise` is the flown plan's home-time noise (`HomeNoise.rms`, s); `returning` says the
+        candidate goes back to an order left less than the flip window before.
         """
         comparable = (
             current is not None
@@ -88,10 +151,15 @@ class ReplanPolicy:
             return Decision(True, "no current plan to compare with", None)
         cfg = self.config
         gain = current.home_time - candidate.home_time
-        # Hysteresis: the gain must beat max(h_s, h_ratio * time left on the current plan).
+        # Hysteresis: the gain must beat max(h_s, h_ratio * time left on the current plan), and
+        # k * noise for a return (k = return_noise) or a change behind the next target (tail_noise)
         threshold = max(cfg.hysteresis_s, cfg.hysteresis_ratio * (current.home_time - now))
-        if not gain > threshold:
-            return Decision(False, f"{gain:.2f} s quicker, not more than {threshold:.2f} s", gain)
+        behind = bool(current.order and candidate.order) and current.order[0] == candidate.order[0]
+        k = max(cfg.return_noise if returning else 0.0, cfg.tail_noise if behind else 0.0)
+        limit = max(threshold, k * noise)
+        if not gain > limit:
+            why = f"{gain:.2f} s quicker, not more than {limit:.2f} s"
+            return Decision(False, why + (" (forecast noise)" if limit > threshold else ""), gain)
         if self._committed(now, current, candidate):
             return Decision(False, "about to catch the next target", gain)
         return Decision(True, f"{gain:.2f} s quicker", gain)

@@ -64,13 +64,21 @@ class OrderLog:
             return False  # the same order over what both share: a visit, an addition, a drop
         self.changes += 1
         self._left = [(s, o) for s, o in self._left if t - s < self.window_s]
-        back = any(
-            len(_common(o, order)) > 1 and _common(o, order) == _common(order, o)
-            for _, o in self._left
-        )
+        back = self.left_recently(order, t)
         self._left.append((t, old))
         self.flip_flops += back
         return back
+
+    def left_recently(self, order: Sequence[int], t: float) -> bool:
+        """True if going to `order` at time t would be a flip-flop: back to the relative order of
+        (at least two) targets an order left less than the window before had. The re-plan policy
+        asks it before it adopts an order (`ReplanPolicy.decide`'s `returning`)."""
+        return any(
+            t - s < self.window_s
+            and len(_common(o, order)) > 1
+            and _common(o, order) == _common(order, o)
+            for s, o in self._left
+        )
 
     @property
     def stats(self) -> Stability:

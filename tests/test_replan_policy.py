@@ -5,9 +5,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from pipeline.planner import Plan
-from pipeline.replan_policy import ReplanConfig, ReplanPolicy, drift
+from pipeline.replan_policy import HomeNoise, ReplanConfig, ReplanPolicy, drift
 
 POLICY = ReplanPolicy(ReplanConfig(period=1.0, drift=5.0, min_interval=0.25, commit_s=3.0))
 
@@ -56,3 +57,47 @@ def test_a_plan_over_other_targets_or_that_never_gets_home_is_not_compared() -> 
         decision = POLICY.decide(0.0, current, plan((2, 1), 45.0), {1, 2})
         assert decision.adopt
         assert decision.gain_s is None
+
+
+def _wobbling() -> HomeNoise:
+    """The noise of a flown order whose predicted home time went 40, 43, 39, 42 s."""
+    noise = HomeNoise().anchor(plan((1, 2, 3), 40.0), 0.0, flying=True)
+    for t, home in ((1.0, 43.0), (2.0, 39.0), (3.0, 42.0)):
+        current = plan((1, 2, 3), home)
+        noise = noise.observe(current, t, True, 0.5).anchor(current, t, True)
+    return noise
+
+
+def test_a_return_within_the_forecasts_noise_is_not_flown() -> None:
+    noise = _wobbling().rms
+    assert noise > 2.0
+    noisy = ReplanPolicy(ReplanConfig(return_noise=1.0))
+    current, ids = plan((1, 2, 3), 42.0), {1, 2, 3}
+    claim = plan((2, 1, 3), 40.5)  # 1.5 s quicker: more than the 2 % hysteresis, not the noise
+    assert POLICY.decide(3.0, current, claim, ids, noise=noise, returning=True).adopt  # off
+    kept = noisy.decide(3.0, current, claim, ids, noise=noise, returning=True)
+    assert not kept.adopt
+    assert kept.reason.endswith("(forecast noise)")
+    assert noisy.decide(3.0, current, claim, ids, noise=noise, returning=False).adopt  # new order
+    assert noisy.decide(3.0, current, plan((2, 1, 3), 35.0), ids, noise=noise, returning=True).adopt
+
+
+def test_a_change_behind_the_next_target_must_beat_the_noise() -> None:
+    noise = _wobbling().rms
+    policy = ReplanPolicy(ReplanConfig(tail_noise=1.0))
+    current, ids = plan((1, 2, 3), 42.0), {1, 2, 3}
+    behind = policy.decide(3.0, current, plan((1, 3, 2), 40.5), ids, noise=noise)
+    assert not behind.adopt  # the same target next: the drone flies the same until that catch
+    assert policy.decide(3.0, current, plan((2, 1, 3), 40.5), ids, noise=noise).adopt
+    assert policy.decide(3.0, current, plan((1, 3, 2), 35.0), ids, noise=noise).adopt
+
+
+def test_the_home_time_noise_counts_only_moves_of_the_same_order() -> None:
+    noise = HomeNoise().anchor(plan((1, 2, 3), 40.0), 0.0, flying=True)
+    visited = noise.observe(plan((2, 3), 41.0), 1.0, True, 0.5)  # 1 visited: the same tour
+    assert visited.rms == pytest.approx(math.sqrt(0.5))
+    other = noise.observe(plan((3, 2, 1), 50.0), 1.0, True, 0.5)  # another order: no measure
+    assert other.rms == 0.0
+    # holding at home, the time to home is what a perfect forecast keeps
+    idle = HomeNoise().anchor(plan((1, 2), 40.0), 0.0, flying=False)
+    assert idle.observe(plan((1, 2), 41.0), 1.0, False, 0.5).rms == 0.0

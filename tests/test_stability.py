@@ -27,3 +27,12 @@ def test_visits_additions_and_slow_returns_are_not_flip_flops() -> None:
     log.observe(3.0, (3, 6, 9, 4))  # a change ...
     log.observe(9.0, (6, 3, 9, 4))  # ... and back, but 6 s after leaving it: not a flip-flop
     assert (log.changes, log.flip_flops) == (2, 0)
+
+
+def test_a_return_to_a_recent_order_is_seen_before_it_is_made() -> None:
+    log = OrderLog()
+    log.observe(0.0, (1, 6, 3, 4))
+    log.observe(1.0, (1, 3, 6, 4))
+    assert log.left_recently((1, 6, 3, 4), 2.0)
+    assert not log.left_recently((6, 1, 3, 4), 2.0)
+    assert not log.left_recently((1, 6, 3, 4), 6.5)  # left 5.5 s before
