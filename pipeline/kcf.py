@@ -383,13 +383,14 @@ def track_frame(image: np.ndarray, filters: Sequence[TargetFilter]) -> None:
     if not learners:
         return
     # A small move's training sample is the detection patch shifted, whatever the new size:
-    # while every learner moved little, their models are made on a worker thread as the scale
-    # filter runs on this one, and kept unless a size changed.
-    small = all(_small_move(d, params) for d in learners)
+    # with a second worker, while every learner moved little, their models are made on it as
+    # the scale filter runs here, and kept unless a size changed (one worker waits for the
+    # scale instead: a size changes by 1 % or more on many frames, and that work would be lost).
+    ahead = params.workers > 1 and all(_small_move(d, params) for d in learners)
     _, shifted = run_both(
         lambda: _rescale(pyramid, params, learners),
-        lambda: _shifted_models(params, learners) if small else None,
-        params.workers if small else 1,
+        lambda: _shifted_models(params, learners) if ahead else None,
+        params.workers if ahead else 1,
     )
     if any(abs(d.scale_change - 1.0) >= 0.01 for d in learners):
         shifted = None
