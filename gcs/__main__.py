@@ -1,5 +1,5 @@
 """`python -m gcs` is the same as the `uavgcs` console script."""
 
-from gcs.cli import entry
+from gcs.cli import main
 
-entry()
+raise SystemExit(main())

@@ -16,7 +16,6 @@ import importlib
 import logging
 import sys
 from collections.abc import Sequence
-from typing import NoReturn
 
 from gcs import __version__
 from pipeline.errors import GcsError
@@ -129,15 +128,3 @@ def _run(argv: Sequence[str] | None) -> int:
             file=sys.stderr,
         )
         return 1
-
-
-def entry() -> NoReturn:
-    """The `uavgcs` command and `python -m gcs`: `main`, then out of the process at once.
-
-    Once a run's outputs are written, the interpreter's exit still walks every object in its
-    final garbage collections (numba, scipy, OpenCV, MAVSDK: 3.5 s measured at load 28, most of
-    a stop signal's 5 s). Frozen objects are left out of those collections; the atexit handlers
-    and the threads' joins still run, and the OS takes the memory back."""
-    code = main()
-    gc.freeze()
-    sys.exit(code)
