@@ -132,7 +132,7 @@ def test_fault_plans_are_checked() -> None:
         FaultPlan(packet_loss=1.5)
     with pytest.raises(ConfigError, match="T1 < T2"):
         FaultPlan(outage=(5.0, 3.0))
-    with pytest.raises(ConfigError, match="T1:T2"):
+    with pytest.raises(ConfigError, match="A:B"):
         parse_outage("5-8")
     assert parse_outage("20:23") == (20.0, 23.0)
     assert FaultPlan(outage=(1.0, 2.0)).in_outage(1.5)

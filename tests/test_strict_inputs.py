@@ -29,7 +29,10 @@ def recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def _one_line_error(capsys, argv: list[str], expect: str) -> None:
-    code = main(argv)
+    try:
+        code = main(argv)
+    except SystemExit as usage_error:  # argparse: the usage, then one error line, exit 2
+        code = usage_error.code
     err = capsys.readouterr().err.strip()
     assert code != 0, argv
     assert "internal error" not in err, err
@@ -116,6 +119,8 @@ def test_bad_configs_are_one_line(
         (["bench", "planning", "--time-limit", "inf", "--skip-tsplib"], "--time-limit"),
         (["bench", "soak", "--packet-loss", "120"], "--packet-loss must be 0..99"),
         (["bench", "soak", "--outage-every", "3:5"], "--outage-every P:D needs 0 < D < P"),
+        (["bench", "soak", "--outage-every", "x"], "expected two times in seconds as A:B"),
+        (["sim-vehicle", "--outage", "5-8"], "expected two times in seconds as A:B"),
         (["bench", "vehicle", "--vehicle", "kinematic"], "--vehicle sim or a URL"),
         (["bench", "vehicle", "--vehicle", "udp:14540"], "expected kinematic, sim or a URL"),
         # a mistyped video name says so, before what else it would need (a georeference)

@@ -11,9 +11,8 @@ import argparse
 from pathlib import Path
 
 from gcs.bench import reference
-from gcs.cli.options import add_json_option
+from gcs.cli.options import add_json_option, outage_window
 from gcs.cli.synth import add_scene_options
-from gcs.sim.faults import parse_outage
 
 # bench prediction's Kalman filter in pixels and frames (gcs.bench.prediction.PIXEL_CONFIG)
 PIXEL_ACCEL_STD, PIXEL_MEAS_STD = 0.4, 1.0
@@ -172,7 +171,7 @@ def _soak(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--outage-every",
-        type=parse_outage,
+        type=outage_window,
         default=(60.0, 4.0),
         metavar="P:D",
         help="link silent for the last D s of every P s (default 60:4)",

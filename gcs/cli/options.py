@@ -16,6 +16,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from gcs.sim.faults import parse_outage
 from gcs.vehicle_spec import VEHICLE_HELP
 from pipeline.errors import ConfigError
 
@@ -72,6 +73,18 @@ def check_time_scale(x: float | None) -> None:
 
 
 DEFAULT_HOST = "127.0.0.1"
+
+
+def outage_window(text: str) -> tuple[float, float]:
+    """argparse type for `--outage T1:T2` and `--outage-every P:D`.
+
+    argparse turns a ValueError (ConfigError is one) into "invalid parse_outage value"; an
+    ArgumentTypeError keeps the message that says which form is expected.
+    """
+    try:
+        return parse_outage(text)
+    except ConfigError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def parse_address(text: str) -> tuple[str, int]:

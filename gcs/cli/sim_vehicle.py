@@ -9,8 +9,8 @@ import sys
 import threading
 from typing import TYPE_CHECKING
 
-from gcs.cli.options import add_time_scale_option
-from gcs.sim.faults import FaultPlan, parse_outage
+from gcs.cli.options import add_time_scale_option, outage_window
+from gcs.sim.faults import FaultPlan
 from pipeline.errors import ConfigError, VehicleError
 
 if TYPE_CHECKING:
@@ -44,14 +44,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     f.add_argument("--latency-ms", type=float, default=0.0, help="added one-way latency")
     f.add_argument(
         "--outage",
-        type=parse_outage,
+        type=outage_window,
         default=None,
         metavar="T1:T2",
         help="link silent from T1 to T2",
     )
     f.add_argument(
         "--outage-every",
-        type=parse_outage,
+        type=outage_window,
         default=None,
         metavar="P:D",
         help="link silent for the last D s of every P s",

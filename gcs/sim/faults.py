@@ -59,9 +59,10 @@ class FaultPlan:
 
 
 def parse_outage(text: str) -> tuple[float, float]:
-    """'T1:T2' in seconds -> (t1, t2)."""
+    """'A:B' in seconds -> (a, b): an outage's T1:T2 or periodic outages' P:D."""
     try:
         a, b = text.split(":")
         return float(a), float(b)
     except ValueError:
-        raise ConfigError(f"an outage is T1:T2 in seconds, e.g. 20:23, got {text!r}") from None
+        expected = "expected two times in seconds as A:B, e.g. 20:23"
+        raise ConfigError(f"{expected}, got {text!r}") from None
