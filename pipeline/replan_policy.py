@@ -121,6 +121,10 @@ class ReplanPolicy:
         cfg, since = self.config, now - planned_at
         if since >= cfg.period:
             return "periodic"
+        if not math.isfinite(current.home_time):
+            # the flown order's chain broke (a target on it can no longer be caught in that order):
+            # its intercepts stop short of the order, so it cannot be flown or shown for a moment
+            return "flown order no longer gets home"
         if since >= cfg.min_interval and drift(flown, current) > cfg.drift:
             return "prediction drift"
         return None

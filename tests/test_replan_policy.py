@@ -32,6 +32,18 @@ def test_a_re_plan_is_due_on_news_first_then_on_the_period_then_on_drift() -> No
     assert POLICY.trigger(0.1, 0.0, flown, moved, None) is None  # too soon after the last one
 
 
+def test_a_flown_order_whose_chain_broke_is_re_planned_at_once() -> None:
+    # costed again, the order's chain stops at its second target (no intercept in that order):
+    # fewer intercepts than targets and no home time. Kept even for the min interval, the engine's
+    # snapshot looked up an intercept that is not there (IndexError on an SDD 15 s window).
+    flown = plan((1, 2, 3), 40.0)
+    broken = Plan((1, 2, 3), (20.0,), (np.array([0.0, 0.0]),), (), math.inf, math.inf, 0.0)
+    assert POLICY.trigger(0.1, 0.0, flown, broken, None) == "flown order no longer gets home"
+    assert POLICY.trigger(1.0, 0.0, flown, broken, None) == "periodic"
+    candidate = plan((1, 3, 2), 45.0)
+    assert POLICY.decide(0.1, broken, candidate, {1, 2, 3}).adopt
+
+
 def test_a_new_order_is_flown_only_when_it_buys_more_than_the_hysteresis() -> None:
     current = plan((1, 2), 40.0)
     ids = {1, 2}

@@ -259,3 +259,18 @@ def test_a_track_that_starts_later_is_met_on_its_first_segment_run_back() -> Non
     motion = Motion.through(np.array([2.0, 4.0]), np.array([[10.0, 0.0], [12.0, 0.0]]))
     assert motion.first_meet(0.0, np.zeros(2), 3.0) == pytest.approx(8 / 2)
     assert motion.meet(0.0, np.zeros(2), 3.0) == pytest.approx(8 / 2)
+
+
+def test_a_window_whose_flown_order_breaks_is_flown_to_the_end(tmp_path: Path) -> None:
+    """SDD gates_video7's 15 s window (agents 5, 8, 23, 28 from 35 s): a kept order's chain broke
+    (one target out of reach in that order) within the re-plan interval, and the engine's snapshot
+    looked up an intercept that was not there: `experiment tracks` ended in an internal error."""
+    import json
+
+    from gcs.cli import main
+
+    path = shared_path("trajectories", "sdd", "gates_video7.txt")
+    out = tmp_path / "g7.json"
+    assert main(["experiment", "tracks", str(path), "--window", "15", "--json", str(out)]) == 0
+    (scene,) = json.loads(out.read_text())["scenes"]
+    assert scene["predictive"]["completed"], scene["predictive"]
