@@ -24,7 +24,7 @@ from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError
 from pipeline.forecast import ClairvoyantForecast
 from pipeline.mission import MissionResult, StepHook, run_mission
-from pipeline.observe import TrackerObserver, TruthObserver
+from pipeline.observe import Observer, TrackerObserver, TrackerPass, TruthObserver
 from pipeline.stability import Stability
 from pipeline.types import Frame
 from pipeline.vehicle import KinematicLimits, KinematicVehicle
@@ -63,18 +63,23 @@ def fly(
     truth: bool = False,
     clairvoyant: bool = False,
     on_step: StepHook | None = None,
+    tracker: TrackerPass | None = None,
 ) -> MissionResult:
     """One mission over the scene, targets marked from its first frame's ground truth.
 
     `clairvoyant` plans on the scene's true future instead of the Kalman forecast (needs `truth`,
-    which binds each target to the scene's id for it); `on_step` sees every step (a recorder).
+    which binds each target to the scene's id for it); `on_step` sees every step (a recorder);
+    `tracker` is a tracker pass over this scene shared with other drones (`TrackerPass`).
     """
     forecast = ClairvoyantForecast(scene.times, scene.trajectories()) if clairvoyant else None
-    engine = MissionEngine(
-        config, observer=TruthObserver() if truth else TrackerObserver(), forecast=forecast
-    )
+    if truth:
+        observer: Observer = TruthObserver()
+    else:
+        observer = tracker.observer() if tracker is not None else TrackerObserver()
+    engine = MissionEngine(config, observer=observer, forecast=forecast)
     limits = KinematicLimits(max_speed=config.drone_speed)
-    frames = scene.truth_frames() if truth else iter(scene)  # ground truth needs no pixels
+    # ground truth needs no pixels, and a shared pass renders the ones it tracks itself
+    frames = scene.truth_frames() if truth or tracker is not None else iter(scene)
     return run_mission(frames, engine, KinematicVehicle(limits), on_step=on_step)
 
 
@@ -84,13 +89,14 @@ def fly_method(
     base: EngineConfig,
     truth: bool,
     on_frame: FrameHook | None = None,
+    tracker: TrackerPass | None = None,
 ) -> MissionResult:
     settings = dict(METHODS[method])
     observe_truth = settings.pop("truth", False) or truth
     clairvoyant = settings.pop("clairvoyant", False)
     config = base.replace(**settings)
     step = (lambda frame, _snap: on_frame(frame.index)) if on_frame else None
-    return fly(scene, config, truth=observe_truth, clairvoyant=clairvoyant, on_step=step)
+    return fly(scene, config, observe_truth, clairvoyant, on_step=step, tracker=tracker)
 
 
 # The colony's iteration budget in experiments, in place of the live wall-clock budget: the same
@@ -205,6 +211,7 @@ class Run:
     targets_total: int
     targets_visited: int
     stability: Stability
+    not_visited: dict[int, str]  # target id -> why not
 
     @classmethod
     def of(cls, result: Mapping[str, Any]) -> Run:
@@ -214,22 +221,40 @@ class Run:
             result["targets_total"],
             result["targets_visited"],
             Stability(**result["stability"]),
+            {int(k): why for k, why in result["not_visited"].items()},
         )
 
 
 def fly_scene(
-    spec: ScenarioSpec, seed: int, method: str, base: EngineConfig, truth: bool
+    spec: ScenarioSpec, seed: int, methods: Sequence[str], base: EngineConfig, truth: bool
 ) -> dict[str, Any]:
-    """One Monte Carlo unit: the seeded scene flown by one drone, as JSON-able figures."""
-    result = fly_method(SyntheticScene(spec, seed), method, base, truth)
-    stability = dataclasses.asdict(result.summary.stability)
-    # `completed` as the engine's summary has it, which the figures have always counted
+    """One Monte Carlo unit: the seeded scene flown by each drone, as JSON-able figures.
+
+    The drones that observe through the tracker share one tracker pass (`TrackerPass`): the
+    tracker runs over the scene once, not once a drone, with the same observations."""
+    check_methods(methods)
+    scene = SyntheticScene(spec, seed)
+    shared = None if truth else TrackerPass(scene.frame)
+    results = [fly_method(scene, m, base, truth, tracker=shared) for m in methods]
+    return {"seed": seed, "runs": [_run(seed, m, r) for m, r in zip(methods, results, strict=True)]}
+
+
+def check_methods(methods: Sequence[str]) -> None:
+    """A ConfigError naming the first method that is not one of `METHODS`."""
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        raise ConfigError(f"unknown method {unknown[0]!r}: choose from {', '.join(METHODS)}")
+
+
+def _run(seed: int, method: str, result: MissionResult) -> dict[str, Any]:
+    """One drone's figures in a Monte Carlo unit's result."""
     return {
         "seed": seed,
         "method": method,
         **result.as_dict(),
+        # `completed` as the engine's summary has it, which the figures have always counted
         "completed": result.summary.completed,
-        "stability": stability,
+        "stability": dataclasses.asdict(result.summary.stability),
     }
 
 
@@ -240,16 +265,17 @@ def monte_carlo_units(
     methods: Sequence[str] = tuple(METHODS),
     settings: EngineConfig | None = None,
 ) -> list[Unit]:
-    """Every method on every seeded scene, one unit each (`settings`: every drone's start)."""
-    unknown = [m for m in methods if m not in METHODS]
-    if unknown:
-        raise ConfigError(f"unknown method {unknown[0]!r}: choose from {', '.join(METHODS)}")
+    """Every method on every seeded scene, one unit a scene (`settings`: every drone's start)."""
+    check_methods(methods)
     base = paper_config(spec, settings)
     return [
-        Unit(f"seed {seed} {method}", fly_scene, (spec, seed, method, base, truth))
-        for seed in seeds
-        for method in methods
+        Unit(f"seed {seed}", fly_scene, (spec, seed, tuple(methods), base, truth)) for seed in seeds
     ]
+
+
+def monte_carlo_runs(results: Iterable[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Every drone's run out of the units' results, in unit order."""
+    return [run for r in results for run in r["runs"]]
 
 
 def monte_carlo_figures(
@@ -321,7 +347,21 @@ class WindowResult:
     labels: tuple[str, ...]
     target_speeds_m_s: tuple[float, ...]  # each target's mean speed over the window
     drone_speed_m_s: float
-    runs: dict[str, MissionSummary]
+    runs: Mapping[str, MissionSummary | Run]  # Run: rebuilt from a batch unit's JSON (`of`)
+
+    @classmethod
+    def of(cls, result: Mapping[str, Any]) -> WindowResult:
+        """The window's result back from its `as_dict` (what a batch unit returns and the
+        journal keeps), with each drone's figures as a `Run`."""
+        return cls(
+            file=result["file"],
+            start_s=result["start_s"],
+            agents=tuple(result["target_ids"]),
+            labels=tuple(result["labels"]),
+            target_speeds_m_s=tuple(result["target_speeds_m_s"]),
+            drone_speed_m_s=result["drone_speed_m_s"],
+            runs={m: Run.of(result[m]) for m in result if m in METHODS},
+        )
 
     def as_dict(self) -> dict:
         return {
@@ -336,9 +376,12 @@ class WindowResult:
                     "mission_time_s": s.mission_time_s if s.completed else None,
                     "completed": s.completed,
                     "visited": f"{s.targets_visited}/{s.targets_total}",
+                    "targets_visited": s.targets_visited,
+                    "targets_total": s.targets_total,
                     "not_visited": {str(k): v for k, v in s.not_visited.items()},
                     "order_changes": s.stability.changes,
                     "flip_flops": s.stability.flip_flops,
+                    "stability": dataclasses.asdict(s.stability),
                 }
                 for m, s in self.runs.items()
             },
@@ -367,6 +410,18 @@ def fly_window(spec: WindowSpec) -> WindowResult:
         drone_speed_m_s=drone_speed,
         runs=runs,
     )
+
+
+def fly_window_figures(spec: WindowSpec) -> dict[str, Any]:
+    """One unit of `experiment tracks`: the window flown by every drone, as JSON-able figures."""
+    return fly_window(spec).as_dict()
+
+
+def tracks_units(specs: Sequence[WindowSpec]) -> list[Unit]:
+    """A unit a window, named by its file and first frame (stable across runs: --resume)."""
+    return [
+        Unit(f"{s.source.path} frame {s.window.start}", fly_window_figures, (s,)) for s in specs
+    ]
 
 
 def tracks_stats(

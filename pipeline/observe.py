@@ -7,11 +7,11 @@ planning error in experiments, on the synthetic scene's ground truth.
 
 from __future__ import annotations
 
-from collections.abc import Collection
+from collections.abc import Callable, Collection
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
-from pipeline.errors import ConfigError
+from pipeline.errors import ConfigError, GcsError
 from pipeline.tracking import MultiTargetTracker, TrackState, compile_kernels
 from pipeline.types import Box, Frame, TruthTarget
 
@@ -57,6 +57,90 @@ class TrackerObserver:
             for t in self.tracker.update(frame.image, skip)
             if t.track_id not in skip
         )
+
+
+class TrackerPass:
+    """One tracker run over a scene, shared by every drone that flies the scene.
+
+    Why one run can serve them all: the tracker sees only the pictures and the operator's calls
+    (`add`, `remove`, `update` with its `skip`). A synthetic scene's pictures do not depend on the
+    drone (the camera's drift is scripted), headless runs mark every target on the first frame
+    for every drone, and nothing removes a target (a visited one stays tracked: `TargetBook.visit`).
+    So the calls, and with them the tracker's answers, are the same for every drone up to the
+    frame where its mission ends. The first drone to reach a frame runs the real tracker on it
+    (the picture rendered by `frame_at`); the others read what it answered. A drone whose calls
+    differ from the recorded ones (other marks) gets an error, never another drone's observations.
+    """
+
+    def __init__(
+        self, frame_at: Callable[[int], Frame], tracker: TrackerObserver | None = None
+    ) -> None:
+        self._frame_at = frame_at
+        self._tracker = tracker or TrackerObserver()
+        self._picture: Frame | None = None  # the frame the tracker last looked at
+        # every call the tracker got, in order, with what it returned or raised
+        self._calls: list[tuple[Call, Any, GcsError | None]] = []
+
+    @property
+    def frames_tracked(self) -> int:
+        """How many frames the tracker itself ran on (as many as the longest mission's)."""
+        return sum(1 for call, _, _ in self._calls if call[0] == "update")
+
+    def observer(self) -> Observer:
+        """An observer for one more drone: it replays the pass, and extends it past its end."""
+        return _PassObserver(self)
+
+    def answer(self, k: int, call: Call) -> Any:
+        """What the tracker answered to the `k`-th call (asking it now if no drone got this far)."""
+        if k == len(self._calls):
+            self._calls.append(self._ask(call))
+        recorded, value, error = self._calls[k]
+        if recorded != call:
+            raise ConfigError(
+                f"a shared tracker pass was asked {call[0]} on frame {call[1]} where it recorded "
+                f"{recorded[0]} on frame {recorded[1]}: the drones did not mark the same targets"
+            )
+        if error is not None:
+            raise error
+        return value
+
+    def _ask(self, call: Call) -> tuple[Call, Any, GcsError | None]:
+        name, index, argument = call
+        try:
+            if name == "remove":
+                self._tracker.remove(argument)
+                return call, None, None
+            if self._picture is None or self._picture.index != index:
+                self._picture = self._frame_at(index)
+            return call, getattr(self._tracker, name)(self._picture, argument), None
+        except GcsError as error:  # a refused box: every drone that marks it is refused
+            return call, None, error
+
+
+# One call an observer got: its name, the frame's index (-1 for remove) and its argument
+Call = tuple[str, int, Any]
+
+
+class _PassObserver:
+    """One drone's view of a `TrackerPass`: its k-th call gets the pass's k-th answer."""
+
+    def __init__(self, tracker_pass: TrackerPass) -> None:
+        self._pass = tracker_pass
+        self._k = 0
+
+    def _ask(self, call: Call) -> Any:
+        self._k += 1
+        return self._pass.answer(self._k - 1, call)
+
+    def add(self, frame: Frame, box: Box) -> int:
+        return int(self._ask(("add", frame.index, box)))
+
+    def remove(self, target_id: int) -> None:
+        self._ask(("remove", -1, target_id))
+
+    def update(self, frame: Frame, skip: Collection[int] = ()) -> tuple[Observation, ...]:
+        observations: tuple[Observation, ...] = self._ask(("update", frame.index, frozenset(skip)))
+        return observations
 
 
 class TruthObserver:

@@ -6,19 +6,24 @@ Scenes are kept small (2 targets, ground truth, 2 drones) so that each run takes
 
 from __future__ import annotations
 
+import io
 import json
 import logging
+import re
 import signal
 import socket
 import subprocess
 import sys
+import urllib.request
 from collections.abc import Iterator
 from pathlib import Path
 
 import cloudpickle
 import pytest
 from distributed import Client, LocalCluster
+from rich.console import Console
 
+from gcs.batch.cluster import open_backend
 from gcs.batch.journal import Journal
 from gcs.batch.runner import DaskBackend, SerialBackend, Unit, run_batch
 from gcs.cli import main
@@ -105,16 +110,16 @@ def test_resume_runs_only_the_missing_units(serial: dict, tmp_path: Path) -> Non
     code, full = monte_carlo(tmp_path, "full")
     journal = (tmp_path / "full.jsonl").read_text().splitlines()
     assert code == 0
-    assert len(journal) == 1 + 4
+    assert len(journal) == 1 + 2  # the header, a unit a scene
     partial = tmp_path / "partial.jsonl"
-    partial.write_text("\n".join(journal[:3]) + "\n" + journal[3][:25])  # killed mid-write
+    partial.write_text("\n".join(journal[:2]) + "\n" + journal[2][:25])  # killed mid-write
     code, resumed = monte_carlo(tmp_path, "resumed", "--resume", str(partial))
     assert code == 0
     lines = partial.read_text().splitlines()
-    assert lines[:3] == journal[:3]  # the earlier run's units, untouched
+    assert lines[:2] == journal[:2]  # the earlier run's unit, untouched
     keys = [json.loads(line)["key"] for line in lines[1:]]
     assert sorted(keys) == sorted(json.loads(line)["key"] for line in journal[1:])  # each once
-    assert resumed["units_resumed"] == 2
+    assert resumed["units_resumed"] == 1
     assert mission_times(resumed) == mission_times(full) == mission_times(serial)
 
 
@@ -138,6 +143,16 @@ def test_unreachable_scheduler_is_a_clear_error(capsys: pytest.CaptureFixture[st
     assert code == 2
     assert f"cannot reach the Dask scheduler at {address} within 5 s" in err
     assert "Traceback" not in err
+
+
+def test_the_printed_dashboard_address_serves_the_dashboard() -> None:
+    out = io.StringIO()
+    with open_backend(workers=1, console=Console(file=out, width=300)):
+        printed = re.search(r"dashboard (http://\S+)", out.getvalue())
+        assert printed, out.getvalue()
+        with urllib.request.urlopen(printed[1], timeout=120) as page:
+            assert page.status == 200
+            assert b"Dask" in page.read()
 
 
 def flaky(marker: str) -> dict:
@@ -169,8 +184,8 @@ def test_a_unit_that_raises_is_retried_once_then_reported(
     spec = load_scenario("paper-multi").with_target_count(2)
     base = paper_config(spec)
     units = [
-        Unit("good", fly_scene, (spec, 0, "predictive", base, True)),
-        Unit("no such drone", fly_scene, (spec, 0, "kamikaze", base, True)),
+        Unit("good", fly_scene, (spec, 0, ("predictive",), base, True)),
+        Unit("no such drone", fly_scene, (spec, 0, ("kamikaze",), base, True)),
         Unit("flaky", flaky, (str(tmp_path / "marker"),)),
     ]
     backend = (
@@ -183,11 +198,11 @@ def test_a_unit_that_raises_is_retried_once_then_reported(
     outcomes = {o.key: o for o in report.outcomes}
     assert [o.key for o in report.outcomes] == ["good", "no such drone", "flaky"]  # unit order
     assert outcomes["good"].ok
-    assert outcomes["good"].result["completed"]
+    assert outcomes["good"].result["runs"][0]["completed"]
     assert outcomes["flaky"].result == {"attempt": "second"}
     assert outcomes["flaky"].attempts == 2
     assert [f.key for f in report.failures] == ["no such drone"]
-    assert outcomes["no such drone"].error == "KeyError: 'kamikaze'"
+    assert outcomes["no such drone"].error.startswith("unknown method 'kamikaze': choose from")
     assert outcomes["no such drone"].attempts == 2
     lines = [json.loads(x) for x in (tmp_path / "run.jsonl").read_text().splitlines()]
     assert sorted((x["key"], x["ok"]) for x in lines[1:]) == [
@@ -213,10 +228,10 @@ def test_a_stop_signal_writes_the_summary_of_what_finished(tmp_path: Path, signu
     figures = json.loads(out.read_text())
     assert figures["interrupted"] is True
     assert figures["stopped_by"] == signal.Signals(signum).name
-    assert 1 <= figures["units_done"] < 40
-    assert len(figures["runs"]) == figures["units_done"]
+    assert 1 <= figures["units_done"] < 20
+    assert len(figures["runs"]) == 2 * figures["units_done"]  # a unit a scene, 2 drones each
     name = signal.Signals(signum).name
-    assert f"interrupted by {name}: {figures['units_done']} of 40 units finished" in stdout
+    assert f"interrupted by {name}: {figures['units_done']} of 20 units finished" in stdout
 
 
 def _wait_for_lines(path: Path, count: int, proc: subprocess.Popen, timeout: float = 240) -> None:

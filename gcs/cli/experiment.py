@@ -20,6 +20,7 @@ from replay.scenario import load_scenario
 if TYPE_CHECKING:
     import numpy as np
 
+    from gcs.batch.runner import BatchReport
     from gcs.experiments import MethodStats, WindowResult
     from pipeline.mission import MissionResult
     from replay.synthetic import SyntheticScene
@@ -101,6 +102,7 @@ def _register_tracks(kinds: argparse._SubParsersAction) -> None:
         "edge assumption of the forecast does on them",
     )
     add_json_option(p)
+    add_batch_options(p)
     p.set_defaults(func=run)
 
 
@@ -321,7 +323,12 @@ def _moments(results: dict[str, MissionResult], times: np.ndarray, panels: int =
 
 def _monte_carlo(args: argparse.Namespace) -> int:
     from gcs.bench.report import write_json
-    from gcs.experiments import monte_carlo_figures, monte_carlo_units, paper_config
+    from gcs.experiments import (
+        monte_carlo_figures,
+        monte_carlo_runs,
+        monte_carlo_units,
+        paper_config,
+    )
 
     spec = load_scenario(args.scenario).with_target_count(args.targets)
     spec = spec.replace(duration_s=max(spec.duration_s, 60.0))  # long enough to get home
@@ -331,12 +338,14 @@ def _monte_carlo(args: argparse.Namespace) -> int:
     units = monte_carlo_units(spec, seeds, _on_truth(args), methods, settings)
     header = {
         "batch": "monte-carlo",
+        "unit": "a scene, every drone",  # earlier journals had a unit per scene and drone
         "scenario": dataclasses.asdict(spec),
         "truth": _on_truth(args),
         "settings": paper_config(spec, settings).as_dict(),
     }
     report = run_from_args(args, units, header, f"{args.seeds} scenes x {len(methods)} drones")
-    stats, win_rate = monte_carlo_figures(report.results.values(), methods)
+    runs = monte_carlo_runs(report.results.values())
+    stats, win_rate = monte_carlo_figures(runs, methods)
     _print_stats(
         f"monte-carlo: {args.seeds} scenes of {args.targets} targets "
         f"({'ground truth' if _on_truth(args) else 'tracker'})",
@@ -353,10 +362,10 @@ def _monte_carlo(args: argparse.Namespace) -> int:
             "targets": args.targets,
             "observer": args.observer,
             **batch_figures(report),
-            "runs": list(report.results.values()),
+            "runs": runs,
         },
     )
-    return report.exit_code or (1 if report.failures else 0)
+    return _batch_exit(report)
 
 
 def _on_truth(args: argparse.Namespace) -> bool:
@@ -402,10 +411,15 @@ def _frame_size(text: str | None) -> tuple[int, int] | None:
 
 
 def _tracks(args: argparse.Namespace) -> int:
-    from rich.progress import Progress
-
     from gcs.bench.report import print_table, write_json
-    from gcs.experiments import METHODS, TrackSource, WindowSpec, fly_window, tracks_stats
+    from gcs.experiments import (
+        METHODS,
+        TrackSource,
+        WindowResult,
+        WindowSpec,
+        tracks_stats,
+        tracks_units,
+    )
     from replay.tracks import find_windows
 
     if args.targets < 1 or not args.window > 0 or not args.drone_speed_ratio > 0:
@@ -438,12 +452,15 @@ def _tracks(args: argparse.Namespace) -> int:
         windows_per_file[path.name] = len(found)
         ratio, cap = args.drone_speed_ratio, args.max_mission
         specs += [WindowSpec(source, w, settings, ratio, cap) for w in found]
-    results: list[WindowResult] = []
-    with Progress(transient=True) as bar:
-        task = bar.add_task(f"{len(specs)} windows x {len(METHODS)} drones", total=len(specs))
-        for spec in specs:
-            results.append(fly_window(spec))
-            bar.update(task, advance=1)
+    header = {
+        "batch": "tracks",
+        "sources": [dataclasses.asdict(source) for source in sources],
+        "settings": settings.as_dict(),
+        **{k: getattr(args, k) for k in TRACKS_WINDOW_OPTIONS},
+    }
+    title = f"{len(specs)} windows x {len(METHODS)} drones"
+    report = run_from_args(args, tracks_units(specs), header, title)
+    results = [WindowResult.of(r) for r in report.results.values()]
     methods = list(METHODS)
     rows = [
         [
@@ -472,10 +489,13 @@ def _tracks(args: argparse.Namespace) -> int:
     empty = [name for name, n in windows_per_file.items() if n == 0]
     if empty:
         print(f"no such window in: {', '.join(empty)}")
+    print_batch_notes(report)
     if not results:
-        print("no window to fly")
-        write_json(args.json, {"scenes": [], "windows_per_file": windows_per_file})
-        return 0
+        print("no window to fly" if not specs else "no window flown")
+        write_json(
+            args.json, {"scenes": [], "windows_per_file": windows_per_file, **batch_figures(report)}
+        )
+        return _batch_exit(report)
     stats, win_rate = tracks_stats(results)
     _print_stats(f"tracks: {len(results)} windows (ground truth)", stats, win_rate)
     write_json(
@@ -483,14 +503,32 @@ def _tracks(args: argparse.Namespace) -> int:
         {
             **{m: dataclasses.asdict(s) for m, s in stats.items()},
             "predictive_win_rate": win_rate,
-            "scenes": [r.as_dict() for r in results],
+            "scenes": list(report.results.values()),
             "windows_per_file": windows_per_file,
             "targets": args.targets,
             "window_s": args.window,
             "drone_speed_ratio": args.drone_speed_ratio,
+            **batch_figures(report),
         },
     )
-    return 0
+    return _batch_exit(report)
+
+
+# What chooses and flies the windows, besides the files and the settings: a journal of other
+# values is refused on --resume
+TRACKS_WINDOW_OPTIONS = (
+    "targets",
+    "window",
+    "step",
+    "min_speed",
+    "drone_speed_ratio",
+    "max_mission",
+)
+
+
+def _batch_exit(report: BatchReport) -> int:
+    """128 + the signal that stopped the run (130 for Ctrl-C), 1 when a unit failed, else 0."""
+    return report.exit_code or (1 if report.failures else 0)
 
 
 def _edge(sources: list, settings: EngineConfig, json_path: Path | None) -> int:
