@@ -340,7 +340,7 @@ def _monte_carlo(args: argparse.Namespace) -> int:
         "batch": "monte-carlo",
         "unit": "a scene, every drone",  # earlier journals had a unit per scene and drone
         "scenario": dataclasses.asdict(spec),
-        "truth": _on_truth(args),
+        "observer": args.observer,
         "settings": paper_config(spec, settings).as_dict(),
     }
     report = run_from_args(args, units, header, f"{args.seeds} scenes x {len(methods)} drones")
