@@ -96,15 +96,19 @@ def _differences(gray: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     s = np.float32(1.0 / 255.0)
     for k in range(n):
         for y in range(h):
-            ym, yp = max(y - 1, 0), min(y + 1, h - 1)
-            for x in range(w):
-                gx = np.float32(
-                    s * (np.float32(gray[k, y, min(x + 1, w - 1)]) - gray[k, y, max(x - 1, 0)])
-                )
-                gy = np.float32(s * (np.float32(gray[k, yp, x]) - gray[k, ym, x]))
-                dx[k, y, x] = gx
-                dy[k, y, x] = gy
-                magnitude[k, y, x] = np.sqrt(gx * gx + gy * gy)
+            row, up, down = gray[k, y], gray[k, max(y - 1, 0)], gray[k, min(y + 1, h - 1)]
+            ox, oy, om = dx[k, y], dy[k, y], magnitude[k, y]
+            # The border columns apart, so that the interior loop has no bounds to clamp.
+            for x in (0, w - 1):
+                gx = np.float32(s * (np.float32(row[min(x + 1, w - 1)]) - row[max(x - 1, 0)]))
+                gy = np.float32(s * (np.float32(down[x]) - up[x]))
+                ox[x], oy[x], om[x] = gx, gy, np.sqrt(gx * gx + gy * gy)
+            # In float32 throughout, the same numbers: a difference of two bytes times s is
+            # exact in float64, so rounding it once to float32 is float32's own product.
+            for x in range(1, w - 1):
+                gx = s * np.float32(np.int32(row[x + 1]) - np.int32(row[x - 1]))
+                gy = s * np.float32(np.int32(down[x]) - np.int32(up[x]))
+                ox[x], oy[x], om[x] = gx, gy, np.sqrt(gx * gx + gy * gy)
     return dx, dy, magnitude
 
 
@@ -155,14 +159,16 @@ def _orientation_histograms(magnitude: np.ndarray, angle: np.ndarray, cell: int)
                 above[i] += row[i] * (1 - wy)
                 below[i] += row[i] * wy
                 row[i] = 0.0
-    return hist.reshape(n, hc + 2, wc + 2, _ORIENTS)[:, 1:-1, 1:-1]
+    # With its margin of one cell around: a contiguous array, which `_normalise` reads fast.
+    return hist.reshape(n, hc + 2, wc + 2, _ORIENTS)
 
 
 @numba.njit(cache=True, fastmath=True, nogil=True)
 def _normalise(hist: np.ndarray, out: np.ndarray) -> None:
     """Block-normalise, clip and reduce 18-bin histograms to the 31 FHOG channels of `out`
-    (N, >= 31, Hc, Wc), written in place so that callers need no copy."""
-    n, hc, wc, _ = hist.shape
+    (N, >= 31, Hc, Wc), written in place so that callers need no copy. `hist` is
+    (N, Hc + 2, Wc + 2, 18), a margin cell around (`_orientation_histograms`)."""
+    n, hc, wc = hist.shape[0], hist.shape[1] - 2, hist.shape[2] - 2
     half = _ORIENTS // 2
     energy = np.zeros((n, hc, wc), np.float32)  # squared norm of the contrast-insensitive histogram
     for k in range(n):
@@ -170,7 +176,7 @@ def _normalise(hist: np.ndarray, out: np.ndarray) -> None:
             for j in range(wc):
                 e = np.float32(0.0)
                 for b in range(half):
-                    v = hist[k, i, j, b] + hist[k, i, j, b + half]
+                    v = hist[k, i + 1, j + 1, b] + hist[k, i + 1, j + 1, b + half]
                     e += v * v
                 energy[k, i, j] = e
     clip = np.float32(_CLIP)
@@ -193,13 +199,13 @@ def _normalise(hist: np.ndarray, out: np.ndarray) -> None:
                 )
                 t0 = t1 = t2 = t3 = np.float32(0.0)
                 for b in range(_ORIENTS):
-                    h_b = hist[k, i, j, b]
+                    h_b = hist[k, i + 1, j + 1, b]
                     v0, v1 = min(h_b * n0, clip), min(h_b * n1, clip)
                     v2, v3 = min(h_b * n2, clip), min(h_b * n3, clip)
                     out[k, b, i, j] = 0.5 * (v0 + v1 + v2 + v3)
                     t0, t1, t2, t3 = t0 + v0, t1 + v1, t2 + v2, t3 + v3
                 for b in range(half):
-                    h_b = hist[k, i, j, b] + hist[k, i, j, b + half]
+                    h_b = hist[k, i + 1, j + 1, b] + hist[k, i + 1, j + 1, b + half]
                     out[k, _ORIENTS + b, i, j] = 0.5 * (
                         min(h_b * n0, clip)
                         + min(h_b * n1, clip)
@@ -282,25 +288,33 @@ def sample_patches(
     out: tuple[int, int],
     *,
     level_for: tuple[float, float] | None = None,
+    dst: np.ndarray | None = None,
 ) -> np.ndarray:
     """(len(sizes), out_h, out_w, 3): concentric regions of (w, h) `sizes`, each resampled like
     `sample_patch`, all from the pyramid level of the largest size (or of the `level_for`
-    size: the parts of a stack sampled apart then come from the level of the whole)."""
+    size: the parts of a stack sampled apart then come from the level of the whole).
+
+    With `dst` (len(sizes), out_h, out_w, 3) uint8 the patches are written there, so that a
+    caller stacking several calls needs no copy. The arithmetic runs on Python floats: a frame
+    samples some 20 stacks, and numpy's per-call cost on a few numbers was most of the time.
+    """
     pyramid = image if isinstance(image, Pyramid) else Pyramid(image)
     ow, oh = out
-    wh = np.asarray(sizes, np.float64)
-    lw, lh = level_for or (wh[:, 0].max(), wh[:, 1].max())
-    shrink = min(ow / lw, oh / lh)
-    source, g, (ox, oy) = pyramid.level(shrink)
+    wh = (
+        sizes.tolist()
+        if isinstance(sizes, np.ndarray)
+        else [(float(w), float(h)) for w, h in sizes]
+    )
+    lw, lh = level_for or (max(w for w, _ in wh), max(h for _, h in wh))
+    source, g, (ox, oy) = pyramid.level(min(ow / lw, oh / lh))
     cx, cy = (center[0] - ox) * g, (center[1] - oy) * g
-    patches = np.empty((len(sizes), oh, ow, 3), np.uint8)
+    patches = np.empty((len(wh), oh, ow, 3), np.uint8) if dst is None else dst
     # Output pixel u maps to source index x = sx * u + cx + sx * (0.5 - ow / 2) - 0.5.
-    transforms = np.zeros((len(sizes), 2, 3))
-    transforms[:, 0, 0] = sx = wh[:, 0] * g / ow
-    transforms[:, 1, 1] = sy = wh[:, 1] * g / oh
-    transforms[:, 0, 2] = cx + sx * (0.5 - ow / 2) - 0.5
-    transforms[:, 1, 2] = cy + sy * (0.5 - oh / 2) - 0.5
-    for patch, M in zip(patches, transforms, strict=True):
+    for patch, (w, h) in zip(patches, wh, strict=True):
+        sx, sy = w * g / ow, h * g / oh
+        M = np.array(
+            [[sx, 0.0, cx + sx * (0.5 - ow / 2) - 0.5], [0.0, sy, cy + sy * (0.5 - oh / 2) - 0.5]]
+        )
         cv2.warpAffine(
             source,
             M,

@@ -305,7 +305,9 @@ def _translation_spectra(
     def spectra(
         chunk: Sequence[tuple[tuple[float, float], tuple[float, float]]],
     ) -> tuple[np.ndarray, np.ndarray]:
-        patches = np.concatenate([sample_patches(image, c, [s], (px, px)) for c, s in chunk])
+        patches = np.empty((len(chunk), px, px, 3), np.uint8)
+        for k, (c, s) in enumerate(chunk):
+            sample_patches(image, c, [s], (px, px), dst=patches[k : k + 1])
         feats = extract_features(patches, params.cell_size, params.colour)
         feats *= _cos_window(params.template_cells)
         return feats, fft.rfft2(feats, axes=(2, 3))
@@ -338,14 +340,19 @@ def _scale_samples(
     for f in filters:
         sizes = np.outer(f.scale_filter.factors, f.size)
         largest = (float(sizes[:, 0].max()), float(sizes[:, 1].max()))
-        jobs.extend((f.center, part, largest) for part in np.array_split(sizes, parts))
+        if parts == 1:
+            jobs.append((f.center, sizes, largest))
+        else:
+            jobs.extend((f.center, part, largest) for part in np.array_split(sizes, parts))
 
     def samples(chunk: Sequence[_ScaleJob]) -> np.ndarray:
-        patches = [
-            sample_patches(image, center, sizes, (side, side), level_for=largest)
-            for center, sizes, largest in chunk
-        ]
-        return extract_features(np.concatenate(patches), params.cell_size, colour=False)
+        patches = np.empty((sum(len(sizes) for _, sizes, _ in chunk), side, side, 3), np.uint8)
+        k = 0
+        for center, sizes, largest in chunk:
+            dst = patches[k : k + len(sizes)]
+            sample_patches(image, center, sizes, (side, side), level_for=largest, dst=dst)
+            k += len(sizes)
+        return extract_features(patches, params.cell_size, colour=False)
 
     feats = np.concatenate(map_chunks(samples, jobs, params.workers))
     return list(feats.reshape(len(filters), params.n_scales, -1))
@@ -574,8 +581,13 @@ def _apart(found: list[TargetFilter]) -> list[TargetFilter]:
     """
     overlapping: set[int] = set()
     boxes = [f.box for f in found]
+    spans = [(b.x, b.x + b.w, b.y, b.y + b.h) for b in boxes]
     for a in range(len(found)):
+        ax0, ax1, ay0, ay1 = spans[a]
         for b in range(a + 1, len(found)):
+            bx0, bx1, by0, by1 = spans[b]
+            if min(ax1, bx1) <= max(ax0, bx0) or min(ay1, by1) <= max(ay0, by0):
+                continue  # apart along an axis: no overlap (`Box.iou` would say 0)
             iou = boxes[a].iou(boxes[b])
             if iou <= 0:
                 continue

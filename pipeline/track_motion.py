@@ -18,6 +18,7 @@ from pipeline.prediction import process_noise, transition
 
 _A = transition(1.0)  # eq. 5's A for one frame
 _H = np.eye(2, 4)  # the filter measures the centre
+_I4 = np.eye(4)
 
 
 class MotionModel:
@@ -59,17 +60,28 @@ class MotionModel:
                 self.P[i, :] *= shrink
                 self.P[:, i] *= shrink
 
+    def _innovation_variances(self, meas_std: float) -> tuple[float, float]:
+        """The diagonal of the innovation covariance S = H P H^T + R.
+
+        x and y never mix: A, Q and the first P are block-diagonal per axis (eq. 5-6), so
+        P[0, 1] stays exactly 0 and S is diagonal. Its inverse and solves are then divisions,
+        the very numbers LAPACK's solve returns for a diagonal S, at a fraction of the cost
+        (the tracker asks for them several times per target and frame).
+        """
+        r = meas_std**2
+        return (float(self.P[0, 0]) + r, float(self.P[1, 1]) + r)
+
     def mahalanobis2(self, center: tuple[float, float], meas_std: float) -> float:
-        """Squared Mahalanobis distance of a measured centre from the prediction (innovation
-        covariance S = H P H^T + R)."""
-        nu = np.asarray(center) - self.x[:2]
-        S = self.P[:2, :2] + np.eye(2) * meas_std**2
-        return float(nu @ np.linalg.solve(S, nu))
+        """Squared Mahalanobis distance nu^T S^-1 nu of a measured centre from the prediction
+        (innovation nu = Z - H X, covariance S = H P H^T + R)."""
+        sx, sy = self._innovation_variances(meas_std)
+        nx, ny = center[0] - float(self.x[0]), center[1] - float(self.x[1])
+        return nx * (nx / sx) + ny * (ny / sy)
 
     def update(self, center: tuple[float, float], meas_std: float) -> None:
         """The Kalman measurement update with the correlation peak as Z = H X + V,
         V ~ N(0, meas_std^2 I): K = P H^T S^-1, X += K (Z - H X), P = (I - K H) P."""
-        S = self.P[:2, :2] + np.eye(2) * meas_std**2
-        K = self.P[:, :2] @ np.linalg.inv(S)
+        sx, sy = self._innovation_variances(meas_std)
+        K = self.P[:, :2] @ np.array([[1.0 / sx, 0.0], [0.0, 1.0 / sy]])
         self.x = self.x + K @ (np.asarray(center) - self.x[:2])
-        self.P = (np.eye(4) - K @ _H) @ self.P
+        self.P = (_I4 - K @ _H) @ self.P
