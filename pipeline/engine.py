@@ -52,7 +52,7 @@ from pipeline.snapshot import (
     TargetStatus,
 )
 from pipeline.stability import OrderLog
-from pipeline.target_book import BookConfig, Change, TargetBook, TargetState
+from pipeline.target_book import BookConfig, Change, TargetBook, TargetRecord, TargetState
 from pipeline.types import Command, CommandKind, Frame, Telemetry
 from pipeline.vehicle import stopping_point
 
@@ -149,6 +149,7 @@ class MissionEngine:
         self._home_at: float | None = None
         self._resume_state = MissionState.ACTIVE
         self._abort_reason: str | None = None
+        self._home_reason: str | None = None  # why the drone turned home with targets left
 
     @property
     def observer(self) -> Observer:
@@ -311,7 +312,8 @@ class MissionEngine:
             and not self._plannable()
             and self._started_at is not None
         ):
-            self._go_home("every reachable target done: returning home")
+            self._home_reason = f"nothing left to catch: {self._left_behind()}"
+            self._go_home(f"{self._home_reason}; returning home", reason=self._home_reason)
 
     def _landed_event(self) -> None:
         """ "mission complete" only when every marked target was visited; otherwise the mission
@@ -321,7 +323,9 @@ class MissionEngine:
         if visited == total:
             self._event("mission-complete", "landed: mission complete", visited=visited)
             return
-        why = self._abort_reason or "the other targets were lost or unreachable"
+        why = (
+            self._abort_reason or self._home_reason or "the other targets were lost or unreachable"
+        )
         self._event(
             "mission-ended-early",
             f"landed: ended early, {visited} of {total} visited ({why})",
@@ -330,9 +334,34 @@ class MissionEngine:
             reason=why,
         )
 
-    def _go_home(self, message: str) -> None:
+    def _go_home(self, message: str, **data: Any) -> None:
         self.state, self._plan = MissionState.RETURNING, None
-        self._event("returning", message)
+        self._event("returning", message, **data)
+
+    def _left_behind(self) -> str:
+        """Which targets the drone turns home without, and why, by target ("targets 2 and 5 lost
+        by the tracker for too long ..."): an early return is only believable with its reasons.
+        The words are the summary's `not_visited` reasons, so every face says the same."""
+        groups: dict[str, list[int]] = {}
+        for target_id, target in self.book.targets.items():
+            if target.visited_at is None:
+                groups.setdefault(self._not_visited_because(target), []).append(target_id)
+        return "; ".join(f"{_id_list(ids)} {why}" for why, ids in groups.items())
+
+    def _not_visited_because(self, target: TargetRecord) -> str:
+        """Why a target was not (yet) visited, in the operator's words."""
+        state = target.state
+        if state is TargetState.UNREACHABLE:
+            return "unreachable: no intercept before its forecast ends"
+        if target.left_view and state is TargetState.STALE:
+            why = "left the view before it was visited"
+        else:
+            why = {
+                TargetState.LOST: "lost by the tracker",
+                TargetState.LEFT_FRAME: "left the frame",
+                TargetState.STALE: "lost by the tracker for too long (hidden or not found)",
+            }.get(state, self._abort_reason or "mission did not finish")
+        return ("unreachable for a while (no intercept), then " if target.outran else "") + why
 
     # -- planning -------------------------------------------------------------------------------
 
@@ -539,21 +568,8 @@ class MissionEngine:
             for tid in self._visited
             if (visited_at := targets[tid].visited_at) is not None
         )
-        reasons = {
-            TargetState.LOST: "lost by the tracker",
-            TargetState.LEFT_FRAME: "left the frame",
-            TargetState.STALE: "lost by the tracker for too long (hidden or not found)",
-            TargetState.UNREACHABLE: "unreachable: no intercept before its forecast ends",
-            TargetState.TRACKING: self._abort_reason or "mission did not finish",
-        }
-        left = "left the view before it was visited"
         not_visited = {
-            tid: ("unreachable for a while (no intercept), then " if t.outran else "")
-            + (left if t.left_view and t.state is TargetState.STALE else reasons[t.state])
-            if t.state is not TargetState.UNREACHABLE
-            else reasons[t.state]
-            for tid, t in targets.items()
-            if t.visited_at is None
+            tid: self._not_visited_because(t) for tid, t in targets.items() if t.visited_at is None
         }
         return MissionSummary(
             targets_total=len(targets),
@@ -571,3 +587,11 @@ def footprint(frame: Frame) -> np.ndarray:
     """The ground the frame shows: its four corners mapped to metres (4 x 2)."""
     h, w = frame.image.shape[:2]
     return frame.georef.to_ground(np.array([[0.0, 0.0], [w, 0.0], [w, h], [0.0, h]]))
+
+
+def _id_list(ids: list[int]) -> str:
+    """Ids as the operator reads them: "target 3", "targets 2 and 5", "targets 1, 2 and 4"."""
+    names = [str(i) for i in ids]
+    if len(names) == 1:
+        return f"target {names[0]}"
+    return f"targets {', '.join(names[:-1])} and {names[-1]}"

@@ -127,6 +127,28 @@ def test_faster_and_leaving_targets_end_the_mission_with_reasons():
     assert "left the view before it was visited" in reasons
 
 
+def test_an_early_return_names_each_target_left_behind_and_why():
+    # The same three targets: the event that turns the drone home, and the landing, say which
+    # targets it gives up and why, not "every reachable target done".
+    scene = _custom(
+        TargetGroup(speed_m_s=(4.0, 4.0), start_px=(320, 200), heading_deg=90.0),
+        TargetGroup(speed_m_s=(20.0, 20.0), start_px=(200, 420), heading_deg=0.0),
+        TargetGroup(speed_m_s=(12.0, 12.0), start_px=(40, 100), heading_deg=270.0),
+        keep_in_frame=False,
+    )
+    engine = MissionEngine(CONFIG.replace(forecast_in_view=False), observer=TruthObserver())
+    run_mission(scene.truth_frames(), engine, KinematicVehicle())
+    returning = next(e for e in engine.events if e.kind == "returning")
+    assert returning.data["reason"] == (
+        "nothing left to catch: target 2 unreachable for a while (no intercept), then left the "
+        "view before it was visited; target 3 left the view before it was visited"
+    )
+    assert returning.message == returning.data["reason"] + "; returning home"
+    not_visited = engine.summary().not_visited  # the summary's words for the same two
+    assert returning.data["reason"].endswith(f"target 3 {not_visited[3]}")
+    assert f"target 2 {not_visited[2]}; " in returning.data["reason"]
+
+
 def test_operator_adds_and_removes_targets_mid_mission():
     scene = SyntheticScene(load_scenario("paper-multi"), seed=2)
     frames = iter(scene)
