@@ -31,9 +31,9 @@ from rich.text import Text
 from gcs.bench.tracking import accuracy
 from pipeline.engine import MissionEngine, Snapshot, TargetState
 from pipeline.engine_config import EngineConfig
-from pipeline.errors import ConfigError, GcsError
+from pipeline.errors import ConfigError
 from pipeline.mission import MissionResult, run_mission
-from pipeline.observe import TrackerObserver, TruthObserver, match_truth
+from pipeline.observe import TruthObserver, match_truth
 from pipeline.planner import MAX_TARGETS
 from pipeline.stop_request import StopRequest
 from pipeline.types import Box, Frame
@@ -43,6 +43,7 @@ from replay.mcap_steps import StepRecorder
 from replay.mcap_writer import MissionRecorder
 from replay.open_source import FrameSource, georeference_of
 from replay.output_files import check_outputs
+from replay.step_writer import StepWriter
 
 
 def load_targets(path: Path) -> list[Box]:
@@ -170,9 +171,9 @@ def run_replay(
         )
     if observer == "truth" and not source.has_truth:
         raise ConfigError(f"{source.path} carries no ground truth to observe")
-    engine = MissionEngine(
-        config, observer=TruthObserver() if observer == "truth" else TrackerObserver()
-    )
+    # the tracker's threads change its speed only, never a box (`tracker_threads`)
+    watch = TruthObserver() if observer == "truth" else None  # None: the engine's tracker
+    engine = MissionEngine(config, observer=watch)
     vehicle = KinematicVehicle(KinematicLimits(max_speed=config.drone_speed))
     scorer = _TruthScorer()
     tracks: dict[int, list[tuple[float, float, float]]] = {}
@@ -181,8 +182,8 @@ def run_replay(
     if max_frames is not None:
         frames = itertools.islice(frames, max_frames)
     recorder = _open_recorder(out, source, config, video, live)
-    steps = StepRecorder(recorder) if recorder is not None else None
-    recording_error: list[str] = []
+    # encoding and writing on a thread of their own, in order (`replay.step_writer`)
+    writer = StepWriter(StepRecorder(recorder)) if recorder is not None else None
 
     def on_step(frame: Frame, snap: Snapshot) -> None:
         if not first:
@@ -190,34 +191,32 @@ def run_replay(
         scorer.add(frame, snap)
         for s in snap.targets:
             tracks.setdefault(s.target_id, []).append((frame.timestamp, *s.position))
-        if steps is not None and not recording_error:
-            try:
-                steps.record(frame, snap)
-            except GcsError as exc:
-                if recorder is None or recorder.failed is None:
-                    raise
-                # the file failed (a full disk): it keeps what it had; the mission goes on
-                recording_error.append(f"at {frame.timestamp:.1f} s: {exc}")
+        if writer is not None:
+            writer.record(frame, snap)
 
-    # a run that raised keeps its recording under the partial name (MissionRecorder)
-    with recorder or nullcontext(), _progress(progress, source, max_frames) as advance:
-        result = run_mission(
-            advance(frames),
-            engine,
-            vehicle,
-            targets=targets,
-            time_scale=time_scale,
-            on_step=on_step,
-            georeference=georeference_of(source),
-            read_ahead=not getattr(source, "live", False),
-            stop=stop,
-        )
-        if recorder is not None:
-            recorder.close(complete=result.ended_by != "interrupted" and not recording_error)
+    # a run that raised keeps its recording under the partial name (MissionRecorder), with
+    # every step the writer was handed
+    with recorder or nullcontext(), writer or nullcontext():
+        with _progress(progress, source, max_frames) as advance:
+            result = run_mission(
+                advance(frames),
+                engine,
+                vehicle,
+                targets=targets,
+                time_scale=time_scale,
+                on_step=on_step,
+                georeference=georeference_of(source),
+                read_ahead=not getattr(source, "live", False),
+                stop=stop,
+            )
+        if writer is not None and recorder is not None:
+            writer.close()  # every step written: a full disk's `failure` is known now
+            whole = result.ended_by != "interrupted" and writer.failure is None
+            recorder.close(complete=whole)
     outcome = ReplayOutcome(source, result, first[0] if first else None, tracks, scorer.errors)
-    outcome.recording_error = recording_error[0] if recording_error else None
+    outcome.recording_error = writer.failure if writer is not None else None
     if recorder is not None and recorder.path is not None:
-        whole = result.ended_by != "interrupted" and not recording_error
+        whole = result.ended_by != "interrupted" and outcome.recording_error is None
         outcome.out = recorder.path if whole else recorder.partial
     if scorer.boxes:
         outcome.precision20, outcome.success_auc, _ = accuracy(scorer.boxes, scorer.truth)

@@ -39,7 +39,7 @@ from pipeline.forecast import compile_kernels as compile_forecast_kernels
 from pipeline.guidance import Guidance, GuidanceConfig
 from pipeline.heldkarp import MAX_NODES
 from pipeline.motion import Motion
-from pipeline.observe import Observer, TrackerObserver
+from pipeline.observe import Observer, TrackerObserver, tracker_threads
 from pipeline.planner import MAX_TARGETS, Flight, MovingTargetPlanner, Plan, TargetForecast
 from pipeline.prediction import PredictorConfig
 from pipeline.replan_policy import HomeNoise, ReplanConfig, ReplanPolicy
@@ -103,7 +103,9 @@ class MissionEngine:
             turn_edge_s=cfg.turn_edge_s,
             forecast_in_view=cfg.forecast_in_view,
         )
-        self.book = TargetBook(book, observer or TrackerObserver(), self.edge)
+        if observer is None:
+            observer = TrackerObserver(workers=tracker_threads(cfg.tracker_workers))
+        self.book = TargetBook(book, observer, self.edge)
         self.forecast = forecast or KalmanForecast(cfg.use_velocity, edge=self.edge)
         compile_forecast_kernels()  # as the planner and the tracker do, before a live clock runs
         exact_max = MAX_NODES if cfg.planner == "exact" else 9

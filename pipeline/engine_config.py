@@ -82,6 +82,11 @@ class EngineConfig:
     # What a run stopped by a signal or the operator's quit leaves a flying vehicle doing:
     # "return" home by the autopilot's RTL, or "land" where it is.
     safe_stop: str = "return"
+    # Threads of the KCF tracker a frame's patches are shared between (`KCFParams.workers`):
+    # the boxes, and so the mission, are the same bit for bit with any number, only the speed
+    # differs. 0 chooses (`pipeline.observe.tracker_threads`): 2 when this process may run on
+    # at least 2 cores, else 1.
+    tracker_workers: int = 0
 
     def __post_init__(self) -> None:
         """Every value checked by its declared type (a TOML string is no boolean, a float no
@@ -163,6 +168,7 @@ _RANGES: dict[str, tuple[float, float]] = {
     "seed": (0, 2**32 - 1),  # numpy and numba take unsigned 32-bit seeds
     "auto_start_after": (0.0, 3600.0),  # s
     "land_speed": (0.0, 100.0),  # m/s
+    "tracker_workers": (0, 16),  # threads (0: chosen from the cores this process may use)
 }
 _ABOVE_ZERO = frozenset(
     ("drone_speed", "capture_radius", "home_radius", "turn_window_s", "drone_accel",

@@ -7,11 +7,13 @@ planning error in experiments, on the synthetic scene's ground truth.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Collection
 from dataclasses import dataclass
 from typing import Any, Protocol
 
 from pipeline.errors import ConfigError, GcsError
+from pipeline.kcf import KCFParams
 from pipeline.tracking import MultiTargetTracker, TrackState, compile_kernels
 from pipeline.types import Box, Frame, TruthTarget
 
@@ -38,12 +40,24 @@ class Observer(Protocol):
         ...
 
 
-class TrackerObserver:
-    """The project's multi-target KCF tracker."""
+def tracker_threads(setting: int = 0) -> int:
+    """How many threads the tracker shares a frame's patches between (`KCFParams.workers`):
+    `setting` when it is 1 or more (`EngineConfig.tracker_workers`); 0 chooses 2 when this
+    process may run on at least two cores (its CPU affinity, which a container or `taskset`
+    narrows), else 1. The engine's thread takes one core and the decoder's thread a share of
+    the other (3-4 ms of a 1280x720 frame's 33 ms); the second tracker thread fills the rest.
+    The boxes are the same bit for bit with any number (tests/test_kcf_workers.py)."""
+    if setting >= 1:
+        return setting
+    return 2 if len(os.sched_getaffinity(0)) >= 2 else 1
 
-    def __init__(self, tracker: MultiTargetTracker | None = None) -> None:
+
+class TrackerObserver:
+    """The project's multi-target KCF tracker, on `workers` threads unless a `tracker` is given."""
+
+    def __init__(self, tracker: MultiTargetTracker | None = None, *, workers: int = 1) -> None:
         compile_kernels()  # before any live clock runs: see `compile_kernels`
-        self.tracker = tracker or MultiTargetTracker()
+        self.tracker = tracker or MultiTargetTracker(KCFParams(workers=workers))
 
     def add(self, frame: Frame, box: Box) -> int:
         return self.tracker.add(frame.image, box)

@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory(prefix="uavgcs-bench-") as tmp:
         path = Path(tmp) / "replay.mcap"
         record_frames(scene, path, {"scenario": spec.name, "seed": args.seed})
-        figures.update(_speed(path, spec.drone_speed_m_s))
+        figures.update(_speed(path, spec.drone_speed_m_s, args.workers))
         if args.big_mb > 0:
             figures.update(_memory(Path(tmp) / "big.mcap", scene, args.big_mb * 2**20))
     rows = [
@@ -81,12 +81,12 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _speed(path: Path, drone_speed: float) -> dict:
+def _speed(path: Path, drone_speed: float, workers: int) -> dict:
     source = McapFrameSource(path)
     t0 = time.perf_counter()
     decoded = sum(1 for _ in source)
     decode_s = time.perf_counter() - t0
-    config = EngineConfig(drone_speed=drone_speed)
+    config = EngineConfig(drone_speed=drone_speed, tracker_workers=workers)
     run_replay(McapFrameSource(path), config, max_frames=10)  # JIT-compiled kernels load here
     t0 = time.perf_counter()
     outcome = run_replay(McapFrameSource(path), config)

@@ -6,7 +6,11 @@ an MCAP recording of `foxglove.CompressedVideo`. Then, side by side:
 - decode only, frames/s to BGR pixels: the MP4 through our `VideoFrameSource` (PyAV), the same
   MP4 through OpenCV's `VideoCapture` (the peer), and the MCAP through `McapFrameSource`;
 - the whole engine over the MP4 (decode, KCF tracking of the 5 targets marked on the first frame,
-  prediction, planning, the kinematic drone) as fast as it goes, as a multiple of real time;
+  prediction, planning, the kinematic drone) as fast as it goes, every frame, as a multiple of
+  real time: the file's time its frames cover (container timestamps) over the wall time. The
+  tracker runs on the threads replay gives it (`--workers`, 0: `tracker_threads`); on more than
+  one, the replay is run again on one thread, and the two must agree on every track, the drone's
+  path and the mission;
 - live latency: a PyAV sender streams the same scene at 640x480 (a smaller picture than the
   files, as the sender's own encoder shares the machine), 30 fps MPEG-TS over loopback UDP, each
   frame numbered in its pixels, and the time from its send to the engine step that gets it is
@@ -27,12 +31,13 @@ import cv2
 import numpy as np
 
 from gcs.bench.report import print_table, write_json
-from gcs.replay_run import run_replay
+from gcs.replay_run import ReplayOutcome, run_replay
 from pipeline.camera import FixedScale
 from pipeline.engine import AddTarget, MissionEngine
 from pipeline.engine_config import EngineConfig
 from pipeline.mission import step_mission
-from pipeline.observe import TrackerObserver
+from pipeline.observe import tracker_threads
+from pipeline.types import Box
 from pipeline.vehicle import KinematicVehicle
 from replay.mcap_source import McapFrameSource
 from replay.mcap_writer import record_frames
@@ -74,7 +79,7 @@ def _latency(frames: int, port: int, spec: ScenarioSpec, seed: int) -> dict:
     pictures = [scene.frame(i) for i in range(len(scene))]
     sender = Sender(port, images=[p.image for p in pictures]).start()
     source = LiveVideoSource(f"udp://127.0.0.1:{port}", georeference=FixedScale(0.25))
-    engine = MissionEngine(EngineConfig(), observer=TrackerObserver())
+    engine = MissionEngine(EngineConfig())  # its tracker on the threads replay gives it
     vehicle = KinematicVehicle()
     vehicle.start(engine.config.altitude)
     delays: list[float] = []
@@ -103,6 +108,33 @@ def _latency(frames: int, port: int, spec: ScenarioSpec, seed: int) -> dict:
     }
 
 
+def _timed_replay(
+    mp4: Path, geo: FixedScale, config: EngineConfig, targets: list[Box]
+) -> tuple[ReplayOutcome, dict[str, float]]:
+    """The whole engine over the MP4, and how fast: x real time from the container's frame
+    times (the frames replayed cover frames / fps seconds of the file)."""
+    source = VideoFrameSource(mp4, georeference=geo)
+    t0, c0, m0 = time.perf_counter(), time.process_time(), time.thread_time()
+    outcome = run_replay(source, config, targets=targets)
+    elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
+    engine_cpu = time.thread_time() - m0  # this thread runs the engine; decoding is ahead
+    frames, path = outcome.result.frames, outcome.result.path  # a (t, east, north) per frame
+    # the file's time they cover: the first to the last frame's container time, plus its own
+    covered = path[-1][0] - path[0][0] + 1.0 / source.fps
+    return outcome, {
+        "replay_frames": frames,
+        "replay_fps": frames / elapsed,
+        "replay_cpu_ms": 1e3 * cpu / max(frames, 1),
+        "replay_engine_cpu_ms": 1e3 * engine_cpu / max(frames, 1),
+        "replay_x_real_time": covered / elapsed,
+    }
+
+
+def _result(outcome: ReplayOutcome) -> tuple:
+    """What a replay decided: every target's track, the drone's path and the mission summary."""
+    return outcome.target_tracks, outcome.result.path, outcome.result.as_dict()
+
+
 def run(args: argparse.Namespace) -> int:
     spec = load_scenario(args.scenario).with_target_count(args.targets)
     spec = spec.replace(
@@ -124,22 +156,17 @@ def run(args: argparse.Namespace) -> int:
             mp4_mb=mp4.stat().st_size / 2**20, mcap_mb=mcap.stat().st_size / 2**20,
         )  # fmt: skip
         targets = [t.box for t in scene.frame(0).truth or () if t.in_frame]
-        config = EngineConfig(drone_speed=spec.drone_speed_m_s)
+        workers = tracker_threads(args.workers)
+        config = EngineConfig(drone_speed=spec.drone_speed_m_s, tracker_workers=workers)
         warm = VideoFrameSource(mp4, georeference=geo)
         run_replay(warm, config, targets=targets, max_frames=10)  # JIT-compiled kernels load here
-        t0, c0, m0 = time.perf_counter(), time.process_time(), time.thread_time()
-        outcome = run_replay(VideoFrameSource(mp4, georeference=geo), config, targets=targets)
-        elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
-        engine_cpu = time.thread_time() - m0  # this thread runs the engine; decoding is ahead
-        frames = outcome.result.frames
-        figures.update(
-            replay_frames=frames,
-            replay_fps=frames / elapsed,
-            replay_cpu_ms=1e3 * cpu / max(frames, 1),
-            replay_engine_cpu_ms=1e3 * engine_cpu / max(frames, 1),
-            replay_x_real_time=frames / spec.fps / elapsed,
-            targets_visited=outcome.result.summary.targets_visited,
-        )
+        outcome, timing = _timed_replay(mp4, geo, config, targets)
+        figures.update(tracker_workers=workers, **timing)
+        figures.update(targets_visited=outcome.result.summary.targets_visited)
+        if workers != 1:  # the same replay on one tracker thread: its speed, and the same result
+            alone, timing = _timed_replay(mp4, geo, config.replace(tracker_workers=1), targets)
+            figures.update({f"{k}_1_thread": v for k, v in timing.items()})
+            figures["same_result_1_thread"] = _result(alone) == _result(outcome)
     if args.live_frames > 0:
         figures.update(_latency(args.live_frames, args.live_port, spec, args.seed))
     rows = [
@@ -156,8 +183,18 @@ def run(args: argparse.Namespace) -> int:
             f"  ... of it the engine's thread (3x real time: <= {1e3 / (3 * spec.fps):.1f})",
             figures["replay_engine_cpu_ms"],
         ],
+        ["  ... tracker threads (KCFParams.workers)", figures["tracker_workers"]],
         ["whole engine over the MP4, x real time (goal >= 3)", figures["replay_x_real_time"]],
     ]
+    if "same_result_1_thread" in figures:
+        rows += [
+            ["same on 1 tracker thread, x real time", figures["replay_x_real_time_1_thread"]],
+            ["  ... CPU ms/frame of the engine's thread", figures["replay_engine_cpu_ms_1_thread"]],
+            [
+                "  ... same tracks, path and mission",
+                "yes" if figures["same_result_1_thread"] else "NO",
+            ],
+        ]
     if args.live_frames > 0:
         rows += [
             ["live MPEG-TS/UDP 640x480 30 fps: frames measured", figures["live_frames"]],

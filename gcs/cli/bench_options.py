@@ -109,15 +109,20 @@ def _tracking(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         help="keep the peers' runs in this folder and reuse them (for tuning; report runs "
         "without it)",
     )
+    add_tracker_workers_option(parser, 1)
+    add_json_option(parser)
+    return parser
+
+
+def add_tracker_workers_option(parser: argparse.ArgumentParser, default: int) -> None:
+    chosen = " (0: as replay chooses, 2 on 2+ cores)" if default == 0 else ""
     parser.add_argument(
         "--workers",
         type=int,
-        default=1,
+        default=default,
         help="threads of the project's tracker (KCFParams.workers; the same boxes with any "
-        "number, 2 pays only where a core is free)",
+        f"number, 2 pays only where a core is free){chosen}",
     )
-    add_json_option(parser)
-    return parser
 
 
 def _replay(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -141,6 +146,7 @@ def _replay(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "--live-frames", type=int, default=300, help="frames of the live latency run (0: skip)"
     )
     parser.add_argument("--live-port", type=int, default=5610, help="loopback UDP port to use")
+    add_tracker_workers_option(parser, 0)
     return parser
 
 
