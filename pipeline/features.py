@@ -310,11 +310,14 @@ def sample_patches(
     cx, cy = (center[0] - ox) * g, (center[1] - oy) * g
     patches = np.empty((len(wh), oh, ow, 3), np.uint8) if dst is None else dst
     # Output pixel u maps to source index x = sx * u + cx + sx * (0.5 - ow / 2) - 0.5.
-    for patch, (w, h) in zip(patches, wh, strict=True):
-        sx, sy = w * g / ow, h * g / oh
-        M = np.array(
+    scales = [(w * g / ow, h * g / oh) for w, h in wh]
+    transforms = np.array(
+        [
             [[sx, 0.0, cx + sx * (0.5 - ow / 2) - 0.5], [0.0, sy, cy + sy * (0.5 - oh / 2) - 0.5]]
-        )
+            for sx, sy in scales
+        ]
+    )
+    for patch, M in zip(patches, transforms, strict=True):
         cv2.warpAffine(
             source,
             M,
