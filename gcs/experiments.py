@@ -187,6 +187,36 @@ class MethodStats:
         )
 
 
+@dataclass(frozen=True)
+class OracleGap:
+    """How far the predictive drone's mean mission time is from the oracle's, or why that is not
+    defined (`gap` None): a share of the oracle's mean, which must be a positive time."""
+
+    gap: float | None  # predictive mean / oracle mean - 1
+    why_not: str = ""
+
+    def text(self) -> str:
+        if self.gap is None:
+            return f"predictive's gap from the oracle is not defined: {self.why_not}"
+        return f"predictive's mean mission time is {100 * self.gap:+.1f} % from the oracle's"
+
+
+def oracle_gap(stats: Mapping[str, MethodStats]) -> OracleGap | None:
+    """The predictive drone's gap from the oracle (None: one of them was not flown). A window
+    whose every oracle mission took 0 s (the targets caught where the drone stood, at home)
+    has no gap to speak of: it is said so, not divided by."""
+    if "predictive" not in stats or "oracle" not in stats:
+        return None
+    pred, oracle = stats["predictive"].mean_s, stats["oracle"].mean_s
+    if math.isnan(oracle):
+        return OracleGap(None, "the oracle completed no mission")
+    if math.isnan(pred):
+        return OracleGap(None, "the predictive drone completed no mission")
+    if oracle <= 0.0:
+        return OracleGap(None, "every oracle mission took 0 s (all targets caught at home)")
+    return OracleGap(pred / oracle - 1.0)
+
+
 def mission_time_or_inf(s: MissionSummary | Run) -> float:
     return s.mission_time_s if s.completed and s.mission_time_s is not None else math.inf
 
@@ -490,6 +520,75 @@ def edge_study(
         for k, by in errors.items()
     }
     return EdgeStudy(Path(rec.path).name, moments, left, medians)
+
+
+@dataclass(frozen=True)
+class TurnStudy:
+    """How well a target's own turn rate, held for the forecast, predicts recorded motion,
+    against the velocity held straight (`max_turn_rate_deg_s` 0)."""
+
+    file: str
+    moments: int  # times a target moving 0.5 m/s or more was forecast
+    turning: int  # of those, times its turn rate was not 0
+    errors: dict[str, dict[float, list[float]]]  # "held" / "turning" -> horizon -> errors, m
+
+    def median(self, forecast: str, horizon: float) -> float:
+        e = self.errors[forecast][horizon]
+        return float(np.median(e)) if e else math.nan
+
+    def medians(self) -> dict[str, dict[float, float]]:
+        return {k: {h: self.median(k, h) for h in by} for k, by in self.errors.items()}
+
+    @classmethod
+    def pooled(cls, name: str, studies: Sequence[TurnStudy]) -> TurnStudy:
+        """Every moment of the studies as one."""
+        first = studies[0].errors
+        errors = {k: {h: [e for st in studies for e in st.errors[k][h]] for h in by}
+                  for k, by in first.items()}  # fmt: skip
+        moments, turning = sum(st.moments for st in studies), sum(st.turning for st in studies)
+        return cls(name, moments, turning, errors)
+
+
+def turn_study(
+    rec: Recording,
+    *,
+    horizons: Sequence[float] = (2.0, 5.0, 10.0),
+    settings: EngineConfig | None = None,
+) -> TurnStudy:
+    """Once a second along every visible run of every track, the target's velocity the smoothed
+    positions' over the last 0.5 s (at least 0.5 m/s) and its turn rate the forecast's
+    (`pipeline.turning.TurnRate` over that velocity, every frame, with the settings' window and
+    cap): where the forecast puts it at each horizon still in view, turning at that rate or
+    not (the forecast's own roll-out, no view to keep to), against where it is."""
+    from pipeline.forecast import roll_out
+    from pipeline.turning import TurnRate
+    from replay.tracks import visible_runs
+
+    cfg, step = settings or EngineConfig(), 0.25
+    errors: dict[str, dict[float, list[float]]] = {k: {h: [] for h in horizons} for k in
+                                                   ("held", "turning")}  # fmt: skip
+    moments = turning = 0
+    lag, steps, none = round(0.5 * rec.fps), math.ceil(max(horizons) / step), np.zeros((0, 2))
+    for track in rec.tracks.values():
+        ground = rec.georef.to_ground(track.centres)
+        for a, b in visible_runs(track.visible):
+            rate = TurnRate(cfg.turn_window_s, cfg.max_turn_rate_deg_s)
+            for i in range(a + lag, b):
+                p, v = ground[i], (ground[i] - ground[i - lag]) / (lag / rec.fps)
+                rate.observe(i / rec.fps, v)
+                if (i - a - lag) % round(rec.fps) or math.hypot(*v) < 0.5:
+                    continue
+                moments, w = moments + 1, rate.rate
+                turning += w != 0.0
+                path = roll_out(p[0], p[1], v[0], v[1], w, none, 0.0, 0.0, 0.0, step, steps)
+                for h in horizons:
+                    j = i + round(h * rec.fps)
+                    if j < b:
+                        errors["held"][h].append(math.hypot(*(p + v * h - ground[j])))
+                        errors["turning"][h].append(
+                            math.hypot(*(path[round(h / step)] - ground[j]))
+                        )
+    return TurnStudy(Path(rec.path).name, moments, turning, errors)
 
 
 def _roll(

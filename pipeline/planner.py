@@ -169,7 +169,7 @@ class MovingTargetPlanner:
             solver = "aco"
         self._calls += 1
         self._order = tuple(ids[k] for k in order_idx)
-        plan = self._costed(start_time, s, ids, prob, order_idx, reasons, solver)
+        plan = self._flyable(start_time, s, ids, prob, order_idx, reasons, solver)
         return replace(plan, iterations=ran, plan_time_s=time.perf_counter() - t0)
 
     def evaluate(
@@ -203,7 +203,7 @@ class MovingTargetPlanner:
         """The nearest-intercept tour (a baseline): always the soonest-caught target next."""
         s, ids, prob, reasons = self._problem(start_pos, start_time, speed, targets, flight)
         order = greedy_order_nb(prob.drone, prob.speed, prob.knots, prob.first)
-        return self._costed(start_time, s, ids, prob, list(order), reasons, "greedy")
+        return self._flyable(start_time, s, ids, prob, list(order), reasons, "greedy")
 
     def _problem(
         self,
@@ -276,6 +276,32 @@ class MovingTargetPlanner:
             rows = np.flatnonzero(ok)
             tau[np.ix_(rows, rows)] = self._tau[np.ix_(src[ok], src[ok])]
         return np.array(order, dtype=np.int64), tau
+
+    def _flyable(
+        self,
+        start_time: float,
+        speed: float,
+        ids: tuple[int, ...],
+        prob: MovingTargets,
+        order_idx: Sequence[int],
+        reasons: dict[int, str],
+        solver: str,
+    ) -> Plan:
+        """A solver's tour, costed, that can be flown to the end: where its chain breaks (every
+        target can be met from the start, but on a recorded track whose forecast is briefly
+        faster than the drone not every one after the others, and no order found meets them
+        all), the target it breaks at is left out as unreachable, until the chain gets home."""
+        seq, why = list(order_idx), dict(reasons)
+        while True:
+            plan = self._costed(start_time, speed, ids, prob, seq, why, solver)
+            k = len(plan.intercept_times)
+            if k == len(seq):
+                return plan
+            why[ids[seq[k]]] = (
+                f"no intercept after the targets before it at the drone's {speed:.2f} m/s: "
+                "it outruns the drone"
+            )
+            del seq[k]
 
     @staticmethod
     def _costed(

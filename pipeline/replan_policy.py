@@ -153,6 +153,8 @@ class ReplanPolicy:
         )
         if current is None or not comparable:
             return Decision(True, "no current plan to compare with", None)
+        if not set(current.order) <= set(candidate.order):  # the planner's `_flyable` left some out
+            return Decision(False, "the new order leaves out targets the flown one catches", None)
         cfg = self.config
         gain = current.home_time - candidate.home_time
         # Hysteresis: the gain must beat max(h_s, h_ratio * time left on the current plan), and

@@ -44,6 +44,16 @@ def test_a_flown_order_whose_chain_broke_is_re_planned_at_once() -> None:
     assert POLICY.decide(0.1, broken, candidate, {1, 2, 3}).adopt
 
 
+def test_a_new_order_that_leaves_out_a_target_the_flown_one_catches_is_not_flown() -> None:
+    # the planner leaves out a target its chain breaks at (`_flyable`): quicker, as it visits
+    # fewer, but the flown order still catches every target
+    current = plan((1, 2, 3), 40.0)
+    fewer = Plan((1, 2), (20.0, 25.0), (np.zeros(2), np.zeros(2)), (3,), 30.0, 80.0, 0.0)
+    keep = POLICY.decide(0.0, current, fewer, {1, 2, 3})
+    assert not keep.adopt
+    assert keep.reason == "the new order leaves out targets the flown one catches"
+
+
 def test_a_new_order_is_flown_only_when_it_buys_more_than_the_hysteresis() -> None:
     current = plan((1, 2), 40.0)
     ids = {1, 2}

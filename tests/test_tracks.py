@@ -274,3 +274,94 @@ def test_a_window_whose_flown_order_breaks_is_flown_to_the_end(tmp_path: Path) -
     assert main(["experiment", "tracks", str(path), "--window", "15", "--json", str(out)]) == 0
     (scene,) = json.loads(out.read_text())["scenes"]
     assert scene["predictive"]["completed"], scene["predictive"]
+
+
+def test_a_window_whose_oracle_missions_all_take_no_time_has_no_gap_to_divide_by(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Two walkers within the capture radius of home throughout: every drone catches both where
+    it stands and is home at once, so the oracle's mean is 0 s; the gap from it is reported as
+    not defined, with the reason, not divided by (that ended in ZeroDivisionError)."""
+    import json
+
+    from gcs.cli import main
+
+    rows = []
+    for k in range(2):  # 1 m either side of the centre (home), drifting 0.1 m/s
+        rows += _walker(k, 0, 300, 180 + 40 * k, 150, 0.0, 0.07)
+    path = _sdd(tmp_path, rows)
+    out = tmp_path / "tracks.json"
+    code = main(["experiment", "tracks", str(path), "--targets", "2", "--window", "5",
+                 "--min-speed", "0", "--json", str(out)])  # fmt: skip
+    assert code == 0
+    figures = json.loads(out.read_text())
+    assert figures["oracle"]["mean_s"] == 0.0
+    assert figures["oracle_gap"] is None
+    printed = capsys.readouterr().out
+    assert "gap from the oracle is not defined: every oracle mission took 0 s" in printed
+
+
+def test_a_tour_whose_every_order_breaks_leaves_out_the_target_it_breaks_at() -> None:
+    """Two targets faster than the drone, both closing in (each can be met from the start) on
+    paths that cross: whichever is caught first, the other has passed and outruns the drone. The
+    solvers' best order then stopped at its second target with no home time, and flying it
+    ended in the engine's IndexError (MDMT 26-1, an 8 s window): it is left out instead."""
+    targets = [(1, np.array([0.0, 10.0]), np.array([0.0, -6.0])),
+               (2, np.array([10.0, 0.0]), np.array([-6.0, 0.0]))]  # fmt: skip
+    planner = MovingTargetPlanner()
+    for solved in (
+        planner.plan((0, 0), 0.0, 2.0, targets),
+        planner.greedy((0, 0), 0.0, 2.0, targets),
+    ):
+        assert len(solved.order) == 1
+        assert len(solved.intercept_times) == 1
+        assert math.isfinite(solved.home_time)
+        (left_out,) = solved.unreachable
+        assert left_out not in solved.order
+        assert "outruns the drone" in solved.reasons[left_out]
+
+
+def test_an_mdmt_window_whose_every_order_breaks_is_flown_to_the_end(tmp_path: Path) -> None:
+    """MDMT 26-1's 8 s window (a moving camera): no order catches all four targets, and every
+    drone but two ended in "IndexError: tuple index out of range"."""
+    import json
+
+    from gcs.cli import main
+
+    path = shared_path("tracking", "mdmt_gt", "26-1.txt")
+    out = tmp_path / "mdmt.json"
+    args = ["--metres-per-pixel", "0.05", "--fps", "30", "--frame-size", "1920x1080"]
+    assert main(["experiment", "tracks", str(path), *args, "--window", "8",
+                 "--json", str(out)]) == 0  # fmt: skip
+    (scene,) = json.loads(out.read_text())["scenes"]
+    for method in ("predictive", "current_position", "greedy", "oracle"):
+        assert scene[method]["targets_visited"] >= 3, scene[method]
+
+
+def _circler(tid: int, frames: int, cx: float, cy: float, radius: float, w: float) -> list[tuple]:
+    """Rows of an agent circling (cx, cy) px at `w` rad/frame, boxes rounded to whole pixels."""
+    rows = []
+    for f in range(frames):
+        x, y = cx + radius * math.cos(w * f), cy + radius * math.sin(w * f)
+        rows.append((tid, round(x - 5), round(y - 5), round(x + 5), round(y + 5), f, 0, 0,
+                     "Biker"))  # fmt: skip
+    return rows
+
+
+def test_the_turn_study_finds_a_circling_agent_turning_and_a_straight_one_not(
+    tmp_path: Path,
+) -> None:
+    from gcs.experiments import turn_study
+
+    # 0.1 m/px: a walk east at 1.5 m/s, and a biker circling 12 m out at 0.75 m/s (3.6 deg/s)
+    straight = _sdd(tmp_path, _walker(0, 0, 600, 20, 40, 0.5, 0.0), "lab_video0")
+    circle = _sdd(tmp_path, _circler(0, 600, 200, 150, 120.0, 0.25 / 120.0), "lab_video1")
+    (tmp_path / "estimated_scales.yaml").write_text(  # both videos' scales (_sdd wrote one)
+        "lab:\n  video0:\n    scale: 0.1\n  video1:\n    scale: 0.1\n"
+    )
+    walk, ring = (turn_study(read_recording(p)) for p in (straight, circle))
+    assert walk.moments > 0
+    assert ring.moments > 0
+    assert ring.turning / ring.moments > 0.8
+    assert ring.median("turning", 5.0) < 0.5 * ring.median("held", 5.0)
+    assert walk.median("turning", 5.0) <= walk.median("held", 5.0) + 0.05

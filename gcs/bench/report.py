@@ -39,7 +39,7 @@ def print_table(
     cells = table_cells(len(columns), rows)
     for row in cells:
         table.add_row(*row)
-    widths = [max(len(c), *(len(r[k]) for r in cells)) for k, c in enumerate(columns)]
+    widths = [max([len(c), *(len(r[k]) for r in cells)]) for k, c in enumerate(columns)]
     console = Console(width=max(100, sum(widths) + 3 * len(columns) + 1))  # rows never wrap
     console.print(table)
     for col, meaning in (explain or {}).items():  # a line a key, wrapped under itself

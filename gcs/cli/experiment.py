@@ -101,6 +101,12 @@ def _register_tracks(kinds: argparse._SubParsersAction) -> None:
         help="fly nothing: measure what targets bound for the edge of the view do, and how each "
         "edge assumption of the forecast does on them",
     )
+    p.add_argument(
+        "--turns",
+        action="store_true",
+        help="fly nothing: measure how the forecast's turn rate (as [mission] sets it) does on "
+        "the recorded tracks against the velocity held straight",
+    )
     add_json_option(p)
     add_batch_options(p)
     p.set_defaults(func=run)
@@ -327,6 +333,7 @@ def _monte_carlo(args: argparse.Namespace) -> int:
         monte_carlo_figures,
         monte_carlo_runs,
         monte_carlo_units,
+        oracle_gap,
         paper_config,
     )
 
@@ -358,6 +365,7 @@ def _monte_carlo(args: argparse.Namespace) -> int:
         {
             **{m: dataclasses.asdict(s) for m, s in stats.items()},
             "predictive_win_rate": win_rate,
+            "oracle_gap": gap.gap if (gap := oracle_gap(stats)) is not None else None,
             "seeds": list(seeds),
             "targets": args.targets,
             "observer": args.observer,
@@ -375,6 +383,7 @@ def _on_truth(args: argparse.Namespace) -> bool:
 
 def _print_stats(title: str, stats: dict[str, MethodStats], win_rate: float) -> None:
     from gcs.bench.report import print_table
+    from gcs.experiments import oracle_gap
 
     rows = [
         [
@@ -393,9 +402,8 @@ def _print_stats(title: str, stats: dict[str, MethodStats], win_rate: float) -> 
     print_table(title, [*cols, "flip-flops", "changes/min"], rows, explain=MONTE_CARLO_COLUMNS)
     if "predictive" in stats and "current_position" in stats:
         print(f"predictive beats current-position planning on {100 * win_rate:.1f} % of scenes")
-    if "predictive" in stats and "oracle" in stats:
-        gap = stats["predictive"].mean_s / stats["oracle"].mean_s - 1
-        print(f"predictive's mean mission time is {100 * gap:+.1f} % from the oracle's")
+    if (gap := oracle_gap(stats)) is not None:
+        print(gap.text())
 
 
 def _frame_size(text: str | None) -> tuple[int, int] | None:
@@ -417,6 +425,7 @@ def _tracks(args: argparse.Namespace) -> int:
         TrackSource,
         WindowResult,
         WindowSpec,
+        oracle_gap,
         tracks_stats,
         tracks_units,
     )
@@ -444,6 +453,10 @@ def _tracks(args: argparse.Namespace) -> int:
     ]
     if args.edge:
         return _edge(sources, settings, args.json)
+    if args.turns:
+        # the turn model as [mission] sets it (the synthetic scenes'), measured on recorded motion
+        mission = EngineConfig.from_toml(args.config) if args.config else EngineConfig.shipped()
+        return _turns(sources, mission, args.json)
     specs, windows_per_file = [], {}
     for path, source in zip(args.files, sources, strict=True):
         found = find_windows(
@@ -503,6 +516,7 @@ def _tracks(args: argparse.Namespace) -> int:
         {
             **{m: dataclasses.asdict(s) for m, s in stats.items()},
             "predictive_win_rate": win_rate,
+            "oracle_gap": gap.gap if (gap := oracle_gap(stats)) is not None else None,
             "scenes": list(report.results.values()),
             "windows_per_file": windows_per_file,
             "targets": args.targets,
@@ -566,6 +580,44 @@ def _edge(sources: list, settings: EngineConfig, json_path: Path | None) -> int:
         },
     )
     write_json(json_path, {"edge": [dataclasses.asdict(st) for st in studies]})
+    return 0
+
+
+def _turns(sources: list, settings: EngineConfig, json_path: Path | None) -> int:
+    from gcs.bench.report import print_table, write_json
+    from gcs.experiments import TurnStudy, turn_study
+
+    studies = [turn_study(source.read(), settings=settings) for source in sources]
+    every = [*studies, TurnStudy.pooled("all files", studies)] if studies else []
+    horizons = list(every[0].errors["held"]) if every else []
+    rows = [
+        [
+            st.file,
+            st.moments,
+            f"{100 * st.turning / max(st.moments, 1):.0f} %",
+            *[st.median(k, h) for h in horizons for k in ("held", "turning")],
+        ]
+        for st in every
+    ]
+    cols = [f"{k} {h:g} s m" for h in horizons for k in ("held", "turning")]
+    print_table(
+        f"the forecast's turn rate (window {settings.turn_window_s:g} s, cap "
+        f"{settings.max_turn_rate_deg_s:g} deg/s) against the velocity held straight",
+        ["file", "moments", "turning", *cols],
+        rows,
+        explain={
+            "file": "the recording (all files: every moment of them as one)",
+            "moments": "times (once a second along each track) a target moving 0.5 m/s or more "
+            "was forecast",
+            "turning": "of those, the share with a turn rate not 0",
+            " / ".join(cols): "median error, m, of the forecast at that horizon (while the "
+            "target is still in view): the velocity held straight, or turning at its rate",
+        },
+    )
+    write_json(
+        json_path,
+        {"turns": [{**dataclasses.asdict(st), "errors": st.medians()} for st in every]},
+    )
     return 0
 
 
