@@ -243,6 +243,22 @@ def test_a_landing_ordered_in_an_outage_waits_for_the_link_and_lands(tmp_path: P
         assert not [e for e in v.events() if "refused" in e]
 
 
+def test_a_take_off_sent_in_an_outage_waits_for_the_link_and_flies(tmp_path: Path) -> None:
+    """The next mission's take-off falls in an outage (as after the soak's reconnects): its arm is
+    sent again once the link is back, instead of failing with TIMEOUT."""
+    with (
+        running_sim(tmp_path, "--outage", "5:11", time_scale=4.0) as sim,
+        link_to(sim, ready_timeout_s=5.0) as v,
+    ):
+        v.start(3.0)
+        v.command(Command(CommandKind.LAND))
+        assert v.wait_for(lambda t: not t.in_air and not t.armed, 20) is not None
+        assert v.wait_for(lambda t: not t.link_ok, 15) is not None  # the outage began
+        v.start(3.0)
+        assert v.telemetry().in_air
+        assert v.control is ControlMode.OFFBOARD
+
+
 def test_a_link_lost_for_good_during_the_take_off_is_an_error_saying_when(tmp_path: Path) -> None:
     with (
         running_sim(tmp_path, "--outage", "1:60", time_scale=2.0) as sim,

@@ -73,6 +73,13 @@ class LoopThread:
         if self.loop.is_running():
             with contextlib.suppress(Exception):
                 asyncio.run_coroutine_threadsafe(shutdown, self.loop).result(timeout)
+            # MAVSDK's blocking calls ran on the loop's default executor: join its threads
+            # here, so a closed link leaves no thread behind (loop.close would only let them go).
+            with contextlib.suppress(Exception):
+                done = asyncio.run_coroutine_threadsafe(
+                    self.loop.shutdown_default_executor(), self.loop
+                )
+                done.result(timeout)
             self.loop.call_soon_threadsafe(self.loop.stop)
             self._thread.join(timeout=timeout)
         else:

@@ -49,6 +49,9 @@ class Control:
         self._mode = ControlMode.IDLE
         self._override: Override | None = None
         self._flying = False  # we took off and have not landed on purpose
+        # Bumped at every hand-over to the autopilot: a take-back started before one (a recovery
+        # re-entering offboard) must not take the vehicle back from a landing ordered since.
+        self.handovers = 0
 
     @property
     def mode(self) -> ControlMode:
@@ -74,6 +77,15 @@ class Control:
                 raise RuntimeError(f"link control cannot go from {move}")
             self._mode = mode
 
+    def enter_unless_handed_over(self, mode: ControlMode, since: int) -> bool:
+        """Fly in `mode` unless the autopilot was handed the vehicle after `handovers` was
+        `since` (False then, and nothing changes): atomic, so a LAND cannot slip in between."""
+        with self._lock:
+            if self.handovers != since:
+                return False
+            self.enter(mode)
+            return True
+
     def took_off(self) -> None:
         """Airborne on our take-off: a later loss of control is to be recovered from."""
         with self._lock:
@@ -84,6 +96,7 @@ class Control:
         from; with the operator's `override`, if it is theirs."""
         with self._lock:
             self.enter(ControlMode.AUTOPILOT)
+            self.handovers += 1
             self._flying = False
             if override is not None:
                 self._override = override

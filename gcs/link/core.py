@@ -17,6 +17,7 @@ import threading
 import time
 from collections.abc import Callable, Coroutine
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any, TypeVar
 
 from mavsdk.asyncio import Mavsdk
@@ -133,6 +134,37 @@ class LinkCore:
         except MavsdkError as exc:
             raise VehicleError(f"{what} refused by the vehicle: {_reason(exc)}") from None
 
+    async def _command(
+        self,
+        what: str,
+        send: Callable[[], Coroutine[Any, Any, Any]],
+        obeyed: Callable[[RawTelemetry], bool],
+    ) -> None:
+        """Send an acked command until the vehicle acks it. A TIMEOUT in an outage is the
+        outage's, not a refusal: wait for the link (up to `link_lost_abort_s`, as every wait
+        here does) and send it again, unless the vehicle is seen to have `obeyed` it (the ack was
+        lost). Three TIMEOUTs with the link up are a refusal. (A take-off's arm sent in the
+        soak's periodic outage, right after a reconnect, failed the mission with TIMEOUT.)"""
+        timeouts = 0
+        while True:
+            sent = time.monotonic()
+            try:
+                await send()
+                return
+            except MavsdkError as exc:
+                if _reason(exc) != "TIMEOUT":
+                    raise VehicleError(f"{what} refused by the vehicle: {_reason(exc)}") from None
+            with self._lock:
+                heard = time.monotonic() - self._telemetry.raw.heard < 0.5
+            if heard and self._watch.ok:
+                timeouts += 1
+                if timeouts >= 3:
+                    raise VehicleError(f"{what} refused by the vehicle: TIMEOUT")
+            await self._until(partial(_heard_after, sent + 0.5), "answer after the outage")
+            with self._lock:
+                if obeyed(self._telemetry.raw):
+                    return
+
     async def _action(self, what: str, fn: Callable[[ActionAsync], Coroutine]) -> None:
         if self._mavsdk is None:
             raise VehicleError(f"{what}: not connected to a vehicle")
@@ -159,6 +191,10 @@ class LinkCore:
     def _watch_link(self) -> None:
         """Each stream tick: notice the link lost or restored (`MavsdkVehicle`'s recovery)."""
         raise NotImplementedError
+
+
+def _heard_after(t: float, r: RawTelemetry) -> bool:
+    return r.heard > t
 
 
 def _reason(exc: BaseException) -> str:

@@ -8,12 +8,7 @@ the link is waited for (up to the link-lost policy) and LAND sent again.
 
 from __future__ import annotations
 
-import time
-from functools import partial
-
-from mavsdk.exceptions import MavsdkError
-
-from gcs.link.core import LinkCore, _reason
+from gcs.link.core import LinkCore
 from gcs.link.telemetry import RawTelemetry
 from pipeline.errors import VehicleError
 
@@ -40,32 +35,12 @@ class Landing(LinkCore):
             self._event(f"land refused but the vehicle is already {where}")
 
     async def _land(self) -> None:
-        """Send LAND until the vehicle acks it or is seen landing. A TIMEOUT in an outage is the
-        outage's: wait for the link (up to `link_lost_abort_s`, as a take-off does) and send it
-        again. Three TIMEOUTs with the link up are a refusal."""
+        """Send LAND until the vehicle acks it or is seen landing, through outages
+        (`LinkCore._command`)."""
         if self._mavsdk is None:
             raise VehicleError("land: not connected to a vehicle")
-        timeouts = 0
-        while True:
-            sent = time.monotonic()
-            try:
-                await self._action_p.land()
-                return
-            except MavsdkError as exc:
-                if _reason(exc) != "TIMEOUT":
-                    raise VehicleError(f"land refused by the vehicle: {_reason(exc)}") from None
-            with self._lock:
-                heard = time.monotonic() - self._telemetry.raw.heard < 0.5
-            if heard and self._watch.ok:
-                timeouts += 1
-                if timeouts >= 3:
-                    raise VehicleError("land refused by the vehicle: TIMEOUT")
-            await self._until(partial(_heard_after, sent + 0.5), "answer after the outage")
-            with self._lock:
-                r = self._telemetry.raw
-                if r.mode in ("LAND", "LANDING") or not r.in_air:
-                    return  # obeyed, its ack lost
+        await self._command("land", self._action_p.land, _landing_or_down)
 
 
-def _heard_after(t: float, r: RawTelemetry) -> bool:
-    return r.heard > t
+def _landing_or_down(r: RawTelemetry) -> bool:
+    return r.mode in ("LAND", "LANDING") or not r.in_air

@@ -24,6 +24,7 @@ is the `Vehicle` protocol, the operator's actions, connecting, and recovering on
 from __future__ import annotations
 
 import asyncio
+import ctypes
 import math
 import time
 from collections.abc import Callable
@@ -110,6 +111,7 @@ class MavsdkVehicle(TakeOff, Landing, SafeStop):
             for text, n in repeats().items():
                 self._event(f"MAVSDK said {text!r} {n} more times")
         self._bridge.close(self._shutdown())
+        _give_back_freed_memory()
 
     def __enter__(self) -> MavsdkVehicle:
         return self
@@ -306,6 +308,7 @@ class MavsdkVehicle(TakeOff, Landing, SafeStop):
 
     async def _recover(self) -> None:
         """Back in control after a link loss, a failsafe hold, or an autopilot restart."""
+        handovers = self._state.handovers  # a LAND handed over from here on wins
         try:
             since = time.monotonic()
             await asyncio.sleep(0.5)  # let fresh telemetry arrive
@@ -329,8 +332,21 @@ class MavsdkVehicle(TakeOff, Landing, SafeStop):
                 await self._take_off(self._mission_alt)
             elif todo is Remedy.REENTER:
                 self._event(f"vehicle is in {mode}: re-entering offboard")
-                await self._enter_control()
+                await self._enter_control(handovers)
         except (VehicleError, MavsdkError) as exc:
             self._fail(f"could not recover control: {exc}")
         finally:
             self._recovering = False
+
+
+def _give_back_freed_memory() -> None:
+    """Return the pages a closed link's threads freed to the system (glibc's malloc_trim).
+
+    Each link runs its own threads (its event loop, the loop's executor, MAVSDK's io threads);
+    glibc gives each thread a malloc arena and keeps an arena's freed pages resident. When a new
+    link's threads are handed other arenas than the old ones used, the old pages stay held: the
+    soak's reconnects each kept about 30 MB (240 -> 347 MB over 8 forced reconnects, 270 ->
+    288 MB and flat after with this). No-op where the C library has no malloc_trim."""
+    trim = getattr(ctypes.CDLL(None), "malloc_trim", None)
+    if trim is not None:
+        trim(0)

@@ -27,6 +27,7 @@ from gcs.link.telemetry import enu_to_ned
 from pipeline.types import Command, CommandKind
 
 _AUTOPILOT_OVERRIDES = (Override.RETURN, Override.LAND, Override.ABORT)
+_GOTO = ControlMode.GOTO
 _SENDS_IN_FLIGHT = 3  # setpoint sends waiting on the MAVSDK server at once, at most
 
 
@@ -48,29 +49,37 @@ class SetpointStream(LinkCore):
         due = time.monotonic()
         while True:
             self._watch_link()
-            mode = self._state.mode
+            mode, since = self._state.mode, self._state.handovers
             raw = self._telemetry.raw
             if not (raw.armed and raw.in_air):
                 pass  # nothing to steer: never stream to a landed or disarmed vehicle
             elif mode is ControlMode.OFFBOARD or (mode is ControlMode.IDLE and self._state.flying):
                 if len(self._sends) < _SENDS_IN_FLIGHT:
-                    send = asyncio.ensure_future(self._stream(self._send_setpoint()))
+                    send = asyncio.ensure_future(self._stream(self._send_setpoint(), since))
                     self._sends.add(send)
                     send.add_done_callback(self._sends.discard)
             elif mode is ControlMode.GOTO:
-                await self._stream(self._send_goto())  # a command with its ack: one at a time
+                # a command with its ack: one at a time
+                await self._stream(self._send_goto(), since)
             self._wake.clear()
             # A fixed rate (not period after each send), catching up at most one tick.
             due = max(due + period, time.monotonic())
             with contextlib.suppress(TimeoutError):
                 await asyncio.wait_for(self._wake.wait(), due - time.monotonic())
 
-    async def _stream(self, send: Coroutine[Any, Any, None]) -> None:
+    async def _stream(self, send: Coroutine[Any, Any, None], since: int) -> None:
+        """Await one send; `since` is the control's `handovers` when it was decided on."""
         try:
             await send
         except MavsdkError as exc:
+            if self._state.handovers != since:
+                # Answered after the autopilot took over (a goto in flight when LAND came, then
+                # refused by the landed vehicle): it no longer says anything about the mission.
+                self._event(
+                    f"a setpoint from before the autopilot took over refused: {_reason(exc)}"
+                )
             # A send lost in an outage is the link's, not a refusal: the next tick sends again.
-            if self._watch.ok or _reason(exc) != "TIMEOUT":
+            elif self._watch.ok or _reason(exc) != "TIMEOUT":
                 self._fail(f"setpoint refused by the vehicle: {_reason(exc)}")
 
     def _current_setpoint(self) -> Setpoint:
@@ -105,7 +114,7 @@ class SetpointStream(LinkCore):
     async def _send_goto(self) -> None:
         """Fallback without offboard: the setpoint's target point as a DO_REPOSITION."""
         frame, override = self._telemetry.frame, self._state.override
-        if frame is None or override in _AUTOPILOT_OVERRIDES:
+        if frame is None or override in _AUTOPILOT_OVERRIDES or self._state.mode is not _GOTO:
             return
         sp = self._current_setpoint()
         with self._lock:
