@@ -8,6 +8,7 @@ takes longer than `NOTICE_AFTER_S` says what it is doing, and how long it took, 
 
 from __future__ import annotations
 
+import gc
 import importlib
 import sys
 import threading
@@ -41,6 +42,11 @@ def prepare_kernels(*, tracker: bool = True, stream: TextIO | None = None) -> No
             "minute in all) and loads them from its disk cache after"
         )
         _timed(out, note, module.compile_kernels)
+    # What is loaded now (the imports, numba's dispatchers and their compiled kernels: ~600k
+    # objects) lives as long as the process. Frozen, the collector's full passes look only at
+    # what the run makes: such a pass holds the GIL, and with it the vehicle link's setpoint
+    # stream (MAVSDK's resends too), for 188 ms in the soak without this.
+    gc.freeze()
 
 
 def _import(names: list[str]) -> list[Any]:

@@ -36,7 +36,7 @@ def _roulette(w: np.ndarray, k: int, total: float) -> int:
     return last
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def static_ants(
     tau: np.ndarray,
     eta_b: np.ndarray,
@@ -191,7 +191,7 @@ def moving_ants(
             tours[k, step + 1] = order[step] + 1
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def blend(
     pa: np.ndarray,
     pb: np.ndarray,

@@ -117,7 +117,7 @@ class ClairvoyantForecast:
         return self._motions[truth_id - 1]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _normals(area: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
     """Outward unit normals (pointing away from the centre) of a convex polygon's edges i ->
     i + 1, and its centre (the vertices' mean)."""
@@ -138,7 +138,7 @@ def _normals(area: np.ndarray) -> tuple[np.ndarray, np.ndarray, float, float]:
     return nx, ny, cx, cy
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _beyond(
     x: float, y: float, area: np.ndarray, nx: np.ndarray, ny: np.ndarray, margin: float
 ) -> tuple[int, float]:
@@ -152,7 +152,7 @@ def _beyond(
     return worst, out
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def beyond(x: float, y: float, area: np.ndarray, margin: float) -> tuple[int, float]:
     """`_beyond` for a polygon given by its corners."""
     nx, ny, _, _ = _normals(area)
@@ -165,7 +165,7 @@ def _rotate(vx: float, vy: float, c: float, s: float) -> tuple[float, float]:
     return c * vx - s * vy, s * vx + c * vy
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def roll_out(
     x: float,
     y: float,

@@ -23,7 +23,7 @@ from pipeline.intercept import ACCEL, HX, HY, SX, SY, home_dt, leg_dt, position_
 MAX_NODES = 16  # visited nodes besides the start: 2^16 * 16 states is ~8 MB and well under a second
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _held_karp_static(d: np.ndarray) -> tuple[np.ndarray, float]:
     """dp[S, j]: shortest path from node 0 through set S of cities 1..m ending at city j+1."""
     m = d.shape[0] - 1
@@ -53,7 +53,7 @@ def _held_karp_static(d: np.ndarray) -> tuple[np.ndarray, float]:
     return _unwind(parent, full, last, m), best
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _held_karp_moving(
     drone: np.ndarray, speed: float, knots: np.ndarray, first: np.ndarray
 ) -> tuple[np.ndarray, float]:
@@ -100,7 +100,7 @@ def _held_karp_moving(
     return _unwind(parent, full, last, m), best
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _unwind(parent: np.ndarray, full: int, last: int, m: int) -> np.ndarray:
     """Follow parent pointers back from the full set; indices are 0-based cities."""
     order = np.empty(m, dtype=np.int64)

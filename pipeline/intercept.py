@@ -93,7 +93,7 @@ def _segment_meet(
     return first if first <= min(hi, b) else np.inf
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def meet_dt(
     knots: np.ndarray, first: np.ndarray, j: int, t: float, x: float, y: float, speed: float
 ) -> float:
@@ -125,7 +125,7 @@ def meet_dt(
     return dt if dt < np.inf else b  # g(b) <= 0: only round-off can miss it
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def first_meet_dt(
     knots: np.ndarray, first: np.ndarray, j: int, t: float, x: float, y: float, speed: float
 ) -> float:
@@ -163,7 +163,7 @@ def turn_s(hx: float, hy: float, dx: float, dy: float, speed: float, accel: floa
     return speed * (1.0 - (hx * dx + hy * dy) / (nh * nd)) / accel
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def leg_dt(
     knots: np.ndarray,
     first: np.ndarray,
@@ -193,7 +193,7 @@ def home_dt(x: float, y: float, hx: float, hy: float, speed: float, drone: np.nd
     return turn_s(hx, hy, dx, dy, speed, drone[ACCEL]) + math.hypot(dx, dy) / speed
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def fly(
     order: np.ndarray,
     f: int,
@@ -224,7 +224,7 @@ def fly(
     return t, x, y, hx, hy
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def mission_time_nb(
     order: np.ndarray, drone: np.ndarray, speed: float, knots: np.ndarray, first: np.ndarray
 ) -> float:
@@ -329,7 +329,7 @@ def drone_state(
     return np.array([*p, *h, *g, float(accel)])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def greedy_order_nb(
     drone: np.ndarray, speed: float, knots: np.ndarray, first: np.ndarray
 ) -> np.ndarray:

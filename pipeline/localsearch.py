@@ -34,7 +34,7 @@ def _pred(tour: np.ndarray, pos: np.ndarray, a: int) -> int:
     return tour[(pos[a] - 1 + n) % n]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _reverse(tour: np.ndarray, pos: np.ndarray, i: int, j: int) -> None:
     """Reverse tour positions i..j (cyclic, forward from i); reverses the complement if shorter."""
     n = tour.shape[0]
@@ -50,7 +50,7 @@ def _reverse(tour: np.ndarray, pos: np.ndarray, i: int, j: int) -> None:
         j = (j - 1 + n) % n
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _move_segment(
     tour: np.ndarray, pos: np.ndarray, buf: np.ndarray, ps: int, L: int, u: int, w: int, rev: bool
 ) -> None:
@@ -84,7 +84,7 @@ def _push(queue: np.ndarray, inq: np.ndarray, head_tail: np.ndarray, node: int) 
         inq[node] = True
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _try_two_opt(
     tour: np.ndarray, pos: np.ndarray, d: np.ndarray, neigh: np.ndarray, a: int, out: np.ndarray
 ) -> float:
@@ -108,7 +108,7 @@ def _try_two_opt(
     return best if best > _EPS else 0.0
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _try_or_opt(
     tour: np.ndarray, pos: np.ndarray, d: np.ndarray, neigh: np.ndarray, a: int, out: np.ndarray
 ) -> float:
@@ -157,7 +157,7 @@ def _try_or_opt(
     return best if best > _EPS else 0.0
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def local_search(
     tour: np.ndarray, d: np.ndarray, neigh: np.ndarray, or_opt: bool, active: np.ndarray
 ) -> float:
@@ -212,7 +212,7 @@ def local_search(
     return total
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _prefix(
     order: np.ndarray,
     f: int,
@@ -244,7 +244,7 @@ def _heading(drone: np.ndarray, X: np.ndarray, Y: np.ndarray, k: int) -> tuple[f
     return X[k] - X[k - 1], Y[k] - Y[k - 1]
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _try_order(
     tmp: np.ndarray,
     f: int,
@@ -281,7 +281,7 @@ def _try_order(
     return total if total < cur - _EPS * max(1.0, cur) else np.inf
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _settle(
     order: np.ndarray,
     tmp: np.ndarray,
@@ -306,7 +306,7 @@ def _settle(
     return _prefix(order, f, drone, speed, knots, first, T, X, Y) if keep else cur
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _improve_at(
     i: int,
     order: np.ndarray,

@@ -88,7 +88,7 @@ class Motion:
 _UNORDERED, _NOT_FINITE = 1, 2
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def _knot_fault(knots: np.ndarray) -> int:
     """0 for well-formed knots, else what is wrong: times not increasing, or a value not finite."""
     for i in range(1, knots.shape[0]):
@@ -101,7 +101,9 @@ def _knot_fault(knots: np.ndarray) -> int:
     return 0
 
 
-@nb.njit(cache=True, error_model="numpy")  # equal times give inf, which the check reports
+@nb.njit(
+    cache=True, nogil=True, error_model="numpy"
+)  # equal times give inf, which the check reports
 def _polyline(t: np.ndarray, p: np.ndarray) -> np.ndarray:
     """Knots through (t_k, p_k): v_k = (p_{k+1} - p_k) / (t_{k+1} - t_k), the last one at rest."""
     n = t.shape[0]

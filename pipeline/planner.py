@@ -334,6 +334,14 @@ def compile_kernels() -> None:
     prob = MovingTargets.build(np.zeros(2), 10.0, rng.uniform(-9, 9, (5, 2)), np.zeros((5, 2)))
     held_karp_moving(prob)
     solve_moving(prob, iterations=1, init_order=np.arange(5))
+    # The engine's own intercept calls on a forecast, or the first mission compiles them (each
+    # compile holds the GIL, and with it the vehicle link's setpoint stream)
+    chain_knots(prob.drone, 0.0, 10.0, prob.knots, prob.first, list(range(5)))
+    motion = Motion.constant_velocity(0.0, (5.0, 0.0), (1.0, 0.0))
+    motion.at(1.0)
+    motion.velocity_at(1.0)
+    motion.first_meet(0.0, np.zeros(2), 10.0)
+    motion.meet(0.0, np.zeros(2), 10.0)
 
 
 def _motion(entry: TargetForecast, start_time: float) -> Motion:

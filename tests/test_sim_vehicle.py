@@ -140,6 +140,21 @@ def test_fault_plans_are_checked() -> None:
         UdpEndpoint.parse("tcp://127.0.0.1:5760")
 
 
+def test_a_gap_with_an_outage_inside_it_is_the_outages() -> None:
+    """The simulator leaves a setpoint gap out of its count when an outage fell inside it."""
+    once = FaultPlan(outage=(5.0, 8.0))
+    assert once.outage_between(4.9, 5.1)
+    assert once.outage_between(6.0, 6.1)
+    assert not once.outage_between(4.0, 4.9)
+    assert not once.outage_between(8.0, 9.0)
+    every = FaultPlan(outage_every=(60.0, 4.0))  # silent 56-60, 116-120, ...
+    assert every.outage_between(55.9, 56.1)
+    assert every.outage_between(117.0, 117.2)
+    assert not every.outage_between(60.0, 60.5)
+    assert not every.outage_between(100.0, 115.9)
+    assert every.outage_between(100.0, 130.0)
+
+
 def _relay(plan: FaultPlan) -> tuple[FaultyRelay, socket.socket, socket.socket]:
     """A relay between a fake autopilot socket and a fake ground station listening socket."""
     gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

@@ -5,8 +5,9 @@ s, `--outage-every P:D`, 60:4; a fresh battery after each landing) and one MAVSD
 run, as a ground station that stays up all day; a new engine for every mission on the next seed of a
 synthetic scene, with ground truth as the observer (the soak is about the link, the vehicle and
 memory, not the tracker). Each mission is complete (every target visited, home, landed) or aborted,
-with why. Measured: memory (resident set of this process) at start and end, the longest gap between
-setpoints streamed while a mission was flying offboard, and re-plans per minute.
+with why. Measured: memory (resident set of this process) at start and end, the longest setpoint
+gap the vehicle saw in OFFBOARD outside the outages (the simulator's count) beside the longest gap
+between the link's own sends while a mission flew offboard, and re-plans per minute.
 """
 
 from __future__ import annotations
@@ -15,11 +16,12 @@ import argparse
 import collections
 import contextlib
 import gc
+import re
 import sys
 import tempfile
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -62,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
             figures = _soak(args, links)
         finally:
             links.close()
+        figures["vehicle_setpoint_gap_max_ms"] = _vehicle_gap_ms(sim.output())
     _report(args, figures)
     return 0
 
@@ -110,6 +113,7 @@ def _soak(args: argparse.Namespace, links: _Links) -> dict:
     end = t0 + 60.0 * args.minutes
     missions: list[dict] = []
     gaps: list[float] = []
+    gc_pauses = _GcPauses()
     while time.monotonic() < end:
         seed = args.seed + len(missions)
         spec = load_scenario(args.scenario).with_target_count(args.targets)
@@ -138,9 +142,10 @@ def _soak(args: argparse.Namespace, links: _Links) -> dict:
         started = time.monotonic()
         record: dict = {"seed": seed}
         try:
-            result = run_mission(
-                scene, engine, vehicle, time_scale=args.time_scale, on_step=on_step
-            )
+            with gc_pauses.timing():
+                result = run_mission(
+                    scene, engine, vehicle, time_scale=args.time_scale, on_step=on_step
+                )
             s = result.summary
             record |= {"completed": s.completed and result.landed, "ended_by": result.ended_by}
             if not record["completed"]:
@@ -169,6 +174,9 @@ def _soak(args: argparse.Namespace, links: _Links) -> dict:
         "setpoint_gap_max_ms": max(gaps) * 1000.0 if gaps else None,
         "setpoint_gaps": len(gaps),
         "replans_per_minute": sum(m["replans"] for m in missions) / minutes,
+        # the garbage collector's longest pause while a mission flew (it holds the GIL, and
+        # with it the link's stream), by generation
+        "gc_pause_max_ms": {str(g): 1000.0 * p for g, p in gc_pauses.longest.items()},
         "links_made": links.made,
         "faults": {
             "packet_loss_pct": args.packet_loss,
@@ -180,6 +188,38 @@ def _soak(args: argparse.Namespace, links: _Links) -> dict:
         "targets": args.targets,
         "mission_list": missions,
     }
+
+
+class _GcPauses:
+    """The garbage collector's longest pause per generation, timed while `timing()` is open."""
+
+    def __init__(self) -> None:
+        self.longest: dict[int, float] = {}
+        self._t0 = 0.0
+
+    def _on_gc(self, phase: str, info: dict) -> None:
+        if phase == "start":
+            self._t0 = time.perf_counter()
+            return
+        g = int(info["generation"])
+        self.longest[g] = max(self.longest.get(g, 0.0), time.perf_counter() - self._t0)
+
+    @contextlib.contextmanager
+    def timing(self) -> Iterator[None]:
+        gc.callbacks.append(self._on_gc)
+        try:
+            yield
+        finally:
+            gc.callbacks.remove(self._on_gc)
+
+
+def _vehicle_gap_ms(log: str) -> float | None:
+    """The simulator's own longest setpoint gap (its last status line's `gap=`): setpoints as
+    the vehicle received them in OFFBOARD, outages left out. MAVSDK's offboard plugin resends
+    the last setpoint at 20 Hz from its own thread, so this is the stream PX4 watches; the
+    link's sends (`setpoint_gap_max_ms`) are the updates of it, on the engine's process."""
+    found = re.findall(r" gap=(\d+)ms", log)
+    return float(found[-1]) if found else None
 
 
 def _short(why: str) -> str:
@@ -225,13 +265,17 @@ def _report(args: argparse.Namespace, f: dict) -> None:
             ["aborted (why)", f"{f['aborted']} ({why})"],
             ["memory at start, MB", f["rss_start_mb"]],
             ["memory at end, MB", f["rss_end_mb"]],
-            ["longest setpoint gap flying offboard, ms", f["setpoint_gap_max_ms"]],
+            ["longest setpoint gap at the vehicle, ms", f["vehicle_setpoint_gap_max_ms"]],
+            ["longest gap between the link's setpoint sends, ms", f["setpoint_gap_max_ms"]],
             ["re-plans per minute", f["replans_per_minute"]],
         ],
         explain={
             "measure": "missions flown back to back; completed: every target visited, home and "
             "landed; aborted: ended with an error (why, and how often); memory: resident set "
-            "of this process; setpoint gap: the longest time without a setpoint while offboard",
+            "of this process; setpoint gap at the vehicle: the longest time the simulator went "
+            "without a setpoint in OFFBOARD, outages left out (MAVSDK resends the last one at "
+            "20 Hz from its own thread); between the link's sends: the longest time between "
+            "two setpoint updates this process sent while the mission flew offboard",
             "value": "the figure the row names, in its unit",
         },
     )

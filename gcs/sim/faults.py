@@ -57,6 +57,18 @@ class FaultPlan:
             return t % period >= period - length  # the last D s of every period
         return False
 
+    def outage_between(self, a: float, b: float) -> bool:
+        """Whether an outage covers any time from `a` to `b` (a <= b, the plan's clock)."""
+        if self.outage is not None and a < self.outage[1] and b > self.outage[0]:
+            return True
+        if self.outage_every is not None and b >= 0:
+            period, length = self.outage_every
+            # periodic outages: [kP + P - D, kP + P) for k = 0, 1, ...
+            for k in range(max(0, math.floor(a / period)), math.floor(b / period) + 1):
+                if a < (k + 1) * period and b > (k + 1) * period - length:
+                    return True
+        return False
+
 
 def parse_outage(text: str) -> tuple[float, float]:
     """'A:B' in seconds -> (a, b): an outage's T1:T2 or periodic outages' P:D."""

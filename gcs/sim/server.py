@@ -118,6 +118,9 @@ class SimStatus:
     forwarded: int
     dropped: int
     restarts: int
+    # The longest time from a setpoint received in OFFBOARD to the next, no outage between them
+    # (what PX4's offboard-loss failsafe watches), ms; 0 until there were two.
+    setpoint_gap_ms: float = 0.0
 
     def line(self) -> str:
         s = self.state
@@ -127,7 +130,8 @@ class SimStatus:
             f"{'armed' if s.armed else 'disarmed':<8} alt={s.altitude:5.1f}m "
             f"pos=({e:7.1f},{n:7.1f}) v={math.hypot(*s.velocity):4.1f}m/s "
             f"batt={s.battery:4.0%} sp={self.setpoint_hz:4.1f}Hz "
-            f"pkts={self.forwarded} lost={self.dropped} restarts={self.restarts}"
+            f"pkts={self.forwarded} lost={self.dropped} restarts={self.restarts} "
+            f"gap={self.setpoint_gap_ms:.0f}ms"
         )
 
 
@@ -171,6 +175,8 @@ class SimVehicle:
         self.autopilot = Autopilot(self._autopilot_config(config.autopilot.battery_start))
         self.restarts = 0
         self._setpoint_times: list[float] = []
+        self._offboard_setpoint_at: float | None = None  # fault-plan time of the last, in OFFBOARD
+        self.setpoint_gap_s = 0.0  # see SimStatus.setpoint_gap_ms
         self._reposition_speed: float | None = None
         self._obeyed_at: dict[tuple, float] = {}  # a command's fields -> monotonic time obeyed
         self._t0 = time.monotonic()
@@ -273,6 +279,7 @@ class SimVehicle:
             stats.forwarded if stats else 0,
             stats.dropped if stats else 0,
             self.restarts,
+            1000.0 * self.setpoint_gap_s,
         )
 
     def close(self) -> None:
@@ -445,9 +452,21 @@ class SimVehicle:
             return
         with self._lock:
             self._setpoint_times.append(self.elapsed())
+            self._measure_gap(self.fault_time())
             if len(self._setpoint_times) > 200:
                 del self._setpoint_times[:100]
             self.autopilot.offboard_setpoint(sp)
+
+    def _measure_gap(self, now: float) -> None:
+        """The setpoint gap the vehicle sees: from a setpoint received in OFFBOARD to the next
+        one, unless an outage fell between them (an outage's gap is the fault's, not the link's)."""
+        last = self._offboard_setpoint_at
+        offboard = self.autopilot.mode is Mode.OFFBOARD
+        # in whatever mode this one came: a gap long enough for the offboard-loss failsafe ends
+        # in HOLD, and is the one that most needs counting
+        if last is not None and not self.config.faults.outage_between(last, now):
+            self.setpoint_gap_s = max(self.setpoint_gap_s, now - last)
+        self._offboard_setpoint_at = now if offboard else None
 
     def _send(self, name: str, to: MavlinkMessage | None, fields_json: str) -> None:
         """Send through MavlinkDirectServer (to the sender of `to`, or broadcast)."""
