@@ -122,6 +122,25 @@ def replacing(path: Path | str) -> Iterator[Path]:
         raise
 
 
+def move_into(partial: Path, out: Path) -> None:
+    """Move a folder written whole at `partial` into `out`, file by file, then remove `partial`.
+
+    An earlier output's files of the same names are replaced (each rename is atomic); nothing
+    else in `out` is touched, so an `--out` that holds other files (even `.`) keeps them."""
+    try:
+        for src in sorted(partial.rglob("*")):  # a folder sorts before what it holds
+            dst = out / src.relative_to(partial)
+            if src.is_dir():
+                dst.mkdir(parents=True, exist_ok=True)
+            else:
+                os.replace(src, dst)
+        for folder in sorted(partial.rglob("*"), reverse=True):  # only empty folders are left
+            folder.rmdir()
+        partial.rmdir()
+    except OSError as exc:
+        raise GcsError(f"cannot move {partial} into {out}: {exc.strerror or exc}") from exc
+
+
 def write_bytes(path: Path | str, data: bytes) -> None:
     """Write `data` to `path` whole: via a temporary file renamed over it."""
     with replacing(path) as temp, temp.open("wb") as fh:

@@ -1,4 +1,9 @@
-"""`uavgcs synth`: render a seeded synthetic scene with ground truth to files."""
+"""`uavgcs synth`: render a seeded synthetic scene with ground truth to files.
+
+SIGINT, SIGTERM and SIGHUP stop it between frames, as `record-sequence`: the frames so far are
+finished under the partial name (`run.partial.mcap`, a folder's `scene.partial/` with its truth and
+scene description), `--out` is left as it was, and the exit code is 128 + the signal's number.
+"""
 
 from __future__ import annotations
 
@@ -9,8 +14,9 @@ from typing import TYPE_CHECKING
 
 from gcs import __version__
 from gcs.cli.progress import with_bar
+from gcs.interrupt import exit_code, stop_requested
 from pipeline.errors import ConfigError
-from replay.output_files import check_outputs, write_bytes
+from replay.output_files import check_outputs, move_into, partial_path, write_bytes
 from replay.scenario import ScenarioSpec, load_scenario, scenario_names
 
 if TYPE_CHECKING:
@@ -71,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
     import cv2
 
     from replay.frame_dir import write_frame_dir
-    from replay.mcap_writer import record_frames
+    from replay.mcap_writer import MissionRecorder
     from replay.preview import draw_truth
 
     if args.preview and not cv2.haveImageWriter(str(args.preview)):
@@ -87,8 +93,28 @@ def run(args: argparse.Namespace) -> int:
         if not ok:
             raise ConfigError(f"cannot encode the preview image {args.preview}")
         write_bytes(args.preview, image.tobytes())
-    write = record_frames if recording else write_frame_dir
-    n = write(with_bar(scene, len(scene), "synth: frames"), args.out, meta)
+    with stop_requested("uavgcs synth") as stop:
+        frames = stop.steps(with_bar(scene, len(scene), "synth: frames"))
+        if recording:
+            recorder = MissionRecorder(args.out, meta)
+            n = 0
+            with recorder:
+                for frame in frames:
+                    recorder.write_frame(frame)
+                    n += 1
+                recorder.close(complete=not stop.requested)
+            partial = recorder.partial
+        else:
+            partial = partial_path(args.out.resolve())  # `--out .` has no name of its own
+            n = write_frame_dir(frames, partial, meta)
+            if not stop.requested:
+                move_into(partial, args.out)
+    if stop.requested:
+        print(
+            f"synth: {stop.reason}: stopped after {n} frames; they are in {partial} "
+            f"({args.out} is left as it was)"
+        )
+        return exit_code(stop)
     spec = scene.spec
     print(
         f"synth: {spec.name} seed {scene.seed}: {n} frames {spec.width}x{spec.height} "
