@@ -19,7 +19,7 @@ def test_bench_replay_video_writes_figures(tmp_path: Path, capsys):
         assert figures[key] > 0
     assert figures["tracker_workers"] == 2
     assert figures["same_result_1_thread"] is True  # the one-thread replay beside it agrees
-    assert figures["replay_frames_1_thread"] == 30
+    assert figures["replay_frames_1_thread"] == figures["replay_frames_out"] == 30
     assert figures["live_frames"] >= 10  # a frame or two may come before the stamp is readable
     assert figures["live_latency_median_ms"] > 0
     assert "OpenCV VideoCapture (peer)" in capsys.readouterr().out

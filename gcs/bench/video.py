@@ -11,6 +11,8 @@ an MCAP recording of `foxglove.CompressedVideo`. Then, side by side:
   tracker runs on the threads replay gives it (`--workers`, 0: `tracker_threads`); on more than
   one, the replay is run again on one thread, and the two must agree on every track, the drone's
   path and the mission;
+- the same with `--out`, the JPEG recording `replay --out` writes (on the writer's thread,
+  `replay.step_writer`);
 - live latency: a PyAV sender streams the same scene at 640x480 (a smaller picture than the
   files, as the sender's own encoder shares the machine), 30 fps MPEG-TS over loopback UDP, each
   frame numbered in its pixels, and the time from its send to the engine step that gets it is
@@ -109,13 +111,13 @@ def _latency(frames: int, port: int, spec: ScenarioSpec, seed: int) -> dict:
 
 
 def _timed_replay(
-    mp4: Path, geo: FixedScale, config: EngineConfig, targets: list[Box]
+    mp4: Path, geo: FixedScale, config: EngineConfig, targets: list[Box], out: Path | None = None
 ) -> tuple[ReplayOutcome, dict[str, float]]:
-    """The whole engine over the MP4, and how fast: x real time from the container's frame
-    times (the frames replayed cover frames / fps seconds of the file)."""
+    """The whole engine over the MP4 (recorded to `out` as `replay --out` does), and how fast:
+    x real time from the container's frame times."""
     source = VideoFrameSource(mp4, georeference=geo)
     t0, c0, m0 = time.perf_counter(), time.process_time(), time.thread_time()
-    outcome = run_replay(source, config, targets=targets)
+    outcome = run_replay(source, config, targets=targets, out=out)
     elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
     engine_cpu = time.thread_time() - m0  # this thread runs the engine; decoding is ahead
     frames, path = outcome.result.frames, outcome.result.path  # a (t, east, north) per frame
@@ -167,6 +169,9 @@ def run(args: argparse.Namespace) -> int:
             alone, timing = _timed_replay(mp4, geo, config.replace(tracker_workers=1), targets)
             figures.update({f"{k}_1_thread": v for k, v in timing.items()})
             figures["same_result_1_thread"] = _result(alone) == _result(outcome)
+        # `replay --out`: the JPEG recording is built and encoded on the writer's thread
+        _, timing = _timed_replay(mp4, geo, config, targets, out=Path(tmp) / "run.mcap")
+        figures.update({f"{k}_out": v for k, v in timing.items()})
     if args.live_frames > 0:
         figures.update(_latency(args.live_frames, args.live_port, spec, args.seed))
     rows = [
@@ -185,6 +190,10 @@ def run(args: argparse.Namespace) -> int:
         ],
         ["  ... tracker threads (KCFParams.workers)", figures["tracker_workers"]],
         ["whole engine over the MP4, x real time (goal >= 3)", figures["replay_x_real_time"]],
+    ]
+    rows += [
+        ["same with --out (JPEG recording), x real time", figures["replay_x_real_time_out"]],
+        ["  ... CPU ms/frame of the engine's thread", figures["replay_engine_cpu_ms_out"]],
     ]
     if "same_result_1_thread" in figures:
         rows += [
