@@ -330,10 +330,16 @@ class SyntheticScene:
 
     @cached_property
     def _noise_bank(self) -> np.ndarray:
-        shape = (_NOISE_BANK, self.spec.height, self.spec.width, 3)
-        bank = np.round(self._rng_noise.normal(0.0, self.spec.noise_std, size=shape))
-        bank = np.clip(bank, -255, 255)
-        return np.stack([np.maximum(bank, 0), np.maximum(-bank, 0)], axis=1).astype(np.uint8)
+        shape = (self.spec.height, self.spec.width, 3)
+        bank = np.empty((_NOISE_BANK, 2, *shape), np.uint8)
+        # One image at a time (the same draws in the same order as the whole bank at once): the
+        # float64 bank and its temporaries at once peaked at ~300 MB per 640x480 scene.
+        for k in range(_NOISE_BANK):
+            noise = np.round(self._rng_noise.normal(0.0, self.spec.noise_std, size=shape))
+            np.clip(noise, -255, 255, out=noise)
+            bank[k, 0] = np.maximum(noise, 0)
+            bank[k, 1] = np.maximum(-noise, 0)
+        return bank
 
     def _render_sprite(self, mv: _Mover) -> np.ndarray:
         """A BGRA sprite at the target's largest size; alpha is the target's soft outline."""
