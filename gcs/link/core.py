@@ -13,6 +13,7 @@ entering offboard (`gcs.link.takeoff`), landing (`gcs.link.landing`) and the saf
 from __future__ import annotations
 
 import asyncio
+import math
 import threading
 import time
 from collections.abc import Callable, Coroutine
@@ -78,6 +79,7 @@ class LinkCore:
         self._sent: list[float] = []  # monotonic times of streamed setpoints (last 30 s)
         self._last_goto: tuple[float, tuple[float, float, float]] | None = None
         self._recovering = False
+        self._lost_at = -math.inf  # monotonic time the link was last found lost
         self._recovery: asyncio.Future | None = None
         self._entering: asyncio.Lock | None = None
         self._bridge = LoopThread("mavsdk-link")
@@ -140,7 +142,7 @@ class LinkCore:
         send: Callable[[], Coroutine[Any, Any, Any]],
         obeyed: Callable[[RawTelemetry], bool],
     ) -> None:
-        """Send an acked command until the vehicle acks it. A TIMEOUT in an outage is the
+        """Send an acked command until the vehicle acks it. A failure in an outage is the
         outage's, not a refusal: wait for the link (up to `link_lost_abort_s`, as every wait
         here does) and send it again, unless the vehicle is seen to have `obeyed` it (the ack was
         lost). Three TIMEOUTs with the link up are a refusal. (A take-off's arm sent in the
@@ -152,11 +154,16 @@ class LinkCore:
                 await send()
                 return
             except MavsdkError as exc:
-                if _reason(exc) != "TIMEOUT":
-                    raise VehicleError(f"{what} refused by the vehicle: {_reason(exc)}") from None
+                reason = _reason(exc)
             with self._lock:
                 heard = time.monotonic() - self._telemetry.raw.heard < 0.5
-            if heard and self._watch.ok:
+            if heard and self._watch.ok and self._lost_at < sent:
+                # The link up all along: a refusal, unless a TIMEOUT (an ack lost to packet
+                # loss). With the link lost meanwhile any failure is the outage's: MAVSDK says
+                # PARAMETER_ERROR for a parameter set whose retries all went unanswered (the
+                # soak's one abort at 96daf0b, set take-off altitude in a 4 s outage).
+                if reason != "TIMEOUT":
+                    raise VehicleError(f"{what} refused by the vehicle: {reason}")
                 timeouts += 1
                 if timeouts >= 3:
                     raise VehicleError(f"{what} refused by the vehicle: TIMEOUT")

@@ -268,6 +268,7 @@ class MavsdkVehicle(TakeOff, Landing, SafeStop):
             if self._watch.ok and self._state.flying and not self._recovering:
                 self._check_vehicle(armed, in_air, mode)
         elif change is LinkChange.LOST:
+            self._lost_at = time.monotonic()
             self._event(f"link lost: nothing heard for {self.config.link_timeout_s:g} s")
         elif change is LinkChange.RESTORED:
             self._event("link restored")
