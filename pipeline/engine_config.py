@@ -85,7 +85,7 @@ class EngineConfig:
     # Threads of the KCF tracker a frame's patches are shared between (`KCFParams.workers`):
     # the boxes, and so the mission, are the same bit for bit with any number, only the speed
     # differs. 0 chooses (`pipeline.observe.tracker_threads`): 2 when this process may run on
-    # at least 2 cores, else 1.
+    # at least 3 cores (the engine's, the decoder's and a free one), else 1.
     tracker_workers: int = 0
 
     def __post_init__(self) -> None:

@@ -43,13 +43,16 @@ class Observer(Protocol):
 def tracker_threads(setting: int = 0) -> int:
     """How many threads the tracker shares a frame's patches between (`KCFParams.workers`):
     `setting` when it is 1 or more (`EngineConfig.tracker_workers`); 0 chooses 2 when this
-    process may run on at least two cores (its CPU affinity, which a container or `taskset`
-    narrows), else 1. The engine's thread takes one core and the decoder's thread a share of
-    the other (3-4 ms of a 1280x720 frame's 33 ms); the second tracker thread fills the rest.
+    process may run on at least 3 cores (its CPU affinity, which a container or `taskset`
+    narrows), else 1: a core for the engine's thread, one for the decoder's (the prefetch
+    thread) and one free for the tracker's second thread. On 2 cores the second thread cost
+    time: `bench replay --video` (H.264 1280x720, 5 targets, load 8-10) replayed 1.3-1.5x real
+    time on 2 tracker threads against 1.6-2.1x on one, though the engine's thread took less CPU
+    (11.2-13.5 ms a frame against 12.8-15.7): its half of a frame's patches waited for a core.
     The boxes are the same bit for bit with any number (tests/test_kcf_workers.py)."""
     if setting >= 1:
         return setting
-    return 2 if len(os.sched_getaffinity(0)) >= 2 else 1
+    return 2 if len(os.sched_getaffinity(0)) >= 3 else 1
 
 
 class TrackerObserver:

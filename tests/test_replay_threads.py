@@ -101,14 +101,13 @@ def test_a_writer_error_is_raised_on_the_engine_thread(video, tmp_path: Path) ->
 
 
 def test_tracker_threads_follow_the_setting_and_the_cores() -> None:
-    """A setting is kept; 0 chooses from the cores this thread may run on (its affinity)."""
+    """A setting is kept; 0 chooses from the cores this thread may run on (its affinity): a
+    second tracker thread only beside the engine's and the decoder's, on a third core."""
     assert [tracker_threads(n) for n in (1, 2, 3)] == [1, 2, 3]
-    cores = os.sched_getaffinity(0)
+    cores = sorted(os.sched_getaffinity(0))
     try:
-        os.sched_setaffinity(0, {min(cores)})  # this thread only (Linux: 0 is the caller)
-        assert tracker_threads(0) == 1
-        if len(cores) >= 2:
-            os.sched_setaffinity(0, set(sorted(cores)[:2]))
-            assert tracker_threads(0) == 2
+        for n in range(1, min(len(cores), 3) + 1):
+            os.sched_setaffinity(0, cores[:n])  # this thread only (Linux: 0 is the caller)
+            assert tracker_threads(0) == (2 if n >= 3 else 1), n
     finally:
         os.sched_setaffinity(0, cores)

@@ -115,7 +115,7 @@ def _tracking(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 
 def add_tracker_workers_option(parser: argparse.ArgumentParser, default: int) -> None:
-    chosen = " (0: as replay chooses, 2 on 2+ cores)" if default == 0 else ""
+    chosen = " (0: as replay chooses, 2 on 3+ cores)" if default == 0 else ""
     parser.add_argument(
         "--workers",
         type=int,
