@@ -51,7 +51,7 @@ from pipeline.snapshot import (
     Snapshot,
     TargetStatus,
 )
-from pipeline.stability import OrderLog
+from pipeline.stability import OrderLog, order_words
 from pipeline.target_book import BookConfig, Change, TargetBook, TargetRecord, TargetState
 from pipeline.types import Command, CommandKind, Frame, Telemetry
 from pipeline.vehicle import stopping_point
@@ -433,7 +433,7 @@ class MissionEngine:
             gain_text = f", {gain:.2f} s quicker" if gain is not None else ""
             self._event(
                 "replan",
-                f"re-planned ({reason}): order {list(self._plan.order)}{gain_text}",
+                f"re-planned ({reason}): order {order_words(self._plan.order)}{gain_text}",
                 reason=reason,
                 old=list(old_order),
                 new=list(self._plan.order),

@@ -14,6 +14,12 @@ from dataclasses import dataclass
 FLIP_WINDOW_S = 5.0
 
 
+def order_words(order: Sequence[int]) -> str:
+    """A visiting order as every face prints it, "3 → 2 → 4": the events pane and the plan pane
+    must not show one order in two notations."""
+    return " → ".join(str(i) for i in order)
+
+
 @dataclass(frozen=True)
 class Stability:
     """What the order log counted: changes, flip-flops, and over how many seconds."""

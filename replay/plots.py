@@ -24,6 +24,7 @@ from matplotlib.figure import Figure  # the object API: no pyplot state, no GUI 
 from matplotlib.lines import Line2D
 from PIL import Image
 
+from pipeline.stability import order_words
 from pipeline.types import Frame
 from replay.output_files import replacing
 from replay.palette import target_colour_unit
@@ -162,7 +163,7 @@ def order_panels_figure(
                 if tid in _caught_by(flight, t):
                     ax.plot(e, n_, "X", color=target_colour_unit(tid), mec=colour, ms=8, zorder=7)
             order = [i for i in flight.order_at(t) if i not in _caught_by(flight, t)]
-            text = " → ".join(str(i) for i in order) if order else "(none left)"
+            text = order_words(order) if order else "(none left)"
             lines.append(f"{flight.name.split(' ')[0]}: {text}")
         ax.plot(0.0, 0.0, "^", color="white", mec="black", ms=8, zorder=6)
         _frame_axes(ax, points, f"t = {t:.1f} s", fontsize=9)

@@ -14,6 +14,7 @@ from gcs.console.session import LogLine, SessionView
 from gcs.console.status import mission_status
 from pipeline.engine import MissionState, TargetState
 from pipeline.snapshot import Replan
+from pipeline.stability import order_words
 
 STATE_STYLE = {
     TargetState.TRACKING: "green",
@@ -118,7 +119,7 @@ class PlanPane(Static):
         grid = Table.grid(padding=(0, 1))
         grid.add_column(style="dim")
         grid.add_column()
-        grid.add_row("order", " → ".join(str(i) for i in order) if order else "-")
+        grid.add_row("order", order_words(order) if order else "-")
         if plan is not None:
             left = plan.home_time - snap.time
             grid.add_row("home in", f"{_num(left, '.1f', ' s')}   tour {plan.tour_length_m:.0f} m")
