@@ -35,7 +35,9 @@ def _boxed(topic: str, data: bytes) -> bool:
 
 def test_the_console_plays_seeks_and_streams_a_video_file_live(tmp_path):
     video = tmp_path / "flight.mp4"
-    shown = scene_video(video, seconds=7.0)
+    # Long enough that the +5 s seek never meets the end, however far the video has played
+    # (at 7 s a loaded machine let it pass 2.5 s before the seek, which then stopped at the end).
+    shown = scene_video(video, seconds=12.0)
     target = next(t.box for t in shown.frame(0).truth or () if t.in_frame)
     argv = ["console", "--source", str(video), "--metres-per-pixel", "0.25", "--paused",
             "--foxglove", "127.0.0.1:0", "--graphics", "cells"]  # fmt: skip
@@ -61,7 +63,7 @@ def test_the_console_plays_seeks_and_streams_a_video_file_live(tmp_path):
             async with app.run_test(size=SIZE) as pilot:
                 await wait_for(pilot, lambda: app.view is not None, 20, "the first frame")
                 assert app.view.source.startswith("flight.mp4 [video stream 0 (h264 640x480)")
-                assert app.view.duration_s == pytest.approx(7.0, abs=0.05)
+                assert app.view.duration_s == pytest.approx(12.0, abs=0.05)
                 await mark_with_keyboard(pilot, app, target)
                 await wait_for(pilot, lambda: app.view.snapshot.targets, 10, "the marked target")
                 await pilot.press("space")
