@@ -5,7 +5,8 @@ s, `--outage-every P:D`, 60:4; a fresh battery after each landing) and one MAVSD
 run, as a ground station that stays up all day; a new engine for every mission on the next seed of a
 synthetic scene, with ground truth as the observer (the soak is about the link, the vehicle and
 memory, not the tracker). Each mission is complete (every target visited, home, landed) or aborted,
-with why. Measured: memory (resident set of this process) at start and end, the longest setpoint
+with why. Measured: memory (resident set of this process) before the first mission and between
+missions (each mission's scene, engine and result released first), the longest setpoint
 gap the vehicle saw in OFFBOARD outside the outages (the simulator's count) beside the longest gap
 between the link's own sends while a mission flew offboard, and re-plans per minute.
 """
@@ -26,7 +27,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from gcs.bench.report import print_table, write_json
+from gcs.link.control import ControlMode
+from pipeline.engine import MissionEngine, MissionState
+from pipeline.engine_config import EngineConfig
 from pipeline.errors import ConfigError, VehicleError
+from pipeline.mission import run_mission
+from pipeline.observe import TruthObserver
+from replay.scenario import load_scenario
+from replay.synthetic import SyntheticScene
 
 if TYPE_CHECKING:
     from gcs.link.mavsdk_vehicle import MavsdkVehicle
@@ -99,15 +107,7 @@ class _Links:
 
 
 def _soak(args: argparse.Namespace, links: _Links) -> dict:
-    from gcs.link.control import ControlMode
-    from pipeline.engine import MissionEngine, MissionState
-    from pipeline.engine_config import EngineConfig
-    from pipeline.mission import run_mission
-    from pipeline.observe import TruthObserver
-    from replay.scenario import load_scenario
-    from replay.synthetic import SyntheticScene
-
-    config = EngineConfig(altitude=10.0)
+    gc.collect()
     rss_start = _rss_mb()
     t0 = time.monotonic()
     end = t0 + 60.0 * args.minutes
@@ -115,51 +115,12 @@ def _soak(args: argparse.Namespace, links: _Links) -> dict:
     gaps: list[float] = []
     gc_pauses = _GcPauses()
     while time.monotonic() < end:
-        seed = args.seed + len(missions)
-        spec = load_scenario(args.scenario).with_target_count(args.targets)
-        spec = spec.replace(fps=10.0, duration_s=180.0)  # as `uavgcs fly` runs it
-        scene = SyntheticScene(spec, seed=seed)
-        vehicle = links.vehicle
-        engine = MissionEngine(config, observer=TruthObserver())
-        polled = [time.monotonic()]
-
-        def on_step(
-            _frame: Frame,
-            snap: Snapshot,
-            polled: list[float] = polled,
-            vehicle: MavsdkVehicle = vehicle,
-        ) -> None:
-            # Gaps between setpoints streamed while the mission flies offboard (the stream is
-            # off, by design, during take-off, landing and between missions).
-            now = time.monotonic()
-            flying = snap.mission is MissionState.ACTIVE
-            if flying and vehicle.control is ControlMode.OFFBOARD and now - polled[0] > 2.0:
-                gaps.extend(vehicle.setpoint_intervals(since=polled[0]))
-                polled[0] = now
-            elif not flying or vehicle.control is not ControlMode.OFFBOARD:
-                polled[0] = now
-
-        started = time.monotonic()
-        record: dict = {"seed": seed}
-        try:
-            with gc_pauses.timing():
-                result = run_mission(
-                    scene, engine, vehicle, time_scale=args.time_scale, on_step=on_step
-                )
-            s = result.summary
-            record |= {"completed": s.completed and result.landed, "ended_by": result.ended_by}
-            if not record["completed"]:
-                record["why"] = f"ended by {result.ended_by}, {s.targets_visited}/{s.targets_total}"
-            record["replans"] = s.replans
-        except VehicleError as exc:
-            record |= {"completed": False, "ended_by": "vehicle error", "why": str(exc)}
-            record["replans"] = engine.summary().replans
-            record["events"] = vehicle.events()
-            links.replace()
-        record["wall_s"] = time.monotonic() - started
-        record["rss_mb"] = _rss_mb()  # after each mission: where memory grows ...
-        record |= _holdings()  # ... and what this process holds then
-        record.setdefault("events", vehicle.events())
+        record = _fly_one(args, args.seed + len(missions), links, gaps, gc_pauses)
+        # What this process holds between missions, once the mission's scene, engine and
+        # result are gone: measured inside a mission, its own working set (frames read ahead,
+        # plans, about 25 MB) would count as growth.
+        record |= _holdings()  # (collects garbage first)
+        record["rss_mb"] = _rss_mb()
         missions.append(record)
     minutes = (time.monotonic() - t0) / 60.0
     aborted = [m for m in missions if not m["completed"]]
@@ -171,6 +132,7 @@ def _soak(args: argparse.Namespace, links: _Links) -> dict:
         "aborted_why": dict(collections.Counter(_short(m["why"]) for m in aborted)),
         "rss_start_mb": rss_start,
         "rss_end_mb": _rss_mb(),
+        "rss_peak_mb": _rss_mb("VmHWM:"),  # the most it ever held, inside a mission too
         "setpoint_gap_max_ms": max(gaps) * 1000.0 if gaps else None,
         "setpoint_gaps": len(gaps),
         "replans_per_minute": sum(m["replans"] for m in missions) / minutes,
@@ -188,6 +150,50 @@ def _soak(args: argparse.Namespace, links: _Links) -> dict:
         "targets": args.targets,
         "mission_list": missions,
     }
+
+
+def _fly_one(
+    args: argparse.Namespace, seed: int, links: _Links, gaps: list[float], gc_pauses: _GcPauses
+) -> dict:
+    """Fly the mission on `seed` through the soak's link; its record (complete or why not)."""
+    spec = load_scenario(args.scenario).with_target_count(args.targets)
+    spec = spec.replace(fps=10.0, duration_s=180.0)  # as `uavgcs fly` runs it
+    scene = SyntheticScene(spec, seed=seed)
+    vehicle = links.vehicle
+    engine = MissionEngine(EngineConfig(altitude=10.0), observer=TruthObserver())
+    polled = [time.monotonic()]
+
+    def on_step(_frame: Frame, snap: Snapshot) -> None:
+        # Gaps between setpoints streamed while the mission flies offboard (the stream is
+        # off, by design, during take-off, landing and between missions).
+        now = time.monotonic()
+        flying = snap.mission is MissionState.ACTIVE
+        if flying and vehicle.control is ControlMode.OFFBOARD and now - polled[0] > 2.0:
+            gaps.extend(vehicle.setpoint_intervals(since=polled[0]))
+            polled[0] = now
+        elif not flying or vehicle.control is not ControlMode.OFFBOARD:
+            polled[0] = now
+
+    started = time.monotonic()
+    record: dict = {"seed": seed}
+    try:
+        with gc_pauses.timing():
+            result = run_mission(
+                scene, engine, vehicle, time_scale=args.time_scale, on_step=on_step
+            )
+        s = result.summary
+        record |= {"completed": s.completed and result.landed, "ended_by": result.ended_by}
+        if not record["completed"]:
+            record["why"] = f"ended by {result.ended_by}, {s.targets_visited}/{s.targets_total}"
+        record["replans"] = s.replans
+    except VehicleError as exc:
+        record |= {"completed": False, "ended_by": "vehicle error", "why": str(exc)}
+        record["replans"] = engine.summary().replans
+        record["events"] = vehicle.events()
+        links.replace()
+    record["wall_s"] = time.monotonic() - started
+    record.setdefault("events", vehicle.events())
+    return record
 
 
 class _GcPauses:
@@ -244,10 +250,10 @@ def _holdings() -> dict:
     }
 
 
-def _rss_mb() -> float:
-    """This process's resident set (Linux /proc), MB."""
+def _rss_mb(field: str = "VmRSS:") -> float:
+    """This process's resident set (Linux /proc), MB; `VmHWM:` for its peak so far."""
     for line in Path("/proc/self/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
+        if line.startswith(field):
             return int(line.split()[1]) / 1024.0
     return float("nan")
 
@@ -265,6 +271,7 @@ def _report(args: argparse.Namespace, f: dict) -> None:
             ["aborted (why)", f"{f['aborted']} ({why})"],
             ["memory at start, MB", f["rss_start_mb"]],
             ["memory at end, MB", f["rss_end_mb"]],
+            ["memory at its peak, MB", f["rss_peak_mb"]],
             ["longest setpoint gap at the vehicle, ms", f["vehicle_setpoint_gap_max_ms"]],
             ["longest gap between the link's setpoint sends, ms", f["setpoint_gap_max_ms"]],
             ["re-plans per minute", f["replans_per_minute"]],
@@ -272,7 +279,9 @@ def _report(args: argparse.Namespace, f: dict) -> None:
         explain={
             "measure": "missions flown back to back; completed: every target visited, home and "
             "landed; aborted: ended with an error (why, and how often); memory: resident set "
-            "of this process; setpoint gap at the vehicle: the longest time the simulator went "
+            "of this process before the first mission and after the last (each mission's objects "
+            "released first), and at its peak (inside a mission too); setpoint gap at the "
+            "vehicle: the longest time the simulator went "
             "without a setpoint in OFFBOARD, outages left out (MAVSDK resends the last one at "
             "20 Hz from its own thread); between the link's sends: the longest time between "
             "two setpoint updates this process sent while the mission flew offboard",
