@@ -9,6 +9,7 @@ from __future__ import annotations
 import io
 import json
 import logging
+import os
 import re
 import signal
 import socket
@@ -104,6 +105,51 @@ def test_dask_scheduler_and_worker_give_the_serial_mission_times(
     assert code == 0
     assert mission_times(figures) == mission_times(serial)
     assert f"dask: {scheduler}, 1 workers" in capsys.readouterr().err
+
+
+def faults_per_megabyte_array() -> float:
+    """Page faults per 1 MB array made, written and dropped: about 256 (its pages) when each one
+    is a fresh mmap, about 0 when the allocator reuses freed memory."""
+    import resource
+
+    import numpy as np
+
+    np.ones(1 << 20, dtype=np.uint8)  # the first may grow the heap
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(50):
+        np.ones(1 << 20, dtype=np.uint8)
+    return (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / 50
+
+
+def test_dasks_allocator_setting_makes_every_large_array_a_fresh_mmap() -> None:
+    """The cost the workers are spared: a plain process given the nanny's setting."""
+    code = f"import sys; sys.path.insert(0, {str(Path(__file__).parent)!r}); "
+    code += "from test_batch import faults_per_megabyte_array as f; print(f())"
+    env = {**os.environ, "MALLOC_TRIM_THRESHOLD_": "65536"}
+    run = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert float(run.stdout) > 200, run.stderr
+
+
+@pytest.mark.parametrize("where", ["local", "remote"])
+def test_workers_reuse_freed_memory_as_a_plain_process_does(
+    where: str, request: pytest.FixtureRequest
+) -> None:
+    """Dask's nanny starts workers with MALLOC_TRIM_THRESHOLD_ set; the worker plugin undoes
+    what that does (a tracker scene took 40 CPU-s in such a worker against 23.5)."""
+    workers = (
+        {"workers": 1} if where == "local" else {"scheduler": request.getfixturevalue("scheduler")}
+    )
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])
+    try:
+        with open_backend(**workers, console=Console(file=io.StringIO())) as backend:
+            assert isinstance(backend, DaskBackend)
+            env = backend.client.run(lambda: os.environ.get("MALLOC_TRIM_THRESHOLD_"))
+            faults = backend.client.run(faults_per_megabyte_array)
+    finally:
+        cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
+    assert set(env.values()) == {"65536"}  # the nanny's setting is there ...
+    assert len(faults) == 1
+    assert max(faults.values()) < 16, faults  # ... and does no harm
 
 
 def test_resume_runs_only_the_missing_units(serial: dict, tmp_path: Path) -> None:

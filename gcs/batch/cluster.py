@@ -4,15 +4,18 @@ existing Dask cluster (`dask scheduler` and `dask worker` anywhere the project i
 Workers are processes with one thread each: the engine and its numba kernels are single-threaded
 Python, so processes, not threads, are what use more cores. A worker plugin prepares the numba
 kernels once per worker as it starts (`gcs.kernels.prepare_kernels`), loading numba's on-disk
-cache (`cache=True`) where it has one, so no unit pays for compilation.
+cache (`cache=True`) where it has one, so no unit pays for compilation, and gives the worker's
+memory allocator back the behaviour of a plain process (`allocate_as_a_plain_process`).
 """
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import importlib.util
 import io
 import logging
+import os
 import signal
 import threading
 from collections.abc import Iterator
@@ -27,19 +30,47 @@ if TYPE_CHECKING:
     from distributed import Client, WorkerPlugin
 
 CONNECT_TIMEOUT_S = 5.0  # an unreachable scheduler is an error after this long, not a hang
+# glibc's mallopt parameters, and the ceiling its adaptive mmap threshold rises to on 64-bit
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3
+_MMAP_THRESHOLD_MAX = 32 * 1024 * 1024
+
+
+def allocate_as_a_plain_process() -> bool:
+    """Undo, in this worker, the allocator setting Dask's nanny gives every worker it starts.
+
+    The nanny sets MALLOC_TRIM_THRESHOLD_=65536 (`distributed.nanny.pre-spawn-environ`), and any
+    trim threshold switches off glibc's adaptive mmap threshold: every allocation over 128 KB (a
+    frame, a tracker's feature stack, an FFT) is then a fresh mmap whose pages the kernel zeroes,
+    faults in and unmaps again, each time. A tracker scene took 40 CPU-s in such a process, 15 of
+    them in the kernel, against 23.5 in a plain one (the same mission, to the bit). Fixed
+    thresholds at the adaptive ones' ceiling (mmap at 32 MB, trim at twice that, as the adaptive
+    rule sets them) give 22.6. Done only where the variable is set (a worker without a nanny, or
+    with the setting removed, allocates as it should); True if it was done. A no-op where the C
+    library has no mallopt."""
+    if "MALLOC_TRIM_THRESHOLD_" not in os.environ:
+        return False
+    mallopt = getattr(ctypes.CDLL(None), "mallopt", None)
+    if mallopt is None:
+        return False
+    return bool(
+        mallopt(_M_MMAP_THRESHOLD, _MMAP_THRESHOLD_MAX)
+        and mallopt(_M_TRIM_THRESHOLD, 2 * _MMAP_THRESHOLD_MAX)
+    )
 
 
 def _worker_plugin() -> WorkerPlugin:
     from distributed import WorkerPlugin
 
     class WarmKernels(WorkerPlugin):
-        """Prepares the numba kernels on every worker as it joins, before it takes a unit."""
+        """Prepares every worker as it joins, before it takes a unit: its allocator, and the
+        numba kernels."""
 
         name = "uavgcs-warm-kernels"
 
         def setup(self, worker: object) -> None:
             from gcs.kernels import prepare_kernels
 
+            allocate_as_a_plain_process()
             # quiet: the command has prepared them in its own process, so these load from cache
             prepare_kernels(tracker=True, stream=io.StringIO())
 
