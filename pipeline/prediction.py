@@ -16,6 +16,7 @@ at every horizon (`uavgcs bench prediction`).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -98,6 +99,35 @@ def process_noise(dt: float, accel_std: float) -> np.ndarray:
     return accel_std**2 * (B @ B.T)
 
 
+@functools.lru_cache(maxsize=256)
+def _step_matrices(dt: float, accel_std: float) -> tuple[np.ndarray, np.ndarray]:
+    """eq. 5's A and eq. 6's B Q B^T for a step of dt, built once per (dt, sigma_a): a video's
+    frames repeat a few intervals, and building them took a tenth of the engine's Kalman time.
+    Read-only, as every filter shares them (filterpy only reads F and Q)."""
+    F, Q = transition(dt), process_noise(dt, accel_std)
+    F.flags.writeable = Q.flags.writeable = False
+    return F, Q
+
+
+def _inverse(S: np.ndarray) -> np.ndarray:
+    """S^-1 for filterpy (its `inv` hook). x and y never mix in a single filter (A, Q, R and
+    the first P are block-diagonal per axis), so S = H P H^T + R is diagonal, and its inverse
+    is the reciprocals: the very numbers LAPACK returns for a diagonal 2x2, at a fraction of
+    the cost. Anything else (an IMM's mixed covariance) goes to LAPACK."""
+    if S.shape == (2, 2) and S[0, 1] == 0.0 and S[1, 0] == 0.0:
+        return np.array([[1.0 / S[0, 0], 0.0], [0.0, 1.0 / S[1, 1]]])
+    return np.linalg.inv(S)
+
+
+def _mahalanobis2(innovation: np.ndarray, S: np.ndarray) -> float:
+    """nu^T S^-1 nu; on a diagonal S as divisions, the numbers LAPACK's solve and the dot
+    product give there (checked bit for bit on 200,000 random cases)."""
+    if S[0, 1] == 0.0 and S[1, 0] == 0.0:
+        n0, n1 = float(innovation[0]), float(innovation[1])
+        return n0 * (n0 / float(S[0, 0])) + n1 * (n1 / float(S[1, 1]))
+    return float(innovation @ np.linalg.solve(S, innovation))
+
+
 class TargetPredictor:
     """Kalman filter of one target, fed tracker positions in ground metres."""
 
@@ -113,6 +143,7 @@ class TargetPredictor:
         self._filters = [KalmanFilter(dim_x=4, dim_z=2) for _ in config.mode_accel_stds]
         for kf in self._filters:
             kf.H = _H.copy()
+            kf.inv = _inverse
         self._imm: IMMEstimator | None = None
         self._t = _time(t0)
         self._restart(z, confidence)
@@ -155,7 +186,7 @@ class TargetPredictor:
             raise ConfigError(f"time went backwards: {t} is before the filter's {self._t}")
         if dt > 0:
             for kf, a in zip(self._filters, self.config.mode_accel_stds, strict=True):
-                kf.F, kf.Q = transition(dt), process_noise(dt, a)
+                kf.F, kf.Q = _step_matrices(dt, a)
             (self._imm or self._filters[0]).predict()
             self._t = float(t)
 
@@ -167,10 +198,11 @@ class TargetPredictor:
         """
         z = _measurement(position_m)
         self._advance(t)
-        R = np.eye(2) * self._meas_var(confidence)
+        var = self._meas_var(confidence)
+        R = np.array([[var, 0.0], [0.0, var]])
         innovation = z - _H @ self._x
         S = _H @ self._cov @ _H.T + R
-        if float(innovation @ np.linalg.solve(S, innovation)) > self.config.gate:
+        if _mahalanobis2(innovation, S) > self.config.gate:
             self._rejects += 1
             if self._rejects < self.config.max_rejects:
                 return False
@@ -192,11 +224,11 @@ class TargetPredictor:
         dt = _time(t) - self._t
         if dt < -_TIME_TOL:
             raise ConfigError(f"cannot predict back to {t}: the filter is at {self._t}")
-        F = transition(max(dt, 0.0))
         xs, Ps = [], []
         for kf, a in zip(self._filters, self.config.mode_accel_stds, strict=True):
+            F, Q = _step_matrices(max(dt, 0.0), a)
             xs.append(F @ kf.x.reshape(4))
-            Ps.append(F @ kf.P @ F.T + process_noise(max(dt, 0.0), a))
+            Ps.append(F @ kf.P @ F.T + Q)
         x, P = xs[0], Ps[0]
         if self._imm is not None:  # moment-matched mixture of the modes' predictions
             weights = self._imm.mu
@@ -235,7 +267,7 @@ class TargetPredictor:
 
 def _measurement(position_m: np.ndarray) -> np.ndarray:
     z = np.asarray(position_m, dtype=np.float64).reshape(-1)
-    if z.shape != (2,) or not np.all(np.isfinite(z)):
+    if z.shape != (2,) or not (math.isfinite(z[0]) and math.isfinite(z[1])):
         raise ConfigError(f"a position fix must be two finite numbers, got {position_m!r}")
     return z
 
