@@ -42,7 +42,7 @@ from pipeline.motion import Motion
 from pipeline.observe import Observer, TrackerObserver, tracker_threads
 from pipeline.planner import MAX_TARGETS, Flight, MovingTargetPlanner, Plan, TargetForecast
 from pipeline.prediction import PredictorConfig
-from pipeline.replan_policy import HomeNoise, ReplanConfig, ReplanPolicy
+from pipeline.replan_policy import UNINFORMED, HomeNoise, ReplanConfig, ReplanPolicy
 from pipeline.snapshot import (
     Event,
     MissionState,
@@ -124,6 +124,7 @@ class MissionEngine:
             )
         )
         self._noise = HomeNoise()  # the flown plan's home-time noise, for the hysteresis
+        self._plan_informed = True  # the flown order was judged knowing every target's velocity
         self.guidance = Guidance(
             GuidanceConfig(
                 drone_speed=cfg.drone_speed,
@@ -409,6 +410,11 @@ class MissionEngine:
             {t[0] for t in targets},
             noise=self._noise.rms,
             returning=self.order_log.left_recently(new.order, self._t),
+            informed=self._plan_informed,
+        )
+        # the order flown from now on was judged on forecasts that knew every target's motion
+        self._plan_informed = all(
+            self.forecast.informed(self.book.prediction(target[0])) for target in targets
         )
         self._plan = current if current is not None and not decision.adopt else new
         self._noise = self._noise.anchor(self._plan, self._t, flying)
@@ -431,6 +437,8 @@ class MissionEngine:
         if decision.adopt and old_order != self._plan.order and self.state is MissionState.ACTIVE:
             gain = decision.gain_s
             gain_text = f", {gain:.2f} s quicker" if gain is not None else ""
+            if decision.reason == UNINFORMED:
+                gain_text = f"; {UNINFORMED}"
             self._event(
                 "replan",
                 f"re-planned ({reason}): order {order_words(self._plan.order)}{gain_text}",

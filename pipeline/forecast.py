@@ -30,6 +30,12 @@ class Forecast(Protocol):
         id for it (synthetic scenes only) and the ground the camera sees (a convex polygon, m)."""
         ...
 
+    def informed(self, prediction: Prediction) -> bool:
+        """False when the motion forecast from `prediction` knows nothing yet of how the target
+        moves (a velocity forecast before `Prediction.has_velocity`): an order planned on it is no
+        baseline to claim a re-plan's gain against (`ReplanPolicy.decide`)."""
+        ...
+
 
 @dataclass(frozen=True)
 class EdgeModel:
@@ -97,6 +103,10 @@ class KalmanForecast:
         )  # fmt: skip
         return Motion.through(t + self.step_s * np.arange(steps + 1), points)
 
+    def informed(self, prediction: Prediction) -> bool:
+        # without velocities (the comparison drone) the position is all this forecast ever uses
+        return prediction.has_velocity or not self.use_velocity
+
 
 class ClairvoyantForecast:
     """The true future trajectory of every target: an upper bound for experiments, never flight.
@@ -115,6 +125,9 @@ class ClairvoyantForecast:
         if truth_id is None or not 1 <= truth_id <= len(self._motions):
             raise ConfigError("the clairvoyant forecast needs targets bound to the scene's truth")
         return self._motions[truth_id - 1]
+
+    def informed(self, prediction: Prediction) -> bool:
+        return True  # the true future, from the first frame on
 
 
 @nb.njit(cache=True, nogil=True)

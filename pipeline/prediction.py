@@ -79,6 +79,11 @@ class Prediction:
     time: float
     stale: bool  # no accepted fix for longer than stale_after_s before `time`
     turn_rate: float = 0.0  # rad/s, counter-clockwise: the target's own turn (`pipeline.turning`)
+    # False until the fixes since the filter (re)started outweigh its prior on the velocity (0,
+    # `init_speed_std`): before, the velocity is mostly the prior's 0 (at 30 fixes/s, 1 % of a
+    # target's speed after 2 fixes, 54 % after 8, the first that outweigh it): a plan on it knows
+    # little of the motion
+    has_velocity: bool = True
 
     @property
     def position_std(self) -> float:
@@ -155,6 +160,7 @@ class TargetPredictor:
         for kf in self._filters:
             kf.x = np.array([z[0], z[1], 0.0, 0.0])
             kf.P = np.diag([self._meas_var(confidence)] * 2 + [c.init_speed_std**2] * 2)
+        self._has_velocity = False
         if len(self._filters) > 1:
             k = len(self._filters)
             M = np.full((k, k), (1.0 - c.imm_stay) / (k - 1))
@@ -212,6 +218,9 @@ class TargetPredictor:
                 kf.R = R
             (self._imm or self._filters[0]).update(z)
             self._rejects = 0
+            # the fixes outweigh the prior: the velocity's variance is below half the prior's
+            speed_var = 0.5 * (self._cov[2, 2] + self._cov[3, 3])
+            self._has_velocity = bool(speed_var < 0.5 * self.config.init_speed_std**2)
         self._last_update = self._t
         return True
 
@@ -243,6 +252,7 @@ class TargetPredictor:
             P,
             float(t),
             t - self._last_update > self.config.stale_after_s,
+            has_velocity=self._has_velocity,
         )
 
     @property

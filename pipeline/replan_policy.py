@@ -21,6 +21,14 @@ and two kinds of switch must beat a multiple of it besides the hysteresis:
 New orders with another next target keep the plain hysteresis: asking them to beat the noise too
 lost mission time (the noise is largest while the filters settle, when the first plans most need
 changing).
+
+Claims. The gain is what the engine tells the operator ("re-planned: ..., 3.2 s quicker"), so it
+is claimed only against an order that knew the targets' motion. The first order is planned on
+the first fixes, before the filters have a velocity (`Prediction.has_velocity`); costed on the
+velocities known a moment later it looks far slower than it is, as it was chosen as if nobody
+moved: on SDD hyang_video13 the first re-plan claimed 71.7 s in a 21 s mission, where on the
+true future the order left was 0.2 s *quicker*. Against such an order the decision is the same,
+but no gain is claimed (`informed=False`).
 """
 
 from __future__ import annotations
@@ -32,6 +40,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from pipeline.planner import Plan
+
+# Why an adopted order claims no gain: the order it replaces was chosen as if nobody moved.
+UNINFORMED = "the order before was planned without velocities"
 
 
 @dataclass(frozen=True)
@@ -138,14 +149,31 @@ class ReplanPolicy:
         *,
         noise: float = 0.0,
         returning: bool = False,
+        informed: bool = True,
     ) -> Decision:
         """Adopt `candidate` over `current` (the flown order costed at `now`) or keep the latter.
 
         The two compare only when the current order covers the same targets (`target_ids`, the
         ones planned for) and still gets home; otherwise the candidate is taken as it is.
         `noise` is the flown plan's home-time noise (`HomeNoise.rms`, s); `returning` says the
-        candidate goes back to an order left less than the flip window before.
+        candidate goes back to an order left less than the flip window before; `informed=False`
+        says the current order was last planned or kept before every target had a velocity, so
+        the decision claims no gain (and adopting says so).
         """
+        decision = self._decide(now, current, candidate, target_ids, noise, returning)
+        if informed or decision.gain_s is None:
+            return decision
+        return Decision(decision.adopt, UNINFORMED if decision.adopt else decision.reason, None)
+
+    def _decide(
+        self,
+        now: float,
+        current: Plan | None,
+        candidate: Plan,
+        target_ids: Set[int],
+        noise: float,
+        returning: bool,
+    ) -> Decision:
         comparable = (
             current is not None
             and set(current.order) | set(current.unreachable) == target_ids

@@ -25,6 +25,7 @@ from pipeline.errors import ConfigError
 from pipeline.mission import run_mission, truth_boxes
 from pipeline.observe import TrackerObserver, TruthObserver
 from pipeline.planner import MAX_TARGETS
+from pipeline.replan_policy import UNINFORMED
 from pipeline.types import Box, Telemetry
 from pipeline.vehicle import KinematicLimits, KinematicVehicle
 from replay.scenario import ScenarioSpec, TargetGroup, load_scenario
@@ -295,6 +296,29 @@ def test_order_does_not_flap():
     switches = [r for r in engine.replans if r.switched and r.old_order and r.gain_s is not None]
     assert all(r.gain_s > 0 for r in switches)  # a switch always buys time
     assert len(result.order_changes) < len(engine.replans)
+
+
+def test_no_gain_is_claimed_against_the_order_planned_before_the_targets_had_a_velocity():
+    # paper-multi seed 0 on ground truth, started at once (as the console's demo is): the first
+    # order is planned on each target's first fix. At the first re-plan, 0.3 s later, that order
+    # costed on the velocities then known looked 17 s slower than the new one, and the events
+    # said "17.xx s quicker"; on the scene's true future the new order was 25 s slower.
+    spec = load_scenario("paper-multi")
+    config = paper_config(spec, EngineConfig(auto_start=True, auto_start_after=0.0))
+    engine = MissionEngine(config, observer=TruthObserver())
+    vehicle = KinematicVehicle(KinematicLimits(max_speed=config.drone_speed))
+    result = run_mission(SyntheticScene(spec, seed=0), engine, vehicle)
+    assert result.summary.completed
+    first, *later = [r for r in engine.replans if r.switched and r.old_order]
+    assert first.old_order == engine.replans[0].new_order  # the first order, from t = 0
+    assert (first.gain_s, first.decision) == (None, UNINFORMED)
+    told = [e.message for e in engine.events if e.kind == "replan" and e.data["old"]]
+    assert "quicker" not in told[0]
+    assert UNINFORMED in told[0]
+    # orders planned on velocities are compared as before, with their gain
+    assert later
+    assert all(r.gain_s is not None and r.gain_s > 0 for r in later)
+    assert all("quicker" in m for m in told[1:])
 
 
 def test_invalid_box_and_config_are_clear_errors(tmp_path: Path):

@@ -70,6 +70,25 @@ def test_outliers_are_gated_and_a_persistent_jump_restarts_the_filter() -> None:
     np.testing.assert_allclose(kf.predict(kf.time).position, far)
 
 
+def test_a_filter_has_a_velocity_once_its_fixes_outweigh_the_prior() -> None:
+    # 3 m/s east, 30 fixes a second, no noise: two fixes give 1 % of the speed, eight 54 %
+    kf = TargetPredictor(PredictorConfig(), 0.0, np.array([0.0, 0.0]))
+    assert not kf.predict(0.0).has_velocity
+    known = []
+    for k in range(1, 16):
+        assert kf.update(k / 30, np.array([0.1 * k, 0.0]))
+        known.append(kf.predict(k / 30).has_velocity)
+    assert known.index(True) == 6  # from the eighth fix (the first and 7 updates) on
+    assert all(known[6:])
+    moved = _track()
+    assert moved.predict(moved.time).has_velocity
+    t = moved.time
+    far = np.array([3.0, -1.0]) * t + np.array([80.0, 0.0])
+    for k in range(3):  # gated twice, then a restart on the third: no velocity again
+        moved.update(t + 0.1 * (k + 1), far)
+    assert not moved.predict(moved.time).has_velocity
+
+
 def test_low_confidence_fixes_count_for_less() -> None:
     pulls = []
     for conf in (1.0, 0.2):

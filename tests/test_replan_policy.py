@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pipeline.planner import Plan
-from pipeline.replan_policy import HomeNoise, ReplanConfig, ReplanPolicy, drift
+from pipeline.replan_policy import UNINFORMED, HomeNoise, ReplanConfig, ReplanPolicy, drift
 
 POLICY = ReplanPolicy(ReplanConfig(period=1.0, drift=5.0, min_interval=0.25, commit_s=3.0))
 
@@ -63,6 +63,19 @@ def test_a_new_order_is_flown_only_when_it_buys_more_than_the_hysteresis() -> No
     assert "not more than 0.80 s" in keep.reason
     take = POLICY.decide(0.0, current, plan((2, 1), 38.5), ids)
     assert (take.adopt, take.gain_s) == (True, 1.5)
+
+
+def test_no_gain_is_claimed_against_an_order_planned_without_velocities() -> None:
+    # the first order is planned on each target's first fix: costed on the velocities known a
+    # moment later it looks far slower than the new order, a gain no re-plan bought
+    current, ids = plan((1, 2), 100.0), {1, 2}
+    take = POLICY.decide(0.0, current, plan((2, 1), 35.0), ids, informed=False)
+    assert (take.adopt, take.gain_s, take.reason) == (True, None, UNINFORMED)
+    # ... the same decision as against an informed order, which claims its gain
+    assert POLICY.decide(0.0, current, plan((2, 1), 35.0), ids).gain_s == 65.0
+    keep = POLICY.decide(0.0, plan((1, 2), 40.0), plan((2, 1), 39.5), ids, informed=False)
+    assert (keep.adopt, keep.gain_s) == (False, None)
+    assert "not more than 0.80 s" in keep.reason  # why it was kept, as before
 
 
 def test_close_to_the_next_intercept_the_drone_keeps_that_target_next() -> None:
