@@ -436,9 +436,10 @@ class MissionEngine:
         # Told while flying only: before the start the order settles as the filters converge.
         if decision.adopt and old_order != self._plan.order and self.state is MissionState.ACTIVE:
             gain = decision.gain_s
-            gain_text = f", {gain:.2f} s quicker" if gain is not None else ""
-            if decision.reason == UNINFORMED:
+            if decision.reason == UNINFORMED:  # no gain to claim, and why
                 gain_text = f"; {UNINFORMED}"
+            else:
+                gain_text = f", {gain:.2f} s quicker" if gain is not None else ""
             self._event(
                 "replan",
                 f"re-planned ({reason}): order {order_words(self._plan.order)}{gain_text}",
