@@ -23,6 +23,7 @@ from gcs.console.actions import ACTIONS
 from gcs.console.commands import OperatorCommands
 from gcs.console.help import HelpScreen
 from gcs.console.mapview import MapPane
+from gcs.console.pacing import ScreenPacer
 from gcs.console.panels import EventLog, PlanPane, StatusLine, TargetsTable, VehiclePane
 from gcs.console.refusals import Unavailable
 from gcs.console.session import SPEEDS, MissionSession, SessionView
@@ -39,7 +40,7 @@ from pipeline.engine import (
     StartMission,
 )
 
-UI_HZ = 15.0  # video, map and status line
+UI_HZ = 15.0  # video, map and status line at most (`ScreenPacer` lowers it for the mission)
 TEXT_HZ = 2.0  # the text panes: a table update re-renders it whole (a third of a refresh at 4 Hz)
 NARROW = 100  # below this many columns the map shares its place with the targets (w switches)
 SHORT = 30  # below this many rows the event log shares its place with the plan (w switches)
@@ -121,6 +122,7 @@ class ConsoleApp(App[None]):
         self._thread: threading.Thread | None = None
         self.stopper: ConsoleStopper | None = None
         self._shown = -1
+        self.pacer = ScreenPacer(UI_HZ)
         self._text_shown = -math.inf
         self.view: SessionView | None = None
         self._pane = 0  # index into PANES
@@ -223,6 +225,8 @@ class ConsoleApp(App[None]):
             self._events.add(line)
             if line.severity != "information":
                 self.notify(line.text, severity=line.severity)
+        now = time.monotonic()
+        self.pacer.observe(now, time.thread_time(), self.session.lag_s(), self.session.skipped_s)
         view = self.session.latest()
         if view is None or view.seq == self._shown:
             return
@@ -232,10 +236,12 @@ class ConsoleApp(App[None]):
             or old.mission != view.snapshot.mission
             or len(old.targets) != len(view.snapshot.targets)
         )
+        if not (changed or self.pacer.due(now)):
+            return
+        self.pacer.drawn(now)
         self._shown, self.view = view.seq, view
         for pane in self._panes:
             pane.show(view)
-        now = time.monotonic()
         if changed or now - self._text_shown >= 1.0 / TEXT_HZ:
             self._text_shown = now
             for pane in self._text_panes:

@@ -169,6 +169,19 @@ class MissionSession:
         self.stop()
         return self.link.safe_stop(self.engine.config.safe_stop)
 
+    def lag_s(self) -> float:
+        """How far the loop is behind the wall clock now (0 paused, unpaced or ahead): the
+        screen redraws less while it is late (`gcs.console.pacing`)."""
+        t = self._last_t
+        if not self.playing or t is None:
+            return 0.0
+        return max(0.0, self.clock.behind(t))
+
+    @property
+    def skipped_s(self) -> float:
+        """Video skipped so far to keep pace with a live vehicle."""
+        return self._skipped_s
+
     @property
     def speed(self) -> float:
         """The replay speed: mission time per wall-clock second."""
