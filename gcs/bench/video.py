@@ -17,6 +17,11 @@ an MCAP recording of `foxglove.CompressedVideo`. Then, side by side:
   files, as the sender's own encoder shares the machine), 30 fps MPEG-TS over loopback UDP, each
   frame numbered in its pixels, and the time from its send to the engine step that gets it is
   measured per frame, with the scene's 5 targets tracked all along.
+
+The decode and replay figures are each the median of `--rounds` runs (3), the decoders taking
+turns (ours, the peer, MCAP, ours...): one run of a second or two swings by 20 % with the load of
+a shared 2-core machine, and alternating puts any change of load on both sides alike. The JSON
+has every run.
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ import tempfile
 import time
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -37,6 +43,7 @@ from gcs.replay_run import ReplayOutcome, run_replay
 from pipeline.camera import FixedScale
 from pipeline.engine import AddTarget, MissionEngine
 from pipeline.engine_config import EngineConfig
+from pipeline.errors import ConfigError
 from pipeline.mission import step_mission
 from pipeline.observe import tracker_threads
 from pipeline.types import Box
@@ -56,6 +63,26 @@ def _decode_rate(frames_of: Callable[[], Iterable[object]]) -> tuple[int, float,
     t0, c0 = time.perf_counter(), time.process_time()
     n = sum(1 for _ in frames_of())
     return n, n / (time.perf_counter() - t0), 1e3 * (time.process_time() - c0) / max(n, 1)
+
+
+def _decode_rates(
+    decoders: dict[str, Callable[[], Iterable[object]]], rounds: int
+) -> tuple[int, dict[str, Any]]:
+    """Each decoder `rounds` times, in turn (ours, the peer, ours...), so a change in the load
+    falls on both alike; the figures are each one's median run, and every run's frames/s too."""
+    runs: dict[str, list[tuple[float, float]]] = {name: [] for name in decoders}
+    n = 0
+    for _ in range(rounds):
+        for name, frames_of in decoders.items():
+            n, rate, cpu = _decode_rate(frames_of)
+            runs[name].append((rate, cpu))
+    figures: dict[str, Any] = {}
+    for name, measured in runs.items():
+        fps = [f for f, _ in measured]
+        figures[f"decode_fps_{name}"] = statistics.median(fps)
+        figures[f"decode_cpu_ms_{name}"] = statistics.median(c for _, c in measured)
+        figures[f"decode_fps_{name}_runs"] = fps
+    return n, figures
 
 
 def _opencv_frames(path: Path) -> Iterator[np.ndarray]:
@@ -132,12 +159,26 @@ def _timed_replay(
     }
 
 
+def _median_replay(rounds: int, *args: Any) -> tuple[ReplayOutcome, dict[str, Any]]:
+    """`_timed_replay` `rounds` times: the figures of the run with the median speed (one run's
+    figures, so they agree with each other), and every run's x real time."""
+    runs = [_timed_replay(*args) for _ in range(rounds)]
+    runs.sort(key=lambda run: run[1]["replay_x_real_time"])
+    outcome, timing = runs[len(runs) // 2]
+    return outcome, {
+        **timing,
+        "replay_x_real_time_runs": [t["replay_x_real_time"] for _, t in runs],
+    }
+
+
 def _result(outcome: ReplayOutcome) -> tuple:
     """What a replay decided: every target's track, the drone's path and the mission summary."""
     return outcome.target_tracks, outcome.result.path, outcome.result.as_dict()
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.rounds < 1:
+        raise ConfigError(f"--rounds must be at least 1, got {args.rounds}")
     spec = load_scenario(args.scenario).with_target_count(args.targets)
     spec = spec.replace(
         width=1280, height=720, home_px=(640.0, 660.0), duration_s=args.frames / spec.fps
@@ -149,20 +190,22 @@ def run(args: argparse.Namespace) -> int:
         write_video_file(mp4, scene, spec.fps)
         record_frames(scene, mcap, {"scenario": spec.name, "seed": args.seed}, video="h264")
         geo = FixedScale(spec.metres_per_pixel)
-        n, ours, ours_cpu = _decode_rate(lambda: VideoFrameSource(mp4, georeference=geo))
-        _, peer, peer_cpu = _decode_rate(lambda: _opencv_frames(mp4))
-        _, from_mcap, mcap_cpu = _decode_rate(lambda: McapFrameSource(mcap))
-        figures.update(
-            frames=n, decode_fps_pyav=ours, decode_fps_opencv=peer, decode_fps_mcap=from_mcap,
-            decode_cpu_ms_pyav=ours_cpu, decode_cpu_ms_opencv=peer_cpu, decode_cpu_ms_mcap=mcap_cpu,
-            mp4_mb=mp4.stat().st_size / 2**20, mcap_mb=mcap.stat().st_size / 2**20,
-        )  # fmt: skip
+        n, decoding = _decode_rates(
+            {
+                "pyav": lambda: VideoFrameSource(mp4, georeference=geo),
+                "opencv": lambda: _opencv_frames(mp4),
+                "mcap": lambda: McapFrameSource(mcap),
+            },
+            args.rounds,
+        )
+        figures.update(decoding, frames=n, rounds=args.rounds)
+        figures.update(mp4_mb=mp4.stat().st_size / 2**20, mcap_mb=mcap.stat().st_size / 2**20)
         targets = [t.box for t in scene.frame(0).truth or () if t.in_frame]
         workers = tracker_threads(args.workers)
         config = EngineConfig(drone_speed=spec.drone_speed_m_s, tracker_workers=workers)
         warm = VideoFrameSource(mp4, georeference=geo)
         run_replay(warm, config, targets=targets, max_frames=10)  # JIT-compiled kernels load here
-        outcome, timing = _timed_replay(mp4, geo, config, targets)
+        outcome, timing = _median_replay(args.rounds, mp4, geo, config, targets)
         figures.update(tracker_workers=workers, **timing)
         figures.update(targets_visited=outcome.result.summary.targets_visited)
         if workers != 1:  # the same replay on one tracker thread: its speed, and the same result
@@ -170,12 +213,13 @@ def run(args: argparse.Namespace) -> int:
             figures.update({f"{k}_1_thread": v for k, v in timing.items()})
             figures["same_result_1_thread"] = _result(alone) == _result(outcome)
         # `replay --out`: the JPEG recording is built and encoded on the writer's thread
-        _, timing = _timed_replay(mp4, geo, config, targets, out=Path(tmp) / "run.mcap")
+        _, timing = _median_replay(args.rounds, mp4, geo, config, targets, Path(tmp) / "run.mcap")
         figures.update({f"{k}_out": v for k, v in timing.items()})
     if args.live_frames > 0:
         figures.update(_latency(args.live_frames, args.live_port, spec, args.seed))
     rows = [
         ["video", f"H.264 1280x720 @ {spec.fps:g} fps, {spec.target_count} targets, {n} frames"],
+        ["runs of each figure below (alternated; the median shown)", args.rounds],
         ["decode MP4, PyAV (VideoFrameSource), frames/s", figures["decode_fps_pyav"]],
         ["  ... CPU ms/frame", figures["decode_cpu_ms_pyav"]],
         ["decode MP4, OpenCV VideoCapture (peer), frames/s", figures["decode_fps_opencv"]],

@@ -146,6 +146,12 @@ def _replay(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "--live-frames", type=int, default=300, help="frames of the live latency run (0: skip)"
     )
     parser.add_argument("--live-port", type=int, default=5610, help="loopback UDP port to use")
+    parser.add_argument(
+        "--rounds",
+        type=int,
+        default=3,
+        help="--video: runs of each decode and replay figure, alternated; the median is shown",
+    )
     add_tracker_workers_option(parser, 0)
     return parser
 
