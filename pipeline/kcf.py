@@ -506,7 +506,59 @@ def _detect(
     windows: list[tuple[tuple[float, float], tuple[float, float]]],
 ) -> list[_Detection]:
     """Correlate every search window with its filter's model (one batch) and judge each
-    filter's best candidate; move the found filters, mark the others lost. Returns the found."""
+    filter's best candidate; move the found filters, mark the others lost. Returns the found.
+
+    A filter whose best candidate fails the test gets a second look, through one window centred
+    on that candidate. A window sees a target off its centre through the cosine taper and the
+    filter's cyclic boundary: a car 12 px (3 cells) from the centre of a lost track's search
+    window gave 0.76 of its usual peak and 0.63 of its usual PSR, centred 0.98 and 1.15, so a
+    lost track whose search grid (half a window apart) never fell on the target stayed lost
+    beside it for hundreds of frames. Only if the second look fails too is the filter lost.
+    """
+    found, missed = _look(pyramid, params, filters, owners, windows)
+    retry = [m for m in missed if m.center is not None]
+    if retry:
+        again, still = _look(
+            pyramid,
+            params,
+            [m.filter for m in retry],
+            list(range(len(retry))),
+            [(m.center, m.filter.window) for m in retry if m.center is not None],
+        )
+        found += again
+        first = {id(m.filter): m for m in retry}
+        missed = [m for m in missed if m.center is None] + [
+            max(first[id(m.filter)], m, key=lambda x: x.peak) for m in still
+        ]
+    for m in missed:
+        f = m.filter
+        f.peak, f.psr = m.peak, m.psr
+        f.lost = True
+        f.frames_lost += 1
+        f.confidence = 0.5 * f.quality.confidence(m.peak)  # a lost track's best guess
+    return found
+
+
+@dataclass
+class _Miss:
+    """A filter not found in a look: its strongest response, and where its best candidate was
+    (None: no peak inside the frame and the motion's gate, so no second look)."""
+
+    filter: TargetFilter
+    peak: float
+    psr: float
+    center: tuple[float, float] | None
+
+
+def _look(
+    pyramid: Pyramid,
+    params: KCFParams,
+    filters: Sequence[TargetFilter],
+    owners: list[int],
+    windows: list[tuple[tuple[float, float], tuple[float, float]]],
+) -> tuple[list[_Detection], list[_Miss]]:
+    """One batch of windows, correlated and judged: the filters found (moved, as `_Detection`)
+    and, for the second look, the missed ones whose best candidate lay inside the gate."""
     t = params.template_cells
     zf, z_energy = _translation_spectra(pyramid, params, windows)
     models = [filters[i] for i in owners]  # one per window
@@ -524,29 +576,32 @@ def _detect(
     for j, o in enumerate(owners):
         by_filter.setdefault(o, []).append(j)
     found: list[_Detection] = []
+    missed: list[_Miss] = []
     for i, f in enumerate(filters):
         best = _best_candidate(f, by_filter[i], peaks, centers, pyramid.image.shape)
         strongest = max(by_filter[i], key=lambda j: peaks[j])
         j = strongest if best is None else best
         peak, psr = float(peaks[j]), float(psrs[j])
-        f.peak, f.psr = peak, psr
         if best is None or not _accept(f, peak, psr):
-            f.lost = True
-            f.frames_lost += 1
-            f.confidence = 0.5 * f.quality.confidence(peak)  # a lost track's best guess
+            missed.append(_Miss(f, peak, psr, None if best is None else centers[best]))
             continue
+        f.peak, f.psr = peak, psr
         f.confidence = f.quality.confidence(peak)
         learn = f.quality.clears(peak, psr, params.learn_ratio)
         # The peak is the filter's measurement (eq. 5's Z), less sure the weaker it is against
-        # the track's usual response.
-        strength = f.quality.strength(peak, psr)
-        f.motion.update(centers[j], f.meas_std / max(strength, 0.1))
+        # the track's usual response; after a gap long enough for the search's cap to cut the
+        # covariance, the motion starts again at it instead (`MotionModel.restart`).
+        if f.motion.capped:
+            f.motion.restart(centers[j], params.init_speed_std * math.sqrt(f.size[0] * f.size[1]))
+        else:
+            strength = f.quality.strength(peak, psr)
+            f.motion.update(centers[j], f.meas_std / max(strength, 0.1))
         f.center = f.motion.center
         f.lost, f.frames_lost = False, 0
         (wcx, wcy), (ww, wh) = windows[j]
         shift = ((f.center[1] - wcy) * t / wh, (f.center[0] - wcx) * t / ww)
         found.append(_Detection(f, zf[j], shift, learn))
-    return found
+    return found, missed
 
 
 def _best_candidate(

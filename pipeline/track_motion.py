@@ -35,6 +35,7 @@ class MotionModel:
         self.P = np.diag([1.0, 1.0, speed_std**2, speed_std**2])
         self.accel_std = accel_std
         self.max_std = max_std  # positional std is capped here: a lost track's search stops growing
+        self.capped = False  # the cap has cut the covariance since the last measurement
         self._Q = process_noise(1.0, accel_std)
 
     @property
@@ -59,6 +60,7 @@ class MotionModel:
                 shrink = self.max_std / math.sqrt(self.P[i, i])
                 self.P[i, :] *= shrink
                 self.P[:, i] *= shrink
+                self.capped = True
 
     def _innovation_variances(self, meas_std: float) -> tuple[float, float]:
         """The diagonal of the innovation covariance S = H P H^T + R.
@@ -78,6 +80,19 @@ class MotionModel:
         nx, ny = center[0] - float(self.x[0]), center[1] - float(self.x[1])
         return nx * (nx / sx) + ny * (ny / sy)
 
+    def restart(self, center: tuple[float, float], speed_std: float) -> None:
+        """Start again at a re-detected centre, with the velocity coasted so far and its std
+        widened to `speed_std`, as on the first frame.
+
+        The coasted covariance is no guide: with the positional std capped (`max_std`) the
+        position-velocity covariance no longer shrinks with the gap, so eq. 6's gain would read
+        the whole jump to the re-detection (tens of pixels after a second) as one frame's
+        velocity, and the next frame's single window would fall beside the target.
+        """
+        self.x = np.array([center[0], center[1], self.x[2], self.x[3]])
+        self.P = np.diag([1.0, 1.0, speed_std**2, speed_std**2])
+        self.capped = False
+
     def update(self, center: tuple[float, float], meas_std: float) -> None:
         """The Kalman measurement update with the correlation peak as Z = H X + V,
         V ~ N(0, meas_std^2 I): K = P H^T S^-1, X += K (Z - H X), P = (I - K H) P."""
@@ -85,3 +100,4 @@ class MotionModel:
         K = self.P[:, :2] @ np.array([[1.0 / sx, 0.0], [0.0, 1.0 / sy]])
         self.x = self.x + K @ (np.asarray(center) - self.x[:2])
         self.P = (_I4 - K @ _H) @ self.P
+        self.capped = False

@@ -84,6 +84,36 @@ def test_a_hidden_target_is_reacquired_along_its_path_and_a_distractor_is_not_ta
     assert all(ok and err < 2.0 for i, ok, err, _ in states if i >= back)
 
 
+def test_a_lost_target_between_its_search_windows_is_reacquired() -> None:
+    # The camera follows the target (it stays put in the image over a scrolling ground); hidden
+    # for 20 frames, it comes back 22 px to the side: about a quarter of a search window from
+    # the centres of the lost track's grid, where the off-centre response is too weak to take it
+    # back. The paper-multi scenes lost cars this way beside their lost tracks for hundreds of
+    # frames after two cars crossed. A second look centred on the best candidate must find it.
+    ground = _ground(800, 360, seed=6)
+    target = _texture(28, 28, seed=7)
+    hidden = range(30, 50)
+    tracker = KCFTracker()
+    states = []
+    for i in range(80):
+        x, y = (200 if i < hidden.start + 10 else 222), 150
+        image = np.ascontiguousarray(ground[:, 3 * i : 3 * i + 400])
+        if i not in hidden:
+            _paste(image, target, x, y)
+        if i == 0:
+            tracker.init(image, (x, y, 28, 28))
+            continue
+        ok, box = tracker.update(image)
+        states.append((i, ok, _error(box, x, y, 28, 28)))
+    assert all(ok and err < 2.0 for i, ok, err in states if i < hidden.start)
+    assert not any(ok for i, ok, _ in states if hidden.start + 2 <= i < hidden.stop)
+    back = next((i for i, ok, _ in states if ok and i >= hidden.stop), None)
+    assert back is not None, "never re-acquired"
+    assert back <= hidden.stop + 2
+    # and held from there: the jump to it is no velocity (`MotionModel.restart`)
+    assert all(ok and err < 2.0 for i, ok, err in states if i >= back)
+
+
 def test_a_small_textured_target_is_held_within_3_px_over_200_frames() -> None:
     ground = _ground(640, 480, seed=6)
     target = _texture(10, 8, seed=7)
