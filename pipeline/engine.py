@@ -42,7 +42,13 @@ from pipeline.motion import Motion
 from pipeline.observe import Observer, TrackerObserver, tracker_threads
 from pipeline.planner import MAX_TARGETS, Flight, MovingTargetPlanner, Plan, TargetForecast
 from pipeline.prediction import PredictorConfig
-from pipeline.replan_policy import UNINFORMED, HomeNoise, ReplanConfig, ReplanPolicy
+from pipeline.replan_policy import (
+    UNINFORMED,
+    HomeNoise,
+    ReplanConfig,
+    ReplanPolicy,
+    gain_words,
+)
 from pipeline.snapshot import (
     Event,
     MissionState,
@@ -121,6 +127,9 @@ class MissionEngine:
                 return_noise=cfg.return_noise,
                 tail_noise=cfg.tail_noise,
                 noise_memory=cfg.noise_memory,
+                noise_clip=cfg.noise_clip,
+                noise_floor=cfg.noise_floor,
+                gain_band=cfg.gain_band,
             )
         )
         self._noise = HomeNoise()  # the flown plan's home-time noise, for the hysteresis
@@ -398,9 +407,9 @@ class MissionEngine:
         self._reasons = []
         new = self._solve(drone, targets, flight)
         old_order = self._plan.order if self._plan else ()
-        flying, memory = self.state is MissionState.ACTIVE, self.config.noise_memory
+        flying = self.state is MissionState.ACTIVE
         if current is not None:
-            self._noise = self._noise.observe(current, self._t, flying, memory)
+            self._noise = self._noise.observe(current, self._t, flying, self.policy.config)
         # a return to an order left moments ago, or a change behind the next target, must beat
         # the forecasts' noise as well as the hysteresis (`ReplanPolicy.decide`)
         decision = self.policy.decide(
@@ -430,6 +439,7 @@ class MissionEngine:
                 decision.adopt,
                 self._plan.home_time,
                 decision.reason,
+                decision.band_s,
             )
         )
         self._note(self.book.judge(new.reasons, self._plan.order))
@@ -439,7 +449,7 @@ class MissionEngine:
             if decision.reason == UNINFORMED:  # no gain to claim, and why
                 gain_text = f"; {UNINFORMED}"
             else:
-                gain_text = f", {gain:.2f} s quicker" if gain is not None else ""
+                gain_text = f", {gain_words(gain, decision.band_s)}" if gain is not None else ""
             self._event(
                 "replan",
                 f"re-planned ({reason}): order {order_words(self._plan.order)}{gain_text}",
@@ -447,6 +457,7 @@ class MissionEngine:
                 old=list(old_order),
                 new=list(self._plan.order),
                 gain_s=gain,
+                band_s=decision.band_s,
             )
 
     def _solve(self, drone: np.ndarray, targets: Sequence[TargetForecast], flight: Flight) -> Plan:

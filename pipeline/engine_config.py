@@ -65,14 +65,19 @@ class EngineConfig:
     commit_s: float = 3.0  # within this many seconds of the next intercept, keep that target next
     # Flapping (pipeline.replan_policy): a return to an order left less than 5 s before must
     # beat `return_noise` x the noise of the flown plan's predicted home time (the root mean square
-    # of its moves between re-plans, newest weighted `noise_memory`), a change behind the next
-    # target `tail_noise` x it. Synthetic seeds 0-39 (monte-carlo, ground truth, predictive drone):
-    # both 0 (off) 35.92 s, 3.25 flip-flops a mission, 21.0 order changes a minute; both 2:
-    # 35.86 s, 0.47 and 10.6 (returns only, seeds 0-22: 36.26 s, 0.91, 18.5 against off's 36.86 s,
-    # 3.57, 22.4). The current-position drone flies the same either way.
-    return_noise: float = 2.0
-    tail_noise: float = 2.0
+    # of its moves between re-plans, newest weighted `noise_memory`, each move counted at most
+    # `noise_clip` x that noise or `noise_floor` x the clip, whichever is more), a change behind
+    # the next target `tail_noise` x it. 200 synthetic scenes (monte-carlo, ground truth,
+    # predictive drone; tuned on seeds 0-39): both 0 (off) 36.11 s, 3.48 flip-flops a mission, 20.0
+    # order changes a minute; both 2, moves unclipped: 36.45 s, 0.44, 10.3; both 3, clipped at 3 x
+    # max(noise, 1 s): 36.19 s, 0.43, 11.0 (seeds 0-39: 35.74 s, 0.45; both 2 clipped: 35.41 s,
+    # 0.82). A claimed gain is told ± `gain_band` x the same noise.
+    return_noise: float = 3.0
+    tail_noise: float = 3.0
     noise_memory: float = 0.3
+    noise_clip: float = 3.0
+    noise_floor: float = 1.0
+    gain_band: float = 2.0  # a claimed gain is told ± this x the home-time noise
     lost_confidence: float = 0.0  # tracks below this confidence feed no measurement
     seed: int = 0  # seeds the ant colony
     auto_start: bool = False  # start the mission by itself once targets are marked (headless runs)
@@ -164,6 +169,9 @@ _RANGES: dict[str, tuple[float, float]] = {
     "return_noise": (0.0, 100.0),  # multiples of the home-time noise
     "tail_noise": (0.0, 100.0),  # multiples of the home-time noise
     "noise_memory": (0.0, 1.0),  # weight of the newest move
+    "noise_clip": (0.0, 100.0),  # multiples of the noise so far
+    "noise_floor": (0.0, 3600.0),  # s
+    "gain_band": (0.0, 100.0),  # multiples of the home-time noise
     "lost_confidence": (0.0, 1.0),  # tracker confidence
     "seed": (0, 2**32 - 1),  # numpy and numba take unsigned 32-bit seeds
     "auto_start_after": (0.0, 3600.0),  # s

@@ -10,8 +10,9 @@ within `commit_s` of the next intercept the drone keeps that target next.
 Flapping. A claimed gain is the difference of two forecasts of the future, and it wobbles as the
 forecasts are redone: a tour that switches on every wobble goes [1, 6, 3, 4] -> [1, 3, 6, 4] and
 back within a second or two, which an operator cannot follow. The wobble is measured
-(`HomeNoise`: how far the flown order's predicted home time moves from one re-plan to the next),
-and two kinds of switch must beat a multiple of it besides the hysteresis:
+(`HomeNoise`: how far the flown order's predicted home time moves from one re-plan to the next,
+a running scale that one jump cannot dominate), and two kinds of switch must beat a multiple of
+it besides the hysteresis:
 - a *return* to an order left less than the flip window before (a flip-flop, `pipeline.stability`):
   `return_noise` x the noise; the evidence for leaving it was as strong a moment ago;
 - a change *behind the next target* (the same target next, another order after it):
@@ -22,8 +23,12 @@ New orders with another next target keep the plain hysteresis: asking them to be
 lost mission time (the noise is largest while the filters settle, when the first plans most need
 changing).
 
-Claims. The gain is what the engine tells the operator ("re-planned: ..., 3.2 s quicker"), so it
-is claimed only against an order that knew the targets' motion. The first order is planned on
+Claims. The gain is what the engine tells the operator, so it is said as what it is: the
+forecast's figure with the forecast's noise beside it ("re-planned: ..., forecast 3.2 ± 1.5 s
+quicker", `gain_words`; ± `gain_band` x the home-time noise). It is not a promise: the new order
+is the one that looks best on noisy forecasts, so its gain is biased upwards (costed on the true
+future, synthetic seeds 0-9 claimed 12.2 s a switch on average and gained 3.8 s). It is claimed
+only against an order that knew the targets' motion. The first order is planned on
 the first fixes, before the filters have a velocity (`Prediction.has_velocity`); costed on the
 velocities known a moment later it looks far slower than it is, as it was chosen as if nobody
 moved: on SDD hyang_video13 the first re-plan claimed 71.7 s in a 21 s mission, where on the
@@ -45,6 +50,14 @@ from pipeline.planner import Plan
 UNINFORMED = "the order before was planned without velocities"
 
 
+def gain_words(gain_s: float, band_s: float) -> str:
+    """A claimed gain as every face prints it, "forecast 3.2 ± 1.5 s quicker": the forecast's
+    figure and its noise, never a bare "3.2 s quicker" that reads as a fact. No band before the
+    noise has been measured (`band_s` 0)."""
+    band = f" ± {band_s:.1f}" if band_s > 0 else ""
+    return f"forecast {gain_s:.1f}{band} s quicker"
+
+
 @dataclass(frozen=True)
 class ReplanConfig:
     """The engine's re-plan settings (same names, without the `replan_` prefix). Seconds, m."""
@@ -57,7 +70,10 @@ class ReplanConfig:
     commit_s: float = 3.0  # within this long of the next intercept, keep that target next
     return_noise: float = 0.0  # a return to a recently left order beats this x the noise ...
     tail_noise: float = 0.0  # ... a change behind the next target this x the noise ...
-    noise_memory: float = 0.3  # ... the newest move's weight in the noise's running mean square
+    noise_memory: float = 0.3  # ... the newest move's weight in the noise's running mean square ...
+    noise_clip: float = 3.0  # ... each move counted at most this x the noise so far ...
+    noise_floor: float = 1.0  # ... or this many seconds, whichever is more
+    gain_band: float = 2.0  # a claimed gain is told ± this x the noise
 
 
 @dataclass(frozen=True)
@@ -67,6 +83,7 @@ class Decision:
     adopt: bool
     reason: str
     gain_s: float | None  # current minus candidate mission time; None when not comparable
+    band_s: float = 0.0  # the gain's uncertainty as told (± gain_band x the noise), s
 
 
 @dataclass(frozen=True)
@@ -74,9 +91,18 @@ class HomeNoise:
     """How far the flown order's predicted home time moves between re-plans (its noise).
 
     Flying, a perfect forecast keeps the absolute home time where it was; holding (idle, held),
-    the time from now until home. Each re-plan folds the move since the last one into a running
-    mean square, m <- (1 - w) m + w d^2 (w the memory), while the order is the one anchored (less
-    the targets visited or dropped since); a new order, or flying after holding, re-anchors.
+    the time from now until home. Each re-plan folds the move d since the last one into a running
+    mean square while the order is the one anchored (less the targets visited or dropped since); a
+    new order, or flying after holding, re-anchors. The move is clipped first (a Huber-like robust
+    scale):
+
+        m <- (1 - w) m + w min(|d|, b)^2,   b = c max(sqrt(m), f)
+
+    (w the memory, c the clip, f the floor). A jump in the forecast (a target that stopped, the
+    velocities arriving) is news, not wobble: unclipped, one 17 s jump set the noise to 7.9 s on
+    synthetic seed 56, and going back to an order 11.8 s quicker was refused as noise (2 x 7.9 s)
+    for seconds; clipped, one move raises the noise at most sqrt(1 - w + w c^2) times (1.8x), and
+    only moves that keep coming raise it far.
     """
 
     mean_square: float = 0.0
@@ -88,15 +114,18 @@ class HomeNoise:
     def rms(self) -> float:
         return math.sqrt(self.mean_square)
 
-    def observe(self, current: Plan, now: float, flying: bool, memory: float) -> HomeNoise:
-        """Fold in how far `current` (the anchored order costed at `now`) has moved."""
+    def observe(self, current: Plan, now: float, flying: bool, cfg: ReplanConfig) -> HomeNoise:
+        """Fold in how far `current` (the anchored order costed at `now`) has moved (`cfg`'s
+        noise_memory, noise_clip and noise_floor)."""
         value = current.home_time - (0.0 if flying else now)
         kept = set(current.order)
         same = current.order == tuple(t for t in self.order if t in kept)
         if self.home is None or flying != self.flying or not same or not math.isfinite(value):
             return self
-        move = value - self.home
-        return replace(self, mean_square=(1.0 - memory) * self.mean_square + memory * move * move)
+        bound = cfg.noise_clip * max(self.rms, cfg.noise_floor)
+        move = min(abs(value - self.home), bound)
+        w = cfg.noise_memory
+        return replace(self, mean_square=(1.0 - w) * self.mean_square + w * move * move)
 
     def anchor(self, plan: Plan, now: float, flying: bool) -> HomeNoise:
         """Measure the next move from `plan`, the one flown from `now`."""
@@ -161,9 +190,11 @@ class ReplanPolicy:
         the decision claims no gain (and adopting says so).
         """
         decision = self._decide(now, current, candidate, target_ids, noise, returning)
-        if informed or decision.gain_s is None:
+        if decision.gain_s is None:
             return decision
-        return Decision(decision.adopt, UNINFORMED if decision.adopt else decision.reason, None)
+        if not informed:
+            return Decision(decision.adopt, UNINFORMED if decision.adopt else decision.reason, None)
+        return replace(decision, band_s=self.config.gain_band * noise)
 
     def _decide(
         self,
@@ -192,11 +223,11 @@ class ReplanPolicy:
         k = max(cfg.return_noise if returning else 0.0, cfg.tail_noise if behind else 0.0)
         limit = max(threshold, k * noise)
         if not gain > limit:
-            why = f"{gain:.2f} s quicker, not more than {limit:.2f} s"
+            why = f"forecast {gain:.2f} s quicker, not more than {limit:.2f} s"
             return Decision(False, why + (" (forecast noise)" if limit > threshold else ""), gain)
         if self._committed(now, current, candidate):
             return Decision(False, "about to catch the next target", gain)
-        return Decision(True, f"{gain:.2f} s quicker", gain)
+        return Decision(True, f"forecast {gain:.2f} s quicker", gain)
 
     def _committed(self, now: float, current: Plan, candidate: Plan) -> bool:
         """True when the drone is about to catch the current next target and the candidate

@@ -55,6 +55,7 @@ class Replan:
     switched: bool
     home_time: float  # absolute time back home on the plan flown from now
     decision: str  # why the new order was taken or the old one kept (`ReplanPolicy.decide`)
+    band_s: float = 0.0  # the gain's uncertainty as told, s (`Decision.band_s`)
 
 
 @dataclass(frozen=True)

@@ -136,21 +136,25 @@ def test_marking_after_the_video_ended_is_refused_with_a_message() -> None:
     asyncio.run(run())
 
 
-def _replan(old, new, gain, switched, decision="") -> Replan:
-    return Replan(1.0, 30, "prediction drift", old, new, gain, switched, 20.0, decision)
+def _replan(old, new, gain, switched, decision="", band=0.0) -> Replan:
+    return Replan(1.0, 30, "prediction drift", old, new, gain, switched, 20.0, decision, band)
 
 
 def test_the_plan_pane_says_the_last_replan_in_words() -> None:
+    # a gain is the forecast's, with its noise once measured: the events pane's words
+    assert replan_words(_replan((1, 2), (2, 1), 3.04, True, band=1.46)) == (
+        "new order (prediction drift): forecast 3.0 ± 1.5 s quicker"
+    )
     assert replan_words(_replan((1, 2), (2, 1), 3.04, True)) == (
-        "new order (prediction drift): 3.0 s quicker"
+        "new order (prediction drift): forecast 3.0 s quicker"
     )
     catch = "about to catch the next target"
-    committed = replan_words(_replan((1, 2), (2, 1), 24.06, False, catch))
+    committed = replan_words(_replan((1, 2), (2, 1), 24.06, False, catch, band=2.0))
     assert committed.startswith("stays on target 1 (about to catch the next target)")
-    assert "24.1 s quicker" in committed
+    assert committed.endswith("the other order: forecast 24.1 ± 2.0 s quicker")
     assert "+" not in committed
-    small = replan_words(_replan((1, 2), (1, 2), 0.0, False, "0.00 s quicker, not more than 0.2 s"))
-    assert small == "order kept (0.00 s quicker, not more than 0.2 s)"
+    why = "forecast 0.00 s quicker, not more than 0.20 s"
+    assert replan_words(_replan((1, 2), (1, 2), 0.0, False, why)) == f"order kept ({why})"
 
 
 def test_the_displayed_order_is_steady_while_idle_or_held() -> None:

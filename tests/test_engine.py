@@ -312,13 +312,18 @@ def test_no_gain_is_claimed_against_the_order_planned_before_the_targets_had_a_v
     first, *later = [r for r in engine.replans if r.switched and r.old_order]
     assert first.old_order == engine.replans[0].new_order  # the first order, from t = 0
     assert (first.gain_s, first.decision) == (None, UNINFORMED)
-    told = [e.message for e in engine.events if e.kind == "replan" and e.data["old"]]
+    replanned = [e for e in engine.events if e.kind == "replan" and e.data["old"]]
+    told = [e.message for e in replanned]
     assert "quicker" not in told[0]
     assert UNINFORMED in told[0]
     # orders planned on velocities are compared as before, with their gain
     assert later
     assert all(r.gain_s is not None and r.gain_s > 0 for r in later)
-    assert all("quicker" in m for m in told[1:])
+    assert all("forecast" in m and "quicker" in m for m in told[1:])
+    # ... said as the forecast's figure with the noise it was judged against, once measured
+    bands = [e.data["band_s"] for e in replanned[1:]]
+    assert any(band > 0 for band in bands)
+    assert all(f"± {b:.1f} s" in e.message for b, e in zip(bands, replanned[1:], strict=True) if b)
 
 
 def test_invalid_box_and_config_are_clear_errors(tmp_path: Path):

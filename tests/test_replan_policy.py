@@ -2,15 +2,24 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 from pipeline.planner import Plan
-from pipeline.replan_policy import UNINFORMED, HomeNoise, ReplanConfig, ReplanPolicy, drift
+from pipeline.replan_policy import (
+    UNINFORMED,
+    HomeNoise,
+    ReplanConfig,
+    ReplanPolicy,
+    drift,
+    gain_words,
+)
 
 POLICY = ReplanPolicy(ReplanConfig(period=1.0, drift=5.0, min_interval=0.25, commit_s=3.0))
+HALF = ReplanConfig(noise_memory=0.5)  # the noise's newest move weighted 1/2
 
 
 def plan(order: tuple[int, ...], home_time: float, first_eta: float = 20.0, shift=0.0) -> Plan:
@@ -99,7 +108,7 @@ def _wobbling() -> HomeNoise:
     noise = HomeNoise().anchor(plan((1, 2, 3), 40.0), 0.0, flying=True)
     for t, home in ((1.0, 43.0), (2.0, 39.0), (3.0, 42.0)):
         current = plan((1, 2, 3), home)
-        noise = noise.observe(current, t, True, 0.5).anchor(current, t, True)
+        noise = noise.observe(current, t, True, HALF).anchor(current, t, True)
     return noise
 
 
@@ -129,10 +138,49 @@ def test_a_change_behind_the_next_target_must_beat_the_noise() -> None:
 
 def test_the_home_time_noise_counts_only_moves_of_the_same_order() -> None:
     noise = HomeNoise().anchor(plan((1, 2, 3), 40.0), 0.0, flying=True)
-    visited = noise.observe(plan((2, 3), 41.0), 1.0, True, 0.5)  # 1 visited: the same tour
+    visited = noise.observe(plan((2, 3), 41.0), 1.0, True, HALF)  # 1 visited: the same tour
     assert visited.rms == pytest.approx(math.sqrt(0.5))
-    other = noise.observe(plan((3, 2, 1), 50.0), 1.0, True, 0.5)  # another order: no measure
+    other = noise.observe(plan((3, 2, 1), 50.0), 1.0, True, HALF)  # another order: no measure
     assert other.rms == 0.0
     # holding at home, the time to home is what a perfect forecast keeps
     idle = HomeNoise().anchor(plan((1, 2), 40.0), 0.0, flying=False)
-    assert idle.observe(plan((1, 2), 41.0), 1.0, False, 0.5).rms == 0.0
+    assert idle.observe(plan((1, 2), 41.0), 1.0, False, HALF).rms == 0.0
+
+
+def _seed56(cfg: ReplanConfig) -> HomeNoise:
+    """Synthetic seed 56's flown order: its home time wobbled by about 0.5 s, then jumped 17 s
+    (a target turned)."""
+    noise = HomeNoise().anchor(plan((2, 1), 31.0), 0.0, flying=True)
+    for t, home in ((1.0, 31.5), (2.0, 31.0), (3.0, 31.6), (4.0, 48.6)):
+        current = plan((2, 1), home)
+        noise = noise.observe(current, t, True, cfg).anchor(current, t, True)
+    return noise
+
+
+def test_one_jump_of_the_forecast_cannot_dominate_the_noise() -> None:
+    cfg = ReplanConfig(return_noise=3.0)  # memory 0.3, clip 3, floor 1 s
+    clipped = _seed56(cfg)
+    counted = _seed56(dataclasses.replace(cfg, noise_clip=math.inf))  # the jump in full
+    assert clipped.rms < 2.0 < 9.0 < counted.rms
+    # going back to the order left, 11.8 s quicker: news, not wobble; refused as noise before
+    back = (4.0, plan((1, 2), 48.6), plan((2, 1), 36.8), {1, 2})
+    assert ReplanPolicy(cfg).decide(*back, noise=clipped.rms, returning=True).adopt
+    refused = ReplanPolicy(cfg).decide(*back, noise=counted.rms, returning=True)
+    assert refused.reason.endswith("(forecast noise)")
+    # ... while moves that keep coming are the noise: it grows to their size
+    noise = clipped
+    for k in range(8):
+        current = plan((2, 1), 48.6 + (10.0 if k % 2 == 0 else 0.0))
+        noise = noise.observe(current, 5.0 + k, True, cfg).anchor(current, 5.0 + k, True)
+    assert 8.0 < noise.rms <= 10.0
+
+
+def test_a_claimed_gain_is_told_with_the_noise_it_was_judged_against() -> None:
+    policy = ReplanPolicy(ReplanConfig(gain_band=2.0))
+    current, ids = plan((1, 2), 40.0), {1, 2}
+    take = policy.decide(0.0, current, plan((2, 1), 35.0), ids, noise=1.5)
+    assert (take.adopt, take.gain_s, take.band_s) == (True, 5.0, 3.0)
+    assert gain_words(take.gain_s, take.band_s) == "forecast 5.0 ± 3.0 s quicker"
+    assert gain_words(5.0, 0.0) == "forecast 5.0 s quicker"  # no noise measured yet
+    blind = policy.decide(0.0, current, plan((2, 1), 35.0), ids, noise=1.5, informed=False)
+    assert (blind.gain_s, blind.band_s) == (None, 0.0)

@@ -13,6 +13,7 @@ from textual.widgets import DataTable, RichLog, Static
 from gcs.console.session import LogLine, SessionView
 from gcs.console.status import mission_status
 from pipeline.engine import MissionState, TargetState
+from pipeline.replan_policy import gain_words
 from pipeline.snapshot import Replan
 from pipeline.stability import order_words
 
@@ -146,19 +147,21 @@ class PlanPane(Static):
 
 
 def replan_words(replan: Replan | None) -> str:
-    """The last re-plan as a sentence: its gain as "N s quicker", a kept order said why."""
+    """The last re-plan as a sentence: its gain as the events pane says it (`gain_words`), a kept
+    order said why."""
     if replan is None:
         return "-"
     gain = replan.gain_s
     if replan.switched:
         if replan.new_order == replan.old_order:
             return f"same order ({replan.reason})"
-        quicker = f": {gain:.1f} s quicker" if gain is not None else ""
+        quicker = f": {gain_words(gain, replan.band_s)}" if gain is not None else ""
         return f"new order ({replan.reason}){quicker}"
     first = replan.old_order[0] if replan.old_order else None
     if first is not None and replan.new_order[:1] != (first,) and gain is not None and gain > 0:
         # the policy's commitment: the drone stays on the target it is about to catch
-        return f"stays on target {first} ({replan.decision}); the other order: {gain:.1f} s quicker"
+        other = gain_words(gain, replan.band_s)
+        return f"stays on target {first} ({replan.decision}); the other order: {other}"
     return f"order kept ({replan.decision})"
 
 
