@@ -418,6 +418,7 @@ class MissionEngine:
             new,
             {t[0] for t in targets},
             noise=self._noise.rms,
+            jump=self._noise.jump,
             returning=self.order_log.left_recently(new.order, self._t),
             informed=self._plan_informed,
         )

@@ -77,7 +77,7 @@ class EngineConfig:
     noise_memory: float = 0.3
     noise_clip: float = 3.0
     noise_floor: float = 1.0
-    gain_band: float = 2.0  # a claimed gain is told ± this x the home-time noise
+    gain_band: float = 2.0  # a claimed gain is told ± this x the home-time noise (or its jump)
     lost_confidence: float = 0.0  # tracks below this confidence feed no measurement
     seed: int = 0  # seeds the ant colony
     auto_start: bool = False  # start the mission by itself once targets are marked (headless runs)

@@ -25,9 +25,12 @@ changing).
 
 Claims. The gain is what the engine tells the operator, so it is said as what it is: the
 forecast's figure with the forecast's noise beside it ("re-planned: ..., forecast 3.2 ± 1.5 s
-quicker", `gain_words`; ± `gain_band` x the home-time noise). It is not a promise: the new order
-is the one that looks best on noisy forecasts, so its gain is biased upwards (costed on the true
-future, synthetic seeds 0-9 claimed 12.2 s a switch on average and gained 3.8 s). It is claimed
+quicker", `gain_words`; ± `gain_band` x the home-time noise, and at least the jump the flown
+order's forecast has just made, which a gain that rests on it inherits: on SDD gates_video5 a
+48 s jump of the flown order made a "39.1 s quicker" that was 1.5 s slower on the true future).
+It is not a promise: the new order is the one that looks best on noisy forecasts, so its gain is
+biased upwards (costed on the true future, synthetic seeds 0-19 claimed 11.6 s a switch on
+average and gained 3.8 s). It is claimed
 only against an order that knew the targets' motion. The first order is planned on
 the first fixes, before the filters have a velocity (`Prediction.has_velocity`); costed on the
 velocities known a moment later it looks far slower than it is, as it was chosen as if nobody
@@ -83,7 +86,7 @@ class Decision:
     adopt: bool
     reason: str
     gain_s: float | None  # current minus candidate mission time; None when not comparable
-    band_s: float = 0.0  # the gain's uncertainty as told (± gain_band x the noise), s
+    band_s: float = 0.0  # the gain's uncertainty as told, s (`ReplanPolicy.decide`)
 
 
 @dataclass(frozen=True)
@@ -109,6 +112,7 @@ class HomeNoise:
     order: tuple[int, ...] = ()
     home: float | None = None  # the anchored plan's home time (flying) or time to home (holding)
     flying: bool = False
+    jump: float = 0.0  # the newest move in full (|d|, s), until the next anchor
 
     @property
     def rms(self) -> float:
@@ -122,16 +126,16 @@ class HomeNoise:
         same = current.order == tuple(t for t in self.order if t in kept)
         if self.home is None or flying != self.flying or not same or not math.isfinite(value):
             return self
-        bound = cfg.noise_clip * max(self.rms, cfg.noise_floor)
-        move = min(abs(value - self.home), bound)
+        jump = abs(value - self.home)
+        move = min(jump, cfg.noise_clip * max(self.rms, cfg.noise_floor))
         w = cfg.noise_memory
-        return replace(self, mean_square=(1.0 - w) * self.mean_square + w * move * move)
+        return replace(self, mean_square=(1.0 - w) * self.mean_square + w * move * move, jump=jump)
 
     def anchor(self, plan: Plan, now: float, flying: bool) -> HomeNoise:
         """Measure the next move from `plan`, the one flown from `now`."""
         value = plan.home_time - (0.0 if flying else now)
         home = value if math.isfinite(value) else None
-        return replace(self, order=plan.order, home=home, flying=flying)
+        return replace(self, order=plan.order, home=home, flying=flying, jump=0.0)
 
 
 class ReplanPolicy:
@@ -177,6 +181,7 @@ class ReplanPolicy:
         target_ids: Set[int],
         *,
         noise: float = 0.0,
+        jump: float = 0.0,
         returning: bool = False,
         informed: bool = True,
     ) -> Decision:
@@ -184,7 +189,8 @@ class ReplanPolicy:
 
         The two compare only when the current order covers the same targets (`target_ids`, the
         ones planned for) and still gets home; otherwise the candidate is taken as it is.
-        `noise` is the flown plan's home-time noise (`HomeNoise.rms`, s); `returning` says the
+        `noise` is the flown plan's home-time noise (`HomeNoise.rms`, s), `jump` its newest move
+        in full (`HomeNoise.jump`: only the claim's band uses it); `returning` says the
         candidate goes back to an order left less than the flip window before; `informed=False`
         says the current order was last planned or kept before every target had a velocity, so
         the decision claims no gain (and adopting says so).
@@ -194,7 +200,8 @@ class ReplanPolicy:
             return decision
         if not informed:
             return Decision(decision.adopt, UNINFORMED if decision.adopt else decision.reason, None)
-        return replace(decision, band_s=self.config.gain_band * noise)
+        # told ± max(gain_band x noise, jump): a gain that rests on a fresh jump is as unsure
+        return replace(decision, band_s=max(self.config.gain_band * noise, jump))
 
     def _decide(
         self,

@@ -184,3 +184,10 @@ def test_a_claimed_gain_is_told_with_the_noise_it_was_judged_against() -> None:
     assert gain_words(5.0, 0.0) == "forecast 5.0 s quicker"  # no noise measured yet
     blind = policy.decide(0.0, current, plan((2, 1), 35.0), ids, noise=1.5, informed=False)
     assert (blind.gain_s, blind.band_s) == (None, 0.0)
+    # a gain that rests on a jump the flown order's forecast has just made is as unsure as it
+    anchored = HomeNoise().anchor(plan((1, 2), 28.0), 0.0, flying=True)
+    jumped = anchored.observe(current, 1.0, True, ReplanConfig())  # 28 -> 40 s home
+    assert jumped.jump == 12.0
+    assert jumped.anchor(current, 1.0, True).jump == 0.0  # until the next move is measured
+    told = policy.decide(1.0, current, plan((2, 1), 35.0), ids, noise=1.5, jump=jumped.jump)
+    assert (told.adopt, told.band_s) == (True, 12.0)
