@@ -7,6 +7,7 @@ pasted on it at known positions, so every assertion is against exact truth.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import cv2
 import numpy as np
@@ -36,6 +37,22 @@ def _error(box: tuple[float, ...], x: float, y: float, w: float, h: float) -> fl
     return math.hypot(box[0] + box[2] / 2 - (x + w / 2), box[1] + box[3] / 2 - (y + h / 2))
 
 
+def _follow(
+    frames: int, picture: Callable[[int], tuple[np.ndarray, int, int]], size: int
+) -> list[tuple[int, bool, tuple[float, ...], int, int]]:
+    """A tracker started on frame 0's target (a `size` px square at the x, y `picture` gives),
+    then updated on every frame: (frame, ok, box, true x, true y) per update."""
+    tracker = KCFTracker()
+    image, x, y = picture(0)
+    tracker.init(image, (x, y, size, size))
+    out = []
+    for i in range(1, frames):
+        image, x, y = picture(i)
+        ok, box = tracker.update(image)
+        out.append((i, ok, box, x, y))
+    return out
+
+
 def test_a_target_jumping_40_px_a_frame_with_steady_motion_stays_tracked() -> None:
     ground = _ground(1400, 400, seed=1)
     target = _texture(32, 32, seed=2)
@@ -63,19 +80,19 @@ def test_a_hidden_target_is_reacquired_along_its_path_and_a_distractor_is_not_ta
     dx, dy = 3, 0  # 3 px a frame to the right: hidden 20 frames, it comes back 60 px on
     hidden = range(30, 50)
     dist_xy = (250, 330)  # a look-alike far off the path, in view all along
-    tracker = KCFTracker()
-    states = []
-    for i in range(80):
+
+    def picture(i: int) -> tuple[np.ndarray, int, int]:
         x, y = 60 + dx * i, 150 + dy * i
         image = ground.copy()
         _paste(image, distractor, *dist_xy)
         if i not in hidden:
             _paste(image, target, x, y)
-        if i == 0:
-            tracker.init(image, (x, y, 28, 28))
-            continue
-        ok, box = tracker.update(image)
-        states.append((i, ok, _error(box, x, y, 28, 28), _error(box, *dist_xy, 28, 28)))
+        return image, x, y
+
+    states = [
+        (i, ok, _error(box, x, y, 28, 28), _error(box, *dist_xy, 28, 28))
+        for i, ok, box, x, y in _follow(80, picture, 28)
+    ]
     assert all(ok and err < 2.0 for i, ok, err, _ in states if i < hidden.start)
     assert not any(ok for i, ok, _, _ in states if hidden.start + 2 <= i < hidden.stop)
     assert all(d > 50.0 for _, _, _, d in states)  # never near the distractor
@@ -93,18 +110,15 @@ def test_a_lost_target_between_its_search_windows_is_reacquired() -> None:
     ground = _ground(800, 360, seed=6)
     target = _texture(28, 28, seed=7)
     hidden = range(30, 50)
-    tracker = KCFTracker()
-    states = []
-    for i in range(80):
+
+    def picture(i: int) -> tuple[np.ndarray, int, int]:
         x, y = (200 if i < hidden.start + 10 else 222), 150
         image = np.ascontiguousarray(ground[:, 3 * i : 3 * i + 400])
         if i not in hidden:
             _paste(image, target, x, y)
-        if i == 0:
-            tracker.init(image, (x, y, 28, 28))
-            continue
-        ok, box = tracker.update(image)
-        states.append((i, ok, _error(box, x, y, 28, 28)))
+        return image, x, y
+
+    states = [(i, ok, _error(box, x, y, 28, 28)) for i, ok, box, x, y in _follow(80, picture, 28)]
     assert all(ok and err < 2.0 for i, ok, err in states if i < hidden.start)
     assert not any(ok for i, ok, _ in states if hidden.start + 2 <= i < hidden.stop)
     back = next((i for i, ok, _ in states if ok and i >= hidden.stop), None)
