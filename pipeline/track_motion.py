@@ -31,11 +31,12 @@ class MotionModel:
     def __init__(
         self, center: tuple[float, float], speed_std: float, accel_std: float, max_std: float
     ) -> None:
-        self.x = np.array([center[0], center[1], 0.0, 0.0])
-        self.P = np.diag([1.0, 1.0, speed_std**2, speed_std**2])
+        self.x = np.zeros(4)  # at rest: the first frame knows no velocity
+        self.P: np.ndarray
+        self.capped: bool
+        self.restart(center, speed_std)
         self.accel_std = accel_std
         self.max_std = max_std  # positional std is capped here: a lost track's search stops growing
-        self.capped = False  # the cap has cut the covariance since the last measurement
         self._Q = process_noise(1.0, accel_std)
 
     @property
@@ -81,8 +82,8 @@ class MotionModel:
         return nx * (nx / sx) + ny * (ny / sy)
 
     def restart(self, center: tuple[float, float], speed_std: float) -> None:
-        """Start again at a re-detected centre, with the velocity coasted so far and its std
-        widened to `speed_std`, as on the first frame.
+        """Start (again) at `center`, with the velocity coasted so far (0 on the first frame) and
+        its std `speed_std`, as on the first frame.
 
         The coasted covariance is no guide: with the positional std capped (`max_std`) the
         position-velocity covariance no longer shrinks with the gap, so eq. 6's gain would read
@@ -91,7 +92,7 @@ class MotionModel:
         """
         self.x = np.array([center[0], center[1], self.x[2], self.x[3]])
         self.P = np.diag([1.0, 1.0, speed_std**2, speed_std**2])
-        self.capped = False
+        self.capped = False  # the cap has cut the covariance since the last measurement
 
     def update(self, center: tuple[float, float], meas_std: float) -> None:
         """The Kalman measurement update with the correlation peak as Z = H X + V,
