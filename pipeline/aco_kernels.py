@@ -13,7 +13,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from pipeline.intercept import ACCEL, HX, HY, SX, SY, leg_dt, mission_time_nb, position_at
+from pipeline.intercept import HX, HY, SX, SY, leg, mission_time_nb
 from pipeline.localsearch import local_search, moving_local_search
 
 
@@ -138,6 +138,7 @@ def moving_ants(
     visited = np.zeros(m, dtype=np.bool_)
     w = np.empty(m)
     dts = np.empty(m)
+    ends = np.empty((m, 4))  # the drone's state after each candidate leg: x, y, hx, hy
     order = np.empty(m, dtype=np.int64)
     for k in range(n_ants):
         visited[:] = False
@@ -156,7 +157,9 @@ def moving_ants(
                 w[j] = 0.0
                 dts[j] = np.inf
                 if not visited[j]:
-                    dts[j] = leg_dt(knots, first, j, t, x, y, hx, hy, speed, drone[ACCEL])
+                    dts[j], ends[j, 0], ends[j, 1], ends[j, 2], ends[j, 3] = leg(
+                        knots, first, j, t, x, y, hx, hy, speed, drone
+                    )
                     if dts[j] < np.inf:
                         w[j] = _weight(tau[cur, j + 1], (1.0 / (dts[j] + 1e-9)) ** beta, alpha)
                 total += w[j]
@@ -168,8 +171,7 @@ def moving_ants(
                         break
             if dts[nxt] < np.inf:
                 t += dts[nxt]
-            nx, ny = position_at(knots, first, nxt, t)
-            hx, hy, x, y = nx - x, ny - y, nx, ny
+                x, y, hx, hy = ends[nxt, 0], ends[nxt, 1], ends[nxt, 2], ends[nxt, 3]
             tours[k, step + 1] = nxt + 1
             visited[nxt] = True
             cur = nxt + 1

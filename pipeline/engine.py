@@ -36,7 +36,7 @@ from pipeline.engine_config import EngineConfig
 from pipeline.errors import GcsError
 from pipeline.forecast import EdgeModel, Forecast, KalmanForecast
 from pipeline.forecast import compile_kernels as compile_forecast_kernels
-from pipeline.guidance import Guidance, GuidanceConfig
+from pipeline.guidance import Guidance, GuidanceConfig, pass_offset
 from pipeline.heldkarp import MAX_NODES
 from pipeline.motion import Motion
 from pipeline.observe import Observer, TrackerObserver, tracker_threads
@@ -141,6 +141,9 @@ class MissionEngine:
                 final_approach=cfg.final_approach,
                 approach_time=cfg.approach_time,
                 match_velocity=cfg.use_velocity,
+                pass_offset=pass_offset(
+                    cfg.capture_radius, cfg.capture_aim, cfg.drone_speed, cfg.drone_accel
+                ),
             )
         )
         self.state = MissionState.IDLE
@@ -198,7 +201,9 @@ class MissionEngine:
         drone = np.array(telemetry.position, dtype=np.float64)
         if self.state is MissionState.ACTIVE:
             self._check_visits(drone, frame)
-        self._plan_if_needed(drone, Flight(telemetry.velocity, HOME, self.config.drone_accel))
+        cfg = self.config
+        flight = Flight(telemetry.velocity, HOME, cfg.drone_accel, cfg.capture_radius)
+        self._plan_if_needed(drone, flight)
         if self.state in (MissionState.IDLE, MissionState.ACTIVE, MissionState.HELD):
             self.order_log.observe(self._t, self._plan.order if self._plan else ())
         command = self._command(drone, telemetry)
@@ -507,7 +512,9 @@ class MissionEngine:
         if self.state is not MissionState.ACTIVE or not self._plan or not self._plan.order:
             return Command(CommandKind.HOLD)
         motion = self._motion(self._plan.order[0])
-        return self.guidance.pursue(self._t, drone, motion, self._footprint)
+        plan = self._plan
+        then = np.asarray(plan.intercept_points[1] if len(plan.order) > 1 else HOME, dtype=float)
+        return self.guidance.pursue(self._t, drone, motion, self._footprint, then)
 
     def _stops_over_home(self, drone: np.ndarray, telemetry: Telemetry) -> bool:
         """Whether a LAND ordered now comes down inside the home radius, braking at the drone's

@@ -22,6 +22,14 @@ class EngineConfig:
     drone_speed: float = 15.0  # planning and pursuit speed, m/s (the paper's 2 px/frame)
     altitude: float = 30.0  # flight altitude above home, m
     capture_radius: float = 4.0  # a target is visited when the drone is this close, m
+    # The planner costs every leg as ending the capture radius short of the target, where the
+    # visit counts; the drone aims `capture_aim` of it off each target, towards the tour's next
+    # point, as far as it turns that tightly (`pipeline.guidance.pass_offset`: 2 m for a 3 m/s
+    # drone, 0.2 m at 15 m/s). Both together, 5 SDD windows (drones at 1.9-7 m/s): predictive
+    # 16.63 -> 16.08 s, beating current position on 3 -> 4 of 5; 200 synthetic scenes (truth):
+    # 36.19 -> 35.70 s, 94.0 -> 96.0 %. The radius costed alone (capture_aim 0) cost the
+    # predictive drone 2 of its 3 SDD wins.
+    capture_aim: float = 0.5
     home_radius: float = 3.0  # the mission ends when the drone is back this close to home, m
     final_approach: float = 30.0  # below this distance to the intercept, fly a velocity setpoint
     # ... and, where the drone knows the target's velocity (use_velocity), match it and close
@@ -148,6 +156,7 @@ _RANGES: dict[str, tuple[float, float]] = {
     "drone_speed": (0.0, 200.0),  # m/s
     "altitude": (0.0, 1000.0),  # m
     "capture_radius": (0.0, 1000.0),  # m
+    "capture_aim": (0.0, 0.9),  # share of the capture radius
     "home_radius": (0.0, 1000.0),  # m
     "final_approach": (0.0, 10_000.0),  # m
     "approach_time": (0.0, 60.0),  # s

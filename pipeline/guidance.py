@@ -26,6 +26,7 @@ class GuidanceConfig:
     final_approach: float = 30.0  # below this distance to the aim point, fly a velocity
     approach_time: float = 1.0  # T of the matched approach (0: always flat out at the aim)
     match_velocity: bool = True  # the drone knows the target's velocity (the predictive drone)
+    pass_offset: float = 0.0  # the aim's shift off the target towards the next point, m
 
 
 class Guidance:
@@ -40,10 +41,16 @@ class Guidance:
         return Command(CommandKind.GOTO, position=point, speed=speed, altitude=altitude)
 
     def pursue(
-        self, now: float, drone: np.ndarray, motion: Motion, footprint: np.ndarray
+        self,
+        now: float,
+        drone: np.ndarray,
+        motion: Motion,
+        footprint: np.ndarray,
+        then: np.ndarray | None = None,
     ) -> Command:
         """The command towards the target moving as `motion`, from the drone at `drone` (east,
-        north, m) at time `now`, never aiming past the ground `footprint` (4 x 2) shows."""
+        north, m) at time `now`, never aiming past the ground `footprint` (4 x 2) shows; `then`
+        is where the tour goes after this target (the next intercept, or home)."""
         cfg = self.config
         # Aim where the forecast says the target will be met (where it is, if never).
         dt = motion.meet(now, drone, cfg.drone_speed)
@@ -53,6 +60,11 @@ class Guidance:
         # before the edge or leaves, and either way the edge is the last fix. The aim is cut
         # back to where the line here -> aim leaves the footprint: here + (aim - here) min(1, u).
         aim = here + (aim - here) * min(1.0, exit_time(here, aim - here, footprint))
+        # A visit needs only the capture radius: aim (and close in) that much off the target
+        # towards where the tour goes next, so the drone passes it on the near side instead of
+        # flying through its middle and back out (`pass_offset`).
+        shift = self._pass_shift(aim, then)
+        aim, here = aim + shift, here + shift
         delta = aim - drone
         distance = float(np.hypot(*delta))
         point = (float(aim[0]), float(aim[1]))
@@ -76,6 +88,25 @@ class Guidance:
             speed=cfg.drone_speed,
             altitude=cfg.altitude,
         )
+
+    def _pass_shift(self, aim: np.ndarray, then: np.ndarray | None) -> np.ndarray:
+        """The aim's shift towards `then`: `pass_offset` metres, or all the way if nearer."""
+        offset = self.config.pass_offset
+        if then is None or offset <= 0.0:
+            return np.zeros(2)
+        towards = np.asarray(then, dtype=np.float64) - aim
+        d = float(np.hypot(*towards))
+        return towards * (min(offset, d) / d) if d > 1e-9 else np.zeros(2)
+
+
+def pass_offset(capture_radius: float, share: float, speed: float, accel: float) -> float:
+    """How far off each target the drone aims, towards the tour's next point (m): `share` of the
+    capture radius r, as far as the drone can turn onto it. Its turns have radius s^2 / a; a drone
+    that turns within r (a walker's pursuer at 3 m/s: 1.5 m) can pick the side of the capture
+    circle it passes, while one that sweeps wide (15 m/s at 6 m/s^2: 37 m) would only trade the
+    visit's margin for a miss, so the offset shrinks by r a / s^2 once that is under 1."""
+    turn = speed * speed / accel
+    return share * capture_radius * min(1.0, capture_radius / turn) if turn > 0 else 0.0
 
 
 def exit_time(p: np.ndarray, v: np.ndarray, polygon: np.ndarray) -> float:

@@ -18,7 +18,7 @@ import numpy as np
 
 from pipeline.aco_problem import MovingTargets, Tour, check_matrix, rotate_to_zero
 from pipeline.errors import ConfigError
-from pipeline.intercept import ACCEL, HX, HY, SX, SY, home_dt, leg_dt, position_at
+from pipeline.intercept import HX, HY, SX, SY, home_dt, leg
 
 MAX_NODES = 16  # visited nodes besides the start: 2^16 * 16 states is ~8 MB and well under a second
 
@@ -57,44 +57,44 @@ def _held_karp_static(d: np.ndarray) -> tuple[np.ndarray, float]:
 def _held_karp_moving(
     drone: np.ndarray, speed: float, knots: np.ndarray, first: np.ndarray
 ) -> tuple[np.ndarray, float]:
-    """dp[S, j]: earliest time (from t0) target j is met having met exactly the set S; hx, hy the
-    heading it is met with (the last leg's direction), which the next turn pays for."""
+    """dp[S, j]: earliest time (from t0) target j is met having met exactly the set S; (px, py)
+    where the drone is then (the capture radius short of j) and (hx, hy) its heading, which the
+    next turn pays for."""
     m = first.shape[0] - 1
     full = (1 << m) - 1
-    accel = drone[ACCEL]
     dp = np.full((1 << m, m), np.inf)
+    px = np.zeros((1 << m, m))
+    py = np.zeros((1 << m, m))
     hx = np.zeros((1 << m, m))
     hy = np.zeros((1 << m, m))
     parent = np.full((1 << m, m), -1, dtype=np.int64)
     for j in range(m):
-        t = leg_dt(knots, first, j, 0.0, drone[SX], drone[SY], drone[HX], drone[HY], speed, accel)
-        dp[1 << j, j] = t
-        if t < np.inf:
-            x, y = position_at(knots, first, j, t)
-            hx[1 << j, j], hy[1 << j, j] = x - drone[SX], y - drone[SY]
+        dp[1 << j, j], px[1 << j, j], py[1 << j, j], hx[1 << j, j], hy[1 << j, j] = leg(
+            knots, first, j, 0.0, drone[SX], drone[SY], drone[HX], drone[HY], speed, drone
+        )
     for S in range(1, full + 1):
         for j in range(m):
             t = dp[S, j]
             if t == np.inf or not (S >> j) & 1:
                 continue
-            x, y = position_at(knots, first, j, t)
             for k in range(m):
                 if (S >> k) & 1:
                     continue
-                c = t + leg_dt(knots, first, k, t, x, y, hx[S, j], hy[S, j], speed, accel)
+                dt, nx, ny, nhx, nhy = leg(
+                    knots, first, k, t, px[S, j], py[S, j], hx[S, j], hy[S, j], speed, drone
+                )
+                c = t + dt
                 T = S | (1 << k)
                 if c < dp[T, k]:
                     dp[T, k] = c
                     parent[T, k] = j
-                    nx, ny = position_at(knots, first, k, c)
-                    hx[T, k], hy[T, k] = nx - x, ny - y
+                    px[T, k], py[T, k], hx[T, k], hy[T, k] = nx, ny, nhx, nhy
     best, last = np.inf, -1
     for j in range(m):
         t = dp[full, j]
         if t == np.inf:
             continue
-        x, y = position_at(knots, first, j, t)
-        c = t + home_dt(x, y, hx[full, j], hy[full, j], speed, drone)
+        c = t + home_dt(px[full, j], py[full, j], hx[full, j], hy[full, j], speed, drone)
         if c < best:
             best, last = c, j
     return _unwind(parent, full, last, m), best

@@ -58,24 +58,36 @@ def position_at(knots: np.ndarray, first: np.ndarray, j: int, t: float) -> tuple
 
 @nb.njit(cache=True, inline="always")
 def _segment_meet(
-    knots: np.ndarray, k: int, t: float, x: float, y: float, speed: float, a: float, b: float
+    knots: np.ndarray,
+    k: int,
+    t: float,
+    x: float,
+    y: float,
+    speed: float,
+    radius: float,
+    a: float,
+    b: float,
 ) -> float:
-    """First dt in [a, b] at which a drone at (x, y) at time t, at `speed`, can be on segment k's
-    line (p_k + v_k (u - t_k) at u = t + dt); inf if it cannot.
+    """First dt in [a, b] at which a drone at (x, y) at time t, at `speed`, can come within
+    `radius` of segment k's line (p_k + v_k (u - t_k) at u = t + dt); inf if it cannot.
 
     With q the line's position at time t relative to the drone, the drone reaches it by dt iff
-    |q + v dt| <= s dt, i.e. f(dt) = (v.v - s^2) dt^2 + 2 (q.v) dt + q.q <= 0 for dt >= 0. A line
-    slower than the drone is reached from its larger root on; a faster one only between its two
-    roots (it overtakes the drone's reach, then outruns it again), so a fast segment is met only
-    if that interval overlaps the segment's own time span [a, b].
+    |q + v dt| <= s dt + r, i.e. f(dt) = (v.v - s^2) dt^2 + 2 (q.v - s r) dt + q.q - r^2 <= 0 for
+    dt >= 0. A line slower than the drone is reached from its larger root on; a faster one only
+    between its two roots (it overtakes the drone's reach, then outruns it again), so a fast
+    segment is met only if that interval overlaps the segment's own time span [a, b]. A line
+    already within r (f(0) <= 0) is reached at once if slower, and until its larger root if not.
     """
     px, py = _line_at(knots, k, t)
     qx, qy, vx, vy = px - x, py - y, knots[k, 3], knots[k, 4]
-    c = qx * qx + qy * qy
-    if c == 0.0:
-        return a
+    c = qx * qx + qy * qy - radius * radius
     quad = vx * vx + vy * vy - speed * speed
-    lin = 2.0 * (qx * vx + qy * vy)
+    lin = 2.0 * (qx * vx + qy * vy - speed * radius)
+    if c <= 0.0:
+        if quad <= 0.0:
+            return a
+        hi = (-lin + math.sqrt(lin * lin - 4.0 * quad * c)) / (2.0 * quad)  # c <= 0: real roots
+        return a if a <= min(hi, b) else np.inf
     if abs(quad) < 1e-12 * max(speed * speed, 1e-300):
         # |v| = s: f is linear, lin dt + c <= 0 from -c / lin on when closing in
         lo, hi = (-c / lin, np.inf) if lin < 0.0 else (np.inf, np.inf)
@@ -95,12 +107,15 @@ def _segment_meet(
 
 @nb.njit(cache=True, nogil=True)
 def meet_dt(
-    knots: np.ndarray, first: np.ndarray, j: int, t: float, x: float, y: float, speed: float
-) -> float:
-    """Smallest dt >= 0 at which a drone at (x, y) at time t can meet target j; inf if never.
+    knots: np.ndarray, first: np.ndarray, j: int, t: float, x: float, y: float, speed: float,
+    radius: float = 0.0,
+) -> float:  # fmt: skip
+    """Smallest dt >= 0 at which a drone at (x, y) at time t can come within `radius` of target
+    j (meet it: a visit); inf if never.
 
-    With g(u) = |p(u) - (x, y)| - s (u - t), the meeting is a root of g. Bisecting the knots after
-    t for one where g <= 0 always ends on a segment whose start has g > 0 and whose end g <= 0;
+    With g(u) = |p(u) - (x, y)| - s (u - t) - r, the meeting is a root of g. Bisecting the knots
+    after t for one where g <= 0 always ends on a segment whose start has g > 0 and whose end
+    g <= 0;
     g is convex on a segment (a norm of an affine map minus a linear one), so it crosses zero
     there exactly once: the intercept of that segment (`_segment_meet`). On a target slower than
     the drone on every segment g falls strictly, so that is the first meeting; where segments are
@@ -112,23 +127,24 @@ def meet_dt(
     while lo < hi:
         mid = (lo + hi) // 2
         gap = math.hypot(knots[mid, 1] - x, knots[mid, 2] - y)
-        if gap <= speed * (knots[mid, 0] - t):
+        if gap <= speed * (knots[mid, 0] - t) + radius:
             hi = mid
         else:
             lo = mid + 1
     k = lo - 1
     a = 0.0 if k == k0 else knots[k, 0] - t  # the segment holding t (the first also runs back)
     if lo == first[j + 1]:
-        return _segment_meet(knots, k, t, x, y, speed, a, np.inf)
+        return _segment_meet(knots, k, t, x, y, speed, radius, a, np.inf)
     b = knots[lo, 0] - t
-    dt = _segment_meet(knots, k, t, x, y, speed, a, b)
+    dt = _segment_meet(knots, k, t, x, y, speed, radius, a, b)
     return dt if dt < np.inf else b  # g(b) <= 0: only round-off can miss it
 
 
 @nb.njit(cache=True, nogil=True)
 def first_meet_dt(
-    knots: np.ndarray, first: np.ndarray, j: int, t: float, x: float, y: float, speed: float
-) -> float:
+    knots: np.ndarray, first: np.ndarray, j: int, t: float, x: float, y: float, speed: float,
+    radius: float = 0.0,
+) -> float:  # fmt: skip
     """The earliest dt >= 0 at which the drone can meet target j, segment by segment (inf if on
     none): exact however fast single segments are, at the cost of a scan (`meet_dt` bisects)."""
     k0 = segment_at(knots, first, j, t)
@@ -136,7 +152,7 @@ def first_meet_dt(
     for k in range(k0, last + 1):
         a = 0.0 if k == k0 else knots[k, 0] - t
         b = knots[k + 1, 0] - t if k < last else np.inf
-        dt = _segment_meet(knots, k, t, x, y, speed, a, b)
+        dt = _segment_meet(knots, k, t, x, y, speed, radius, a, b)
         if dt < np.inf:
             return dt
     return np.inf
@@ -146,8 +162,9 @@ def first_meet_dt(
 #
 # The solvers see the drone as one float array `drone`: where the tour starts (SX, SY), the drone's
 # heading there (HX, HY: its velocity, zero at rest), where the tour ends (GX, GY: home) and its
-# acceleration limit (ACCEL; inf: turns are free, the classic point model).
-SX, SY, HX, HY, GX, GY, ACCEL = range(7)
+# acceleration limit (ACCEL; inf: turns are free, the classic point model) and the capture radius
+# (RADIUS: a target is visited this close; 0, the classic model, meets it at its point).
+SX, SY, HX, HY, GX, GY, ACCEL, RADIUS = range(8)
 
 
 @nb.njit(cache=True, inline="always")
@@ -164,7 +181,7 @@ def turn_s(hx: float, hy: float, dx: float, dy: float, speed: float, accel: floa
 
 
 @nb.njit(cache=True, nogil=True)
-def leg_dt(
+def leg(
     knots: np.ndarray,
     first: np.ndarray,
     j: int,
@@ -174,16 +191,32 @@ def leg_dt(
     hx: float,
     hy: float,
     speed: float,
-    accel: float,
-) -> float:
-    """Seconds from (t, x, y), heading h, until target j is met: the turn onto the leg is paid
-    first (the drone counts as waiting `turn_s`), then the straight intercept from there."""
-    dt = meet_dt(knots, first, j, t, x, y, speed)
-    if dt == np.inf or accel == np.inf:
-        return dt
+    drone: np.ndarray,
+) -> tuple[float, float, float, float, float]:
+    """One leg from (t, x, y), heading h, to target j: (dt, x, y, hx, hy) when and where the drone
+    is once it has met j, and its heading then; dt inf (the state unchanged) if j escapes.
+
+    The turn onto the leg is paid first (the drone counts as waiting `turn_s`), then the straight
+    intercept from there. A visit needs only the capture radius r (RADIUS): the drone is then r
+    short of the target on its line of flight, which is where the next leg starts; at 2 m/s a
+    4 m radius is 2 s of every leg, enough to change which order is quickest.
+    """
+    accel, r = drone[ACCEL], drone[RADIUS]
+    dt = meet_dt(knots, first, j, t, x, y, speed, r)
+    if dt == np.inf:
+        return np.inf, x, y, hx, hy
     mx, my = position_at(knots, first, j, t + dt)
-    loss = turn_s(hx, hy, mx - x, my - y, speed, accel)
-    return dt if loss == 0.0 else loss + meet_dt(knots, first, j, t + loss, x, y, speed)
+    if accel != np.inf:
+        loss = turn_s(hx, hy, mx - x, my - y, speed, accel)
+        if loss != 0.0:
+            dt = loss + meet_dt(knots, first, j, t + loss, x, y, speed, r)
+            mx, my = position_at(knots, first, j, t + dt)
+    dx, dy = mx - x, my - y
+    d = math.hypot(dx, dy)
+    if d <= r:  # met without moving
+        return dt, x, y, hx, hy
+    k = 1.0 - r / d
+    return dt, x + dx * k, y + dy * k, dx, dy
 
 
 @nb.njit(cache=True, inline="always")
@@ -204,7 +237,7 @@ def fly(
     hx: float,
     hy: float,
     speed: float,
-    accel: float,
+    drone: np.ndarray,
     knots: np.ndarray,
     first: np.ndarray,
     bound: float = np.inf,
@@ -214,13 +247,11 @@ def fly(
     Gives up (time inf) once the time reaches `bound`: times only grow along the way.
     """
     for k in range(f, r):
-        j = order[k]
-        dt = leg_dt(knots, first, j, t, x, y, hx, hy, speed, accel)
+        dt, nx, ny, nhx, nhy = leg(knots, first, order[k], t, x, y, hx, hy, speed, drone)
         t += dt
         if t >= bound or dt == np.inf:
             return np.inf, x, y, hx, hy
-        nx, ny = position_at(knots, first, j, t)
-        hx, hy, x, y = nx - x, ny - y, nx, ny
+        x, y, hx, hy = nx, ny, nhx, nhy
     return t, x, y, hx, hy
 
 
@@ -233,7 +264,7 @@ def mission_time_nb(
     Times count from the start, as do the knot times.
     """
     t, x, y, hx, hy = fly(order, 0, order.shape[0], 0.0, drone[SX], drone[SY], drone[HX],
-                          drone[HY], speed, drone[ACCEL], knots, first)  # fmt: skip
+                          drone[HY], speed, drone, knots, first)  # fmt: skip
     return t + home_dt(x, y, hx, hy, speed, drone)
 
 
@@ -242,7 +273,7 @@ class InterceptChain:
     """A tour flown against moving targets: when and where each is met, and the return home."""
 
     times: tuple[float, ...]  # absolute intercept times, in visiting order
-    points: tuple[np.ndarray, ...]  # ground points (east, north) where each target is met
+    points: tuple[np.ndarray, ...]  # ground points (east, north) where each target is when met
     home_time: float  # absolute time back at the start
     length_m: float  # flown distance including the return leg
     unreachable_at: int | None = None  # position in the order of the first target that escapes
@@ -299,15 +330,14 @@ def chain_knots(
     for k, j in enumerate(order):
         if not 0 <= j < n:
             raise ConfigError(f"order names target index {j}, but there are {n} targets")
-        dt = float(leg_dt(knots, first, j, t, x, y, hx, hy, s, drone[ACCEL]))
+        dt, nx, ny, hx, hy = leg(knots, first, j, t, x, y, hx, hy, s, drone)
         if math.isinf(dt):
             return InterceptChain(tuple(times), tuple(points), math.inf, math.inf, k)
         t += dt
-        nx, ny = position_at(knots, first, j, t)
         length += math.hypot(nx - x, ny - y)
-        hx, hy, x, y = nx - x, ny - y, nx, ny
+        x, y = nx, ny
         times.append(start_time + t)
-        points.append(np.array([x, y]))
+        points.append(np.array(position_at(knots, first, j, t)))
     back = math.hypot(drone[GX] - x, drone[GY] - y)
     end = start_time + t + home_dt(x, y, hx, hy, s, drone)
     return InterceptChain(tuple(times), tuple(points), end, length + back)
@@ -318,15 +348,18 @@ def drone_state(
     heading: np.ndarray | Sequence[float] = (0.0, 0.0),
     home: np.ndarray | Sequence[float] | None = None,
     accel: float = math.inf,
+    radius: float = 0.0,
 ) -> np.ndarray:
-    """The solvers' `drone` array (SX .. ACCEL). Defaults: at rest, home where it starts, turns
-    free (the point model)."""
+    """The solvers' `drone` array (SX .. RADIUS). Defaults: at rest, home where it starts, turns
+    free and targets met at their point (the point model)."""
     p = check_point(start, "start position")
     h = check_point(heading, "drone heading")
     g = p if home is None else check_point(home, "home position")
     if not accel > 0:
         raise ConfigError(f"drone acceleration must be positive, got {accel}")
-    return np.array([*p, *h, *g, float(accel)])
+    if not (radius >= 0 and math.isfinite(radius)):
+        raise ConfigError(f"capture radius must be finite and not negative, got {radius}")
+    return np.array([*p, *h, *g, float(accel), float(radius)])
 
 
 @nb.njit(cache=True, nogil=True)
@@ -339,18 +372,17 @@ def greedy_order_nb(
     done = np.zeros(m, dtype=np.bool_)
     x, y, hx, hy, t = drone[SX], drone[SY], drone[HX], drone[HY], 0.0
     for step in range(m):
-        best, nxt = np.inf, -1
+        best, nxt, bx, by, bhx, bhy = np.inf, -1, x, y, hx, hy
         for j in range(m):
             if not done[j]:
-                dt = leg_dt(knots, first, j, t, x, y, hx, hy, speed, drone[ACCEL])
+                dt, nx, ny, nhx, nhy = leg(knots, first, j, t, x, y, hx, hy, speed, drone)
                 if nxt < 0 or dt < best:
-                    best, nxt = dt, j
+                    best, nxt, bx, by, bhx, bhy = dt, j, nx, ny, nhx, nhy
         order[step] = nxt
         done[nxt] = True
         if best < np.inf:
             t += best
-            nx, ny = position_at(knots, first, nxt, t)
-            hx, hy, x, y = nx - x, ny - y, nx, ny
+            x, y, hx, hy = bx, by, bhx, bhy
     return order
 
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from pipeline.intercept import ACCEL, HX, HY, SX, SY, fly, home_dt
+from pipeline.intercept import HX, HY, SX, SY, fly, home_dt
 
 _EPS = 1e-9  # improvements smaller than this are noise and could make the search cycle
 OR_MAX = 3  # longest segment an Or-opt move relocates
@@ -231,7 +231,7 @@ def _prefix(
     for k in range(f, m):
         hx, hy = _heading(drone, X, Y, k)
         T[k + 1], X[k + 1], Y[k + 1], _, _ = fly(order, k, k + 1, T[k], X[k], Y[k], hx, hy, speed,
-                                                 drone[ACCEL], knots, first)  # fmt: skip
+                                                 drone, knots, first)  # fmt: skip
     hx, hy = _heading(drone, X, Y, m)
     return T[m] + home_dt(X[m], Y[m], hx, hy, speed, drone)
 
@@ -262,19 +262,20 @@ def _try_order(
 
     Pruning: after position e + 1 both orders have met the same targets and stand on the same
     one, so (the drone being faster than every target) the one that got there later cannot
-    finish earlier: exact for the point model, nearly so when turns are paid (the headings there
-    differ). Returns inf for a move that cannot improve on `cur`.
+    finish earlier: exact for the point model, nearly so when turns are paid or visits end at a
+    capture radius (the headings there, and the points on the capture circle, differ). Returns
+    inf for a move that cannot improve on `cur`.
     """
     m = tmp.shape[0]
     r = e + 2 if e + 1 < m else m
     bound = T[r] - _EPS * max(1.0, T[r]) if r < m else cur
     hx, hy = _heading(drone, X, Y, f)
-    t, x, y, hx, hy = fly(tmp, f, r, T[f], X[f], Y[f], hx, hy, speed, drone[ACCEL], knots, first,
+    t, x, y, hx, hy = fly(tmp, f, r, T[f], X[f], Y[f], hx, hy, speed, drone, knots, first,
                           bound)  # fmt: skip
     if t == np.inf:
         return np.inf
     if r < m:
-        t, x, y, hx, hy = fly(tmp, r, m, t, x, y, hx, hy, speed, drone[ACCEL], knots, first, cur)
+        t, x, y, hx, hy = fly(tmp, r, m, t, x, y, hx, hy, speed, drone, knots, first, cur)
         if t == np.inf:
             return np.inf
     total = t + home_dt(x, y, hx, hy, speed, drone)

@@ -70,10 +70,13 @@ class Motion:
         only stands still (`through`); a single knot holds its velocity for ever (inf)."""
         return float(self.knots[-1, 0]) if len(self.knots) > 1 else math.inf
 
-    def first_meet(self, t: float, drone: np.ndarray, speed: float) -> float:
-        """Seconds from t until the drone can first meet the target (inf: never), exact however
-        fast single segments are (`first_meet_dt`); `meet` is the solvers' quicker bisection."""
-        return float(first_meet_dt(self.knots, self._first, 0, float(t), drone[0], drone[1], speed))
+    def first_meet(self, t: float, drone: np.ndarray, speed: float, radius: float = 0.0) -> float:
+        """Seconds from t until the drone can first come within `radius` of the target (inf:
+        never), exact however fast single segments are (`first_meet_dt`); `meet` is the solvers'
+        quicker bisection."""
+        return float(
+            first_meet_dt(self.knots, self._first, 0, float(t), drone[0], drone[1], speed, radius)
+        )
 
     def meet(self, t: float, drone: np.ndarray, speed: float) -> float:
         """Seconds from t until a drone at `drone` flying at `speed` first meets the target (inf:

@@ -71,13 +71,15 @@ class Plan:
 @dataclass(frozen=True)
 class Flight:
     """The drone as the tour costs it, beyond where it is: its velocity now (east, north, m/s:
-    the way it is heading and how fast), where the tour ends (default: where it starts) and its
+    the way it is heading and how fast), where the tour ends (default: where it starts), its
     acceleration limit, which makes every turn cost time (`pipeline.intercept.turn_s`; inf: turns
-    are free)."""
+    are free), and the capture radius a visit needs (0: the target's very point), which the
+    mission counts a visit at: each leg ends that much sooner (`pipeline.intercept.leg`)."""
 
     velocity: tuple[float, float] = (0.0, 0.0)
     home: tuple[float, float] | None = None
     accel: float = math.inf
+    radius: float = 0.0
 
 
 class MovingTargetPlanner:
@@ -215,7 +217,7 @@ class MovingTargetPlanner:
     ) -> tuple[float, tuple[int, ...], MovingTargets, dict[int, str]]:
         """Validate inputs; split catchable targets from those that outrun the drone."""
         f = flight or Flight()
-        drone = drone_state(start_pos, f.velocity, f.home, f.accel)
+        drone = drone_state(start_pos, f.velocity, f.home, f.accel, f.radius)
         s = check_speed(speed)
         if not math.isfinite(start_time):
             raise ConfigError(f"start time must be finite, got {start_time}")
@@ -228,7 +230,7 @@ class MovingTargetPlanner:
                 raise ConfigError(f"target id {tid} is listed twice")
             # Unreachable means no intercept before the forecast ends, not a fast segment: a
             # jittery recorded track is briefly faster than a drone that catches it easily.
-            dt = motion.first_meet(start_time, drone[:2], s)
+            dt = motion.first_meet(start_time, drone[:2], s, f.radius)
             if start_time + dt > motion.horizon + 1e-9 or math.isinf(dt):
                 reasons[tid] = (
                     f"no intercept within the forecast's {motion.horizon - start_time:.0f} s at the"

@@ -408,8 +408,9 @@ def _approach_commands(config: EngineConfig) -> list[tuple[np.ndarray, np.ndarra
 
 def test_final_approach_matches_the_targets_velocity_once_the_drone_can():
     """Within reach the drone flies v_target + gap / approach_time, slower than flat out; before
-    that, and always for the comparison drone that knows no velocity, full speed at the aim."""
-    cfg = CONFIG.replace(approach_time=1.0)
+    that, and always for the comparison drone that knows no velocity, full speed at the aim
+    (on the target itself: the pass offset's shift towards the next leg is guidance's test)."""
+    cfg = CONFIG.replace(approach_time=1.0, capture_aim=0.0)
     commands = _approach_commands(cfg)
     speeds = np.array([np.hypot(*v) for v, _, _ in commands])
     matched = speeds < cfg.drone_speed - 1e-6

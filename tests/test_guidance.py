@@ -42,3 +42,22 @@ def test_the_aim_never_leaves_the_ground_the_camera_sees() -> None:
     command = guidance.pursue(0.0, np.zeros(2), line((70.0, 0.0), (10.0, 0.0)), VIEW)
     assert command.position[0] == pytest.approx(80.0)
     assert exit_time(np.zeros(2), np.array([0.0, 1.0]), VIEW) == pytest.approx(60.0)
+
+
+def test_the_drone_passes_a_target_on_the_side_of_the_next_leg() -> None:
+    then = np.array([50.0, 40.0])  # where the tour goes next, 30 m north of the still target
+    target = line((50.0, 10.0), (0.0, 0.0))
+    guidance = Guidance(GuidanceConfig(drone_speed=15.0, final_approach=30.0, pass_offset=2.0))
+    assert guidance.pursue(0.0, np.zeros(2), target, VIEW, then).position == pytest.approx(
+        (50.0, 12.0)
+    )
+    centre = Guidance(GuidanceConfig(drone_speed=15.0, final_approach=30.0))
+    assert centre.pursue(0.0, np.zeros(2), target, VIEW, then).position == pytest.approx(
+        (50.0, 10.0)
+    )
+    # on the final approach the gap is closed to the shifted point: (50, 12) - (45, 12) in 1 s
+    close = guidance.pursue(0.0, np.array([45.0, 12.0]), target, VIEW, then)
+    assert close.velocity == pytest.approx((5.0, 0.0))
+    # nearer than the offset: the aim goes no further than the next point itself
+    near = guidance.pursue(0.0, np.zeros(2), target, VIEW, np.array([50.0, 11.0]))
+    assert near.position == pytest.approx((50.0, 11.0))

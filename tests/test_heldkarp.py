@@ -100,6 +100,23 @@ def test_moving_with_turns_paid_is_costed_like_the_chain_and_near_brute_force(se
     assert point.length < best  # turns cost time
 
 
+def test_moving_with_a_capture_radius_is_costed_like_the_chain_and_near_brute_force() -> None:
+    # a 4 m visit radius: each leg ends short of the target, so the next starts from there
+    rng = np.random.default_rng(7)
+    drone = drone_state(np.zeros(2), heading=(3.0, 0.0), accel=6.0, radius=4.0)
+    knots, first = cv_knots(rng.uniform(-30, 30, (6, 2)), rng.uniform(-1.5, 1.5, (6, 2)))
+    tour = held_karp_moving(MovingTargets(drone, 3.0, knots, first))
+    cost = chain_knots(drone, 0.0, 3.0, knots, first, list(tour.order)).home_time
+    assert tour.length == pytest.approx(cost)
+    best = min(
+        chain_knots(drone, 0.0, 3.0, knots, first, list(p)).home_time
+        for p in itertools.permutations(range(6))
+    )
+    assert best <= tour.length <= 1.02 * best
+    centres = drone_state(np.zeros(2), heading=(3.0, 0.0), accel=6.0)
+    assert best < held_karp_moving(MovingTargets(centres, 3.0, knots, first)).length - 6.0
+
+
 def test_no_targets_and_too_many() -> None:
     assert held_karp_moving(_scene(0, 0)).order == ()
     assert held_karp(np.zeros((0, 0))).order == ()

@@ -129,3 +129,30 @@ def test_chain_pays_for_turns_and_ends_at_home() -> None:
     assert chain.home_time == pytest.approx(chain.times[0] + s / a + 60.0 / s)  # quarter turn
     point = chain_knots(drone_state((0.0, 0.0)), 5.0, s, knots, first, [0])
     assert point.home_time == pytest.approx(5.0 + 60.0 / s)  # turns free, back to the start
+
+
+def test_a_visit_needs_only_the_capture_radius() -> None:
+    # head on at 100 m, closing at 20 m/s: within 4 m after 96 / 20 s, not 100 / 20
+    knots, first = cv_knots(np.array([[100.0, 0.0]]), np.array([[-5.0, 0.0]]))
+    drone = drone_state((0.0, 0.0), radius=4.0)
+    chain = chain_knots(drone, 0.0, 15.0, knots, first, [0])
+    assert chain.times[0] == pytest.approx(96.0 / 20.0)
+    # the drone stops 4 m short, where the target's point is then: 4.8 s x 15 m/s flown
+    assert chain.points[0] == pytest.approx((100.0 - 5.0 * 4.8, 0.0))
+    assert chain.home_time == pytest.approx(4.8 + 4.8)  # back over the 72 m it flew
+    # crossing at (0, 30) east at 4 m/s, drone 5 m/s: |(4 t, 30)| = 5 t + 4 has one root
+    motion = Motion.constant_velocity(0.0, (0.0, 30.0), (4.0, 0.0))
+    t = motion.first_meet(0.0, np.zeros(2), 5.0, 4.0)
+    assert math.hypot(4.0 * t, 30.0) == pytest.approx(5.0 * t + 4.0)
+    assert t < motion.first_meet(0.0, np.zeros(2), 5.0)
+
+
+def test_a_target_inside_the_capture_radius_is_met_now_even_if_it_is_faster() -> None:
+    inside = Motion.constant_velocity(0.0, (3.0, 0.0), (20.0, 0.0))  # 3 m off, 20 m/s away
+    assert inside.first_meet(0.0, np.zeros(2), 5.0, 4.0) == 0.0
+    assert math.isinf(inside.first_meet(0.0, np.zeros(2), 5.0))  # at its point: never
+    # a faster target 8 m off coming closer is within reach only while it passes
+    passing = Motion.constant_velocity(0.0, (8.0, 0.0), (-20.0, 0.0))
+    assert passing.first_meet(0.0, np.zeros(2), 5.0, 4.0) == pytest.approx(4.0 / 25.0)
+    with pytest.raises(ConfigError):
+        drone_state((0.0, 0.0), radius=-1.0)
