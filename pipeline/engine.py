@@ -165,6 +165,7 @@ class MissionEngine:
         self._resume_state = MissionState.ACTIVE
         self._abort_reason: str | None = None
         self._home_reason: str | None = None  # why the drone turned home with targets left
+        self._outrun_since: float | None = None  # every target left has outrun the drone since
 
     @property
     def observer(self) -> Observer:
@@ -324,13 +325,36 @@ class MissionEngine:
             data = {"estimate_distance_m": d_est, "truth_distance_m": d_true}
             self._event("target-visited", f"target {target_id} visited", target_id, **data)
             self._reasons.append(f"target {target_id} visited")
-        if (
-            self.state is MissionState.ACTIVE
-            and not self._plannable()
-            and self._started_at is not None
-        ):
+        if self.state is not MissionState.ACTIVE or self._started_at is None:
+            return
+        if self._plannable():
+            self._outrun_since = None
+        elif not self._following_outrun():
             self._home_reason = f"nothing left to catch: {self._left_behind()}"
             self._go_home(f"{self._home_reason}; returning home", reason=self._home_reason)
+
+    def _following_outrun(self) -> bool:
+        """Whether the drone still follows targets that all outrun it, for `outrun_wait_s`.
+
+        A target faster than the drone on its forecast has no intercept now, but a car pulling
+        away or a runner sprinting slows again, and on a real recording it often does within
+        seconds (SDD nexus_video5: four cars out of reach from 6.6 s, all caught by 12 s by a
+        drone that kept after them), so the drone goes after the nearest one instead of home.
+        """
+        outrun = [
+            t for t in self.book.active() if self.book.targets[t].state is TargetState.UNREACHABLE
+        ]
+        if not outrun:
+            return False
+        if self._outrun_since is None:
+            self._outrun_since = self._t
+            wait = self.config.outrun_wait_s
+            self._event(
+                "outrun",
+                f"{_id_list(outrun)} out of reach for now: following for up to {wait:g} s",
+                targets=outrun,
+            )
+        return self._t - self._outrun_since < self.config.outrun_wait_s
 
     def _landed_event(self) -> None:
         """ "mission complete" only when every marked target was visited; otherwise the mission
@@ -509,12 +533,24 @@ class MissionEngine:
                 self.state = MissionState.COMPLETE
                 self._landed_event()
             return Command(CommandKind.LAND)
-        if self.state is not MissionState.ACTIVE or not self._plan or not self._plan.order:
+        if self.state is not MissionState.ACTIVE or not self._plan:
             return Command(CommandKind.HOLD)
+        if not self._plan.order:
+            return (
+                self._follow_nearest(drone)
+                if self._outrun_since is not None
+                else Command(CommandKind.HOLD)
+            )
         motion = self._motion(self._plan.order[0])
         plan = self._plan
         then = np.asarray(plan.intercept_points[1] if len(plan.order) > 1 else HOME, dtype=float)
         return self.guidance.pursue(self._t, drone, motion, self._footprint, then)
+
+    def _follow_nearest(self, drone: np.ndarray) -> Command:
+        """Towards where the nearest target that outruns the drone is now (`_following_outrun`)."""
+        positions = [self.book.prediction(t).position for t in self.book.active()]
+        nearest = min(positions, key=lambda p: float(np.hypot(*(p - drone))))
+        return self.guidance.goto((float(nearest[0]), float(nearest[1])))
 
     def _stops_over_home(self, drone: np.ndarray, telemetry: Telemetry) -> bool:
         """Whether a LAND ordered now comes down inside the home radius, braking at the drone's

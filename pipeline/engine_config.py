@@ -71,6 +71,9 @@ class EngineConfig:
     hysteresis_ratio: float = 0.02  # switch order only if the new plan is this much quicker ...
     hysteresis_s: float = 0.2  # ... and by at least this many seconds
     commit_s: float = 3.0  # within this many seconds of the next intercept, keep that target next
+    # When every target left outruns the drone (no intercept on its forecast), follow the nearest
+    # for this long before turning home: one faster for a while often slows again (0: go home).
+    outrun_wait_s: float = 10.0
     # Flapping (pipeline.replan_policy): a return to an order left less than 5 s before must
     # beat `return_noise` x the noise of the flown plan's predicted home time (the root mean square
     # of its moves between re-plans, newest weighted `noise_memory`, each move counted at most
@@ -175,6 +178,7 @@ _RANGES: dict[str, tuple[float, float]] = {
     "hysteresis_ratio": (0.0, 1.0),  # share of the remaining mission
     "hysteresis_s": (0.0, 3600.0),
     "commit_s": (0.0, 3600.0),
+    "outrun_wait_s": (0.0, 3600.0),  # s
     "return_noise": (0.0, 100.0),  # multiples of the home-time noise
     "tail_noise": (0.0, 100.0),  # multiples of the home-time noise
     "noise_memory": (0.0, 1.0),  # weight of the newest move

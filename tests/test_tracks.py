@@ -254,6 +254,36 @@ def test_a_target_that_leaves_is_reported_and_one_that_comes_back_is_visited(
     assert s.returned_home
 
 
+def test_a_target_that_outruns_the_drone_for_a_while_is_followed_and_caught(
+    tmp_path: Path,
+) -> None:
+    from gcs.experiments import fly
+    from pipeline.engine_config import EngineConfig
+
+    # 0.1 m/px, home at the centre: the agent runs east from 8 m out at 0.6 m/s for 3 s, then
+    # stands; the drone flies 0.5 m/s, so there is no intercept until the agent stops
+    rows = _walker(0, 0, 90, 280, 150, 0.2, 0.0) + _walker(0, 90, 900, 298, 150, 0.0, 0.0)
+    path = _sdd(tmp_path, rows)
+    (tmp_path / "estimated_scales.yaml").write_text("lab:\n  video0:\n    scale: 0.1\n")
+    config = EngineConfig(auto_start=True, drone_speed=0.5, forecast_in_view=False)
+    events: list = []
+    scene = RecordedScene(read_recording(path), [0], 0, 900)
+    followed = fly(scene, config, truth=True, on_step=lambda _f, snap: events.extend(snap.events))
+    s = followed.summary
+    assert s.targets_visited == 1, s.not_visited
+    assert s.returned_home
+    (outrun,) = [e for e in events if e.kind == "outrun"]
+    assert outrun.message == "target 1 out of reach for now: following for up to 10 s"
+    assert followed.summary.visits[0][1] > 3.0  # caught once it stood
+    gave_up = fly(
+        RecordedScene(read_recording(path), [0], 0, 900),
+        config.replace(outrun_wait_s=0.0),
+        truth=True,
+    )
+    assert gave_up.summary.targets_visited == 0
+    assert gave_up.summary.not_visited == {1: "unreachable: no intercept before its forecast ends"}
+
+
 def test_a_track_that_starts_later_is_met_on_its_first_segment_run_back() -> None:
     # knots from t = 2 on; at t = 0 the first segment runs back: (10 - 2, 0) closing at 1 m/s
     motion = Motion.through(np.array([2.0, 4.0]), np.array([[10.0, 0.0], [12.0, 0.0]]))
