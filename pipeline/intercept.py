@@ -168,16 +168,17 @@ SX, SY, HX, HY, GX, GY, ACCEL, RADIUS = range(8)
 
 
 @nb.njit(cache=True, inline="always")
-def turn_s(hx: float, hy: float, dx: float, dy: float, speed: float, accel: float) -> float:
-    """Seconds a drone cruising along heading h loses turning onto direction d (0 if either is
-    zero). Changing velocity v0 -> v1, both of size s, at acceleration a takes |v1 - v0| / a and
-    leaves the drone |v1 - v0|^2 / (2 a) short of having flown v1 all along: with
-    |v1 - v0|^2 = 2 s^2 (1 - cos theta) the loss is s (1 - cos theta) / a."""
-    nh = math.hypot(hx, hy)
+def turn_s(vx: float, vy: float, dx: float, dy: float, speed: float, accel: float) -> float:
+    """Seconds a drone flying velocity v loses changing it to `speed` along direction d (0 if d is
+    zero). Changing velocity v0 -> v1 at acceleration a takes |v1 - v0| / a and leaves the drone
+    |v1 - v0|^2 / (2 a) short of having flown v1 all along, |v1 - v0|^2 / (2 a s) seconds: for
+    v0 and v1 both of size s, |v1 - v0|^2 = 2 s^2 (1 - cos theta) and the loss is
+    s (1 - cos theta) / a; from rest (v0 = 0) it is s / (2 a), the take-off's acceleration."""
     nd = math.hypot(dx, dy)
-    if nh == 0.0 or nd == 0.0 or accel == np.inf:
+    if nd == 0.0 or accel == np.inf:
         return 0.0
-    return speed * (1.0 - (hx * dx + hy * dy) / (nh * nd)) / accel
+    ex, ey = speed * dx / nd - vx, speed * dy / nd - vy
+    return (ex * ex + ey * ey) / (2.0 * accel * speed)
 
 
 @nb.njit(cache=True, nogil=True)
@@ -193,8 +194,9 @@ def leg(
     speed: float,
     drone: np.ndarray,
 ) -> tuple[float, float, float, float, float]:
-    """One leg from (t, x, y), heading h, to target j: (dt, x, y, hx, hy) when and where the drone
-    is once it has met j, and its heading then; dt inf (the state unchanged) if j escapes.
+    """One leg from (t, x, y), velocity h, to target j: (dt, x, y, hx, hy) when and where the
+    drone is once it has met j, and its velocity then (`speed` along the leg); dt inf (the state
+    unchanged) if j escapes.
 
     The turn onto the leg is paid first (the drone counts as waiting `turn_s`), then the straight
     intercept from there. A visit needs only the capture radius r (RADIUS): the drone is then r
@@ -216,7 +218,7 @@ def leg(
     if d <= r:  # met without moving
         return dt, x, y, hx, hy
     k = 1.0 - r / d
-    return dt, x + dx * k, y + dy * k, dx, dy
+    return dt, x + dx * k, y + dy * k, dx * speed / d, dy * speed / d
 
 
 @nb.njit(cache=True, inline="always")

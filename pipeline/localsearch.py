@@ -13,6 +13,8 @@ exactly as soon as it reaches a target later than the current order does.
 
 from __future__ import annotations
 
+import math
+
 import numba as nb
 import numpy as np
 
@@ -229,19 +231,26 @@ def _prefix(
     T[0], X[0], Y[0] = 0.0, drone[SX], drone[SY]
     m = order.shape[0]
     for k in range(f, m):
-        hx, hy = _heading(drone, X, Y, k)
+        hx, hy = _heading(drone, X, Y, k, speed)
         T[k + 1], X[k + 1], Y[k + 1], _, _ = fly(order, k, k + 1, T[k], X[k], Y[k], hx, hy, speed,
                                                  drone, knots, first)  # fmt: skip
-    hx, hy = _heading(drone, X, Y, m)
+    hx, hy = _heading(drone, X, Y, m, speed)
     return T[m] + home_dt(X[m], Y[m], hx, hy, speed, drone)
 
 
 @nb.njit(cache=True, inline="always")
-def _heading(drone: np.ndarray, X: np.ndarray, Y: np.ndarray, k: int) -> tuple[float, float]:
-    """The drone's heading after k targets: its start heading, then its last leg's."""
-    if k == 0:
-        return drone[HX], drone[HY]
-    return X[k] - X[k - 1], Y[k] - Y[k - 1]
+def _heading(
+    drone: np.ndarray, X: np.ndarray, Y: np.ndarray, k: int, speed: float
+) -> tuple[float, float]:
+    """The drone's velocity after k targets: its start velocity, then `speed` along its last leg
+    (`pipeline.intercept.leg`)."""
+    while k > 0:  # a leg met without moving keeps the velocity before it
+        dx, dy = X[k] - X[k - 1], Y[k] - Y[k - 1]
+        d = math.hypot(dx, dy)
+        if d > 0.0:
+            return dx * speed / d, dy * speed / d
+        k -= 1
+    return drone[HX], drone[HY]
 
 
 @nb.njit(cache=True, nogil=True)
@@ -269,7 +278,7 @@ def _try_order(
     m = tmp.shape[0]
     r = e + 2 if e + 1 < m else m
     bound = T[r] - _EPS * max(1.0, T[r]) if r < m else cur
-    hx, hy = _heading(drone, X, Y, f)
+    hx, hy = _heading(drone, X, Y, f, speed)
     t, x, y, hx, hy = fly(tmp, f, r, T[f], X[f], Y[f], hx, hy, speed, drone, knots, first,
                           bound)  # fmt: skip
     if t == np.inf:

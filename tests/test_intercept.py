@@ -112,11 +112,12 @@ def test_greedy_chases_the_soonest_catch_first() -> None:
 
 def test_a_turn_costs_s_one_minus_cos_over_a() -> None:
     s, a = 15.0, 6.0
-    assert turn_s(1.0, 0.0, 5.0, 0.0, s, a) == 0.0  # straight on
-    assert turn_s(1.0, 0.0, 0.0, 3.0, s, a) == pytest.approx(s / a)  # quarter turn
-    assert turn_s(1.0, 0.0, -2.0, 0.0, s, a) == pytest.approx(2 * s / a)  # about turn
-    assert turn_s(0.0, 0.0, -2.0, 0.0, s, a) == 0.0  # at rest: no heading to turn from
-    assert turn_s(1.0, 0.0, -2.0, 0.0, s, math.inf) == 0.0  # the point model
+    assert turn_s(s, 0.0, 5.0, 0.0, s, a) == 0.0  # straight on at cruise
+    assert turn_s(s, 0.0, 0.0, 3.0, s, a) == pytest.approx(s / a)  # quarter turn
+    assert turn_s(s, 0.0, -2.0, 0.0, s, a) == pytest.approx(2 * s / a)  # about turn
+    assert turn_s(0.0, 0.0, -2.0, 0.0, s, a) == pytest.approx(s / (2 * a))  # from rest
+    assert turn_s(s / 2, 0.0, 1.0, 0.0, s, a) == pytest.approx(s / (8 * a))  # speeding up
+    assert turn_s(s, 0.0, -2.0, 0.0, s, math.inf) == 0.0  # the point model
 
 
 def test_chain_pays_for_turns_and_ends_at_home() -> None:
@@ -129,6 +130,9 @@ def test_chain_pays_for_turns_and_ends_at_home() -> None:
     assert chain.home_time == pytest.approx(chain.times[0] + s / a + 60.0 / s)  # quarter turn
     point = chain_knots(drone_state((0.0, 0.0)), 5.0, s, knots, first, [0])
     assert point.home_time == pytest.approx(5.0 + 60.0 / s)  # turns free, back to the start
+    # from rest the first leg pays for getting up to speed: s / (2 a)
+    rest = chain_knots(drone_state((0.0, 0.0), accel=a), 5.0, s, knots, first, [0])
+    assert rest.times[0] == pytest.approx(5.0 + s / (2 * a) + 30.0 / s)
 
 
 def test_a_visit_needs_only_the_capture_radius() -> None:
