@@ -28,6 +28,11 @@ STATE_STYLE = {
 LOG_STYLE = {"information": "", "warning": "yellow", "error": "bold red"}
 
 
+def _count(n: int, noun: str) -> str:
+    """A count as the operator reads it: "1 new order", "5 new orders"."""
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
+
+
 def _num(value: float | None, fmt: str, unit: str = "") -> str:
     return "-" if value is None or not math.isfinite(value) else f"{value:{fmt}}{unit}"
 
@@ -129,8 +134,8 @@ class PlanPane(Static):
         moves = snap.stability  # the engine's count of order changes and flip-flops (back)
         grid.add_row(
             "changes",
-            f"{moves.changes} new orders, {moves.flip_flops} back and forth, "
-            f"in {snap.replans} re-plans",
+            f"{_count(moves.changes, 'new order')}, {moves.flip_flops} back and forth, "
+            f"in {_count(snap.replans, 're-plan')}",
         )
         grid.add_row("last", replan_words(snap.last_replan))
         self.update(grid, layout=False)  # fixed size: no relayout of the screen
