@@ -421,9 +421,12 @@ class WindowResult:
 def fly_window(spec: WindowSpec) -> WindowResult:
     """Fly every method over one window of a recording, on its ground truth: the drone at
     `drone_speed_ratio` x the fastest chosen target's mean speed over the window, the recording
-    playing from the window's start for `max_mission_s` (or to its end)."""
+    playing from the window's start for `max_mission_s`. Past the recording's end the camera
+    sees no target (`RecordedScene`): none is visited there, but a drone that has visited them
+    all still flies home, where a mission used to be cut off unfinished with the file (SDD's
+    14-19 s files, MDMT's 10 s)."""
     rec, w = spec.source.read(), spec.window
-    stop = min(rec.last_frame + 1, w.start + round(spec.max_mission_s * rec.fps))
+    stop = w.start + round(spec.max_mission_s * rec.fps)
     speeds = tuple(rec.mean_speed(a, w.start, w.start + w.length) for a in w.agents)
     drone_speed = spec.drone_speed_ratio * max(speeds)
     base = spec.settings.replace(drone_speed=drone_speed, auto_start=True)

@@ -366,7 +366,8 @@ def visible_runs(mask: np.ndarray) -> list[tuple[int, int]]:
 
 class RecordedScene:
     """Frames `start` .. `stop` - 1 of a recording with ground truth of the chosen agents only
-    (truth ids 0 .. K - 1 in the order given), like `SyntheticScene.truth_frames()`."""
+    (truth ids 0 .. K - 1 in the order given), like `SyntheticScene.truth_frames()`. Frames past
+    the recording's last one see no agent (each held where it was last annotated)."""
 
     def __init__(self, recording: Recording, agents: Sequence[int], start: int, stop: int) -> None:
         missing = [a for a in agents if a not in recording.tracks]

@@ -284,6 +284,27 @@ def test_a_target_that_outruns_the_drone_for_a_while_is_followed_and_caught(
     assert gave_up.summary.not_visited == {1: "unreachable: no intercept before its forecast ends"}
 
 
+def test_a_drone_that_visited_every_target_flies_home_after_the_recording_ends(
+    tmp_path: Path,
+) -> None:
+    from gcs.experiments import TrackSource, WindowSpec, fly_window
+    from pipeline.engine_config import EngineConfig
+    from replay.tracks import Window
+
+    # a 6 s file at 0.1 m/px: the agent walks west at 0.5 m/s from 7 m east of home; the drone
+    # (2 x 0.5 m/s) catches it within 1 m at about 4.7 s, 3.7 m out, and is home after the end
+    path = _sdd(tmp_path, _walker(0, 0, 180, 270, 150, -5 / 30, 0.0))
+    (tmp_path / "estimated_scales.yaml").write_text("lab:\n  video0:\n    scale: 0.1\n")
+    settings = EngineConfig(capture_radius=1.0, home_radius=0.5, forecast_in_view=False)
+    spec = WindowSpec(TrackSource(str(path)), Window(0, 180, (0,)), settings, methods=("oracle",))
+    (run,) = fly_window(spec).runs.values()
+    assert run.targets_visited == 1
+    assert run.visits[0][1] < 5.0
+    assert run.completed, run.not_visited
+    assert run.mission_time_s is not None
+    assert run.mission_time_s > 6.0  # home after the file ends
+
+
 def test_a_track_that_starts_later_is_met_on_its_first_segment_run_back() -> None:
     # knots from t = 2 on; at t = 0 the first segment runs back: (10 - 2, 0) closing at 1 m/s
     motion = Motion.through(np.array([2.0, 4.0]), np.array([[10.0, 0.0], [12.0, 0.0]]))

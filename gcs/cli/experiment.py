@@ -71,8 +71,9 @@ def _register_tracks(kinds: argparse._SubParsersAction) -> None:
             "and oracle drones on ground truth. Windows start every --step seconds where --targets "
             "agents (not chosen before, moving at --min-speed or more) are in view throughout "
             "--window seconds; the lowest ids are chosen. The drone flies at --drone-speed-ratio x "
-            "the fastest chosen target's mean speed; the recording plays on past the window for at "
-            "most --max-mission seconds. The format is read from the first line, an SDD file's "
+            "the fastest chosen target's mean speed; the mission goes on past the window for at "
+            "most --max-mission seconds (past the file's end no target is seen, but a drone can "
+            "still fly home). The format is read from the first line, an SDD file's "
             "scale from estimated_scales.yaml and its frame size from the image beside it."
         ),
     )
