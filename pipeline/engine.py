@@ -329,8 +329,10 @@ class MissionEngine:
             return
         if self._plannable():
             self._outrun_since = None
+        elif not (left := self._left_behind()):
+            self._go_home("every target visited; returning home")
         elif not self._following_outrun():
-            self._home_reason = f"nothing left to catch: {self._left_behind()}"
+            self._home_reason = f"nothing left to catch: {left}"
             self._go_home(f"{self._home_reason}; returning home", reason=self._home_reason)
 
     def _following_outrun(self) -> bool:

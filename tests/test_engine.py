@@ -86,6 +86,7 @@ def test_events_are_logged_in_order():
     assert kinds.count("target-visited") == 6
     assert kinds.index("mission-started") < kinds.index("target-visited")
     assert kinds[-2:] == ["returning", "home-reached"]
+    assert engine.events[-2].message == "every target visited; returning home"  # no empty reason
     assert all(r.reason for r in engine.replans)
 
 
