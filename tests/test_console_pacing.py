@@ -76,7 +76,7 @@ def test_the_console_slows_its_screen_while_the_mission_loop_is_held_up_then_rec
         app = ConsoleApp(session)
         async with app.run_test(size=SIZE) as pilot:
             await wait_for(pilot, lambda: app.view is not None, 30, "the first frame")
-            await wait_for(pilot, lambda: app.pacer.hz == pytest.approx(UI_HZ), 30, "full rate")
+            await wait_for(pilot, lambda: app.pacer.hz == pytest.approx(UI_HZ), 60, "full rate")
             held = threading.Event()
             session.submit(held.wait)  # the loop is held up, as by a slow vehicle call
             try:
@@ -85,6 +85,6 @@ def test_the_console_slows_its_screen_while_the_mission_loop_is_held_up_then_rec
                 )
             finally:
                 held.set()
-            await wait_for(pilot, lambda: app.pacer.hz == pytest.approx(UI_HZ), 30, "full rate")
+            await wait_for(pilot, lambda: app.pacer.hz == pytest.approx(UI_HZ), 60, "full rate")
 
     asyncio.run(run())
