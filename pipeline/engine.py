@@ -343,9 +343,8 @@ class MissionEngine:
         seconds (SDD nexus_video5: four cars out of reach from 6.6 s, all caught by 12 s by a
         drone that kept after them), so the drone goes after the nearest one instead of home.
         """
-        outrun = [
-            t for t in self.book.active() if self.book.targets[t].state is TargetState.UNREACHABLE
-        ]
+        active = self.book.active().items()
+        outrun = [i for i, t in active if t.state is TargetState.UNREACHABLE]
         if not outrun:
             return False
         if self._outrun_since is None:
